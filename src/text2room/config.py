@@ -1,0 +1,230 @@
+"""One config tree of dataclasses. Defaults are the paper's values, with the section they come from.
+
+A run saves its resolved config as ``config.json``; ``--config FILE`` loads a (partial) JSON of the same
+shape over the defaults. Variants are ``dataclasses.replace`` edits of :func:`default_config`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+
+@dataclass
+class CameraConfig:
+    fov_deg: float = 55.0
+    """Horizontal field of view in degrees (reference implementation)."""
+    width: int = 512
+    """Frame width in pixels (Stable Diffusion 2 inpainting works at 512)."""
+    height: int = 512
+    """Frame height in pixels."""
+
+
+@dataclass
+class MaskConfig:
+    """Inpainting-mask cleaning (supplement, 'Importance of Mask Dilation in Completion')."""
+
+    telea_radius: float = 3.0
+    """Radius in pixels of OpenCV's Telea inpainting for the small holes."""
+    erode_kernel: int = 3
+    """Erosion kernel: holes that vanish under it are 'small' and filled by Telea."""
+    dilate_kernel: int = 7
+    """Dilation kernel applied to the remaining holes."""
+    dilate_iterations: int = 1
+    """Dilations in the generation stage (the completion stage uses CompletionConfig.dilate_iterations)."""
+    keep_border: int = 1
+    """Image border rows/columns (pixels) whose mask values are kept as rendered."""
+
+
+@dataclass
+class AlignmentConfig:
+    """Depth alignment (§3.2 and supplement)."""
+
+    method: str = "least_squares"
+    """'least_squares' (the paper: scale and shift in disparity) or 'harmonic' (least squares plus a smooth
+    correction field that carries the residual at the observed pixels into the new region)."""
+    smooth_kernel: int = 5
+    """Gaussian kernel (pixels) applied to the aligned depth at the mask edges."""
+    smooth_band: int = 2
+    """Half-width in pixels of the band around the mask edge that is smoothed."""
+    min_observed_pixels: int = 100
+    """Below this many observed pixels, no fit is made (first frame: depth is used as predicted)."""
+
+
+@dataclass
+class FusionConfig:
+    """Mesh fusion (§3.3, §4 'Implementation Details')."""
+
+    edge_threshold: float = 0.1
+    """δ_edge in metres: faces with any edge longer than this are dropped."""
+    surface_normal_threshold: float = 0.1
+    """δ_sn: faces with n·v <= δ_sn are dropped (v: unit direction from the face to the camera)."""
+    stretch_removal: bool = True
+    """Apply the two filters at all (off only for the ablation 'w/o stretch removal')."""
+
+
+@dataclass
+class TrajectoryConfig:
+    """Generation stage (§3.4 'Generation Stage')."""
+
+    trajectory: str = "auto"
+    """A preset name (see `text2room presets`), a path to a trajectory JSON, or 'auto' (pick a preset from
+    the words of the prompt)."""
+    n_images: int | None = None
+    """Override the frames per trajectory (the presets use 10)."""
+    max_trajectories: int | None = None
+    """Use only the first N trajectories (None: all)."""
+    adaptive_distance: bool = True
+    """Move each pose back along its look-at direction, T <- T - step·L, while the mean rendered depth grows."""
+    adaptive_step: float = 0.3
+    """Step in metres of the move-back (the paper: 0.3)."""
+    adaptive_max_steps: int = 10
+    """At most this many steps (the paper: 10)."""
+
+
+@dataclass
+class CompletionConfig:
+    """Completion stage (§3.4 'Completion Stage')."""
+
+    enabled: bool = True
+    voxel_size: float = 1.0
+    """Edge length in metres of the cells the scene's bounding box is divided into."""
+    samples_per_cell: int = 12
+    """Random poses sampled in each cell."""
+    min_distance: float = 0.4
+    """Candidates closer than this (metres) to the mesh are discarded."""
+    min_unobserved_pixels: int = 200
+    """A chosen pose must see at least this many unobserved pixels (at full resolution)."""
+    max_unobserved_ratio: float = 0.5
+    """... and at most this fraction of its image unobserved (else it looks out of the scene)."""
+    score_resolution: int = 128
+    """Candidates are scored by rendering at this width (faster than full resolution)."""
+    dilate_iterations: int = 5
+    """7x7 dilations of the completion masks (supplement)."""
+    removal_depth_tolerance: float = 0.05
+    """Faces in the dilated region within this relative depth of the render are removed and replaced."""
+    max_poses: int = 60
+    """At most this many completion poses."""
+    rounds: int = 1
+    """Repeat selection + inpainting this many times."""
+
+
+@dataclass
+class PostprocessConfig:
+    """Final mesh (§3.4 end): cleaning, Poisson, decimation."""
+
+    min_component_faces: int = 50
+    """Connected components with fewer faces are removed before Poisson."""
+    poisson: bool = True
+    poisson_depth: int = 10
+    """Octree depth of Poisson surface reconstruction."""
+    poisson_density_quantile: float = 0.0
+    """Vertices below this density quantile are trimmed (0 keeps the result watertight)."""
+    max_points: int = 2_000_000
+    """Poisson input points are subsampled to at most this many."""
+    decimate_faces: int | None = None
+    """Quadric decimation of the final mesh to this many faces (None: off)."""
+
+
+@dataclass
+class OutputConfig:
+    save_frames: bool = True
+    """Write per-frame rgb / mask / depth images under frames/."""
+    transforms_views: int = 30
+    """Renders of the final mesh written with transforms.json (nerfstudio)."""
+
+
+@dataclass
+class SyntheticConfig:
+    """The synthetic world backend (no weights)."""
+
+    first_frame_scale_error: float = 0.1
+    """The first frame's absolute scale is off by this fraction (like a metric depth model)."""
+    severity: float = 1.0
+    """Multiplies every depth corruption (0 = perfect depth)."""
+    scale_range: float = 0.5
+    """Per-frame disparity scale is drawn log-uniformly from [1/(1+r), 1+r]."""
+    shift_range: float = 0.05
+    """Per-frame disparity shift (1/m) is drawn from [-r, r]."""
+    warp_amplitude: float = 0.04
+    """Relative amplitude of the smooth low-frequency depth warp."""
+    smear_pixels: float = 2.0
+    """Blur radius (pixels) of depth across discontinuities."""
+    noise: float = 0.003
+    """Relative per-pixel Gaussian noise."""
+
+
+@dataclass
+class Text2RoomConfig:
+    seed: int = 0
+    backend: str = "synthetic"
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
+    masks: MaskConfig = field(default_factory=MaskConfig)
+    alignment: AlignmentConfig = field(default_factory=AlignmentConfig)
+    fusion: FusionConfig = field(default_factory=FusionConfig)
+    completion: CompletionConfig = field(default_factory=CompletionConfig)
+    postprocess: PostprocessConfig = field(default_factory=PostprocessConfig)
+    output: OutputConfig = field(default_factory=OutputConfig)
+    synthetic: SyntheticConfig = field(default_factory=SyntheticConfig)
+    negative_prompt: str = "blurry, bad art, blurred, text, watermark, plant, nature"
+    """Default negative prompt for trajectory entries that give none (reference implementation)."""
+
+
+def default_config() -> Text2RoomConfig:
+    return Text2RoomConfig()
+
+
+def fast_config(cfg: Text2RoomConfig | None = None) -> Text2RoomConfig:
+    """`--fast`: fewer and smaller frames, for a quick try."""
+    cfg = cfg or default_config()
+    return dataclasses.replace(
+        cfg,
+        camera=dataclasses.replace(cfg.camera, width=128, height=128),
+        trajectory=dataclasses.replace(cfg.trajectory, n_images=cfg.trajectory.n_images or 4),
+        completion=dataclasses.replace(cfg.completion, samples_per_cell=6, max_poses=20, score_resolution=64,
+                                       min_unobserved_pixels=20),
+        postprocess=dataclasses.replace(cfg.postprocess, poisson_depth=8),
+        output=dataclasses.replace(cfg.output, transforms_views=8),
+    )
+
+
+def to_dict(cfg) -> dict:
+    return dataclasses.asdict(cfg)
+
+
+def update(cfg, overrides: dict[str, Any], _path: str = ""):
+    """Return ``cfg`` with a (nested, partial) dict of overrides applied; unknown keys raise ValueError."""
+    if not isinstance(overrides, dict):
+        raise ValueError(f"config{_path or ''}: expected an object, got {type(overrides).__name__}")
+    fields = {f.name: f for f in dataclasses.fields(cfg)}
+    changes = {}
+    for key, value in overrides.items():
+        where = f"{_path}.{key}" if _path else key
+        if key not in fields:
+            raise ValueError(f"config: unknown setting '{where}' (known: {', '.join(sorted(fields))})")
+        current = getattr(cfg, key)
+        if dataclasses.is_dataclass(current):
+            changes[key] = update(current, value, where)
+        else:
+            if current is not None and value is not None and not isinstance(value, type(current)):
+                if isinstance(current, float) and isinstance(value, int) and not isinstance(value, bool):
+                    value = float(value)
+                else:
+                    raise ValueError(f"config: '{where}' must be {type(current).__name__}, got {value!r}")
+            changes[key] = value
+    return dataclasses.replace(cfg, **changes)
+
+
+def load_config(path: str | Path, base: Text2RoomConfig | None = None) -> Text2RoomConfig:
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ValueError(f"config file not found: {path}") from None
+    except json.JSONDecodeError as err:
+        raise ValueError(f"config file {path} is not valid JSON: {err.msg} at line {err.lineno}") from None
+    return update(base or default_config(), data)

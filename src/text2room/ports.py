@@ -1,0 +1,63 @@
+"""The two model ports of the pipeline. Any object with these methods plugs in (structural typing).
+
+Arrays (all numpy):
+
+* ``image``: (H, W, 3) float32 RGB in [0, 1].
+* ``mask``: (H, W) bool, **True where the pixel is unobserved** and must be generated.
+* ``depth`` / ``known_depth``: (H, W) float32 z-depth in metres (distance along the camera's optical axis);
+  ``known_depth`` is 0 where unknown.
+* ``view``: :class:`text2room.camera.View` — intrinsics and the 4x4 world-to-camera pose (OpenCV frame,
+  world +y up). Real models ignore it; the synthetic world uses it.
+
+The pipeline never asks which implementation it holds.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from .camera import View
+
+
+@runtime_checkable
+class Inpainter(Protocol):
+    def inpaint(self, image: np.ndarray, mask: np.ndarray, prompt: str, negative_prompt: str, view: View) -> np.ndarray:
+        """Fill the pixels where ``mask`` is True according to ``prompt``; return (H, W, 3) float32 in [0, 1].
+
+        Pixels where ``mask`` is False must come back unchanged (the pipeline pastes them back anyway).
+        A ``mask`` that is True everywhere asks for a whole new image (the start frame).
+        """
+        ...
+
+
+@runtime_checkable
+class DepthEstimator(Protocol):
+    def predict(self, image: np.ndarray, view: View, known_depth: np.ndarray) -> np.ndarray:
+        """Predict (H, W) float32 z-depth in metres, > 0 and finite everywhere.
+
+        The scale need not be right: the pipeline aligns the prediction to ``known_depth`` (0 = unknown).
+        Models that can condition on ``known_depth`` (depth inpainting) may use it.
+        """
+        ...
+
+
+def check_inpainted(out, like: np.ndarray) -> np.ndarray:
+    """Validate an inpainter's output against the input image; return it as float32 in [0, 1]."""
+    out = np.asarray(out)
+    if out.shape != like.shape:
+        raise ValueError(f"inpainter returned shape {out.shape}, expected {like.shape}")
+    if not np.isfinite(out).all():
+        raise ValueError("inpainter returned NaN or inf pixels")
+    return np.clip(out.astype(np.float32), 0.0, 1.0)
+
+
+def check_depth(depth, shape: tuple[int, int]) -> np.ndarray:
+    """Validate a depth estimator's output; return it as float32."""
+    depth = np.asarray(depth)
+    if depth.shape != tuple(shape):
+        raise ValueError(f"depth estimator returned shape {depth.shape}, expected {tuple(shape)}")
+    if not (np.isfinite(depth).all() and (depth > 0).all()):
+        raise ValueError("depth estimator returned values that are <= 0, NaN or inf")
+    return depth.astype(np.float32)

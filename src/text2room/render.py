@@ -1,0 +1,97 @@
+"""Rendering r(M, E) of the paper's Eq. (1): mesh -> RGB, z-depth, hole mask and face ids, by Embree ray casting.
+
+Uses open3d's ``RaycastingScene``. One ray per pixel centre; colours are the barycentric interpolation of
+vertex colours (no shading), depth is z-depth in metres (0 at holes). See :mod:`text2room.camera` for the
+conventions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .camera import View, camera_rays
+from .mesh import Mesh
+
+
+@dataclass
+class Render:
+    """What a view sees of the mesh. Shapes (H, W[, 3])."""
+
+    rgb: np.ndarray  # float32 in [0, 1]; 0 at holes
+    depth: np.ndarray  # float32 z-depth in metres; 0 at holes
+    mask: np.ndarray  # bool, True where no surface was hit (unobserved)
+    face_ids: np.ndarray  # int64 index into mesh.faces; -1 at holes
+    nearest_vertex: np.ndarray  # int64 vertex index of the hit face's corner nearest the hit; -1 at holes
+
+    @property
+    def hole_ratio(self) -> float:
+        return float(self.mask.mean())
+
+
+class MeshRenderer:
+    """Ray-casts one fixed mesh; build once, render many views (the BVH build is the costly part)."""
+
+    def __init__(self, mesh: Mesh):
+        from ._o3d import o3d
+
+        self.mesh = mesh
+        self._scene = o3d.t.geometry.RaycastingScene()
+        if mesh.n_faces:
+            self._scene.add_triangles(
+                o3d.core.Tensor(np.ascontiguousarray(mesh.vertices, np.float32)),
+                o3d.core.Tensor(np.ascontiguousarray(mesh.faces, np.uint32)),
+            )
+        self._o3d = o3d
+
+    def cast(self, origins: np.ndarray, directions: np.ndarray) -> dict:
+        """Cast rays (n, 3) + (n, 3); returns open3d's result as numpy (t_hit in units of |direction|)."""
+        rays = np.concatenate([origins, directions], axis=-1).astype(np.float32).reshape(-1, 6)
+        if not self.mesh.n_faces:
+            n = len(rays)
+            return {"t_hit": np.full(n, np.inf, np.float32), "primitive_ids": np.full(n, -1, np.int64),
+                    "primitive_uvs": np.zeros((n, 2), np.float32)}
+        out = self._scene.cast_rays(self._o3d.core.Tensor(rays))
+        ids = out["primitive_ids"].numpy().astype(np.int64)
+        ids[ids == np.iinfo(np.uint32).max] = -1
+        return {"t_hit": out["t_hit"].numpy(), "primitive_ids": ids, "primitive_uvs": out["primitive_uvs"].numpy()}
+
+    def render(self, view: View) -> Render:
+        H, W = view.height, view.width
+        c2w = view.camera_to_world
+        dirs = camera_rays(view.intrinsics).reshape(-1, 3) @ c2w[:3, :3].T  # z-component 1 in camera frame
+        origins = np.broadcast_to(c2w[:3, 3], dirs.shape)
+        hit = self.cast(origins, dirs)
+        t = hit["t_hit"]
+        ids = hit["primitive_ids"]
+        valid = np.isfinite(t) & (ids >= 0)
+        depth = np.where(valid, t, 0).astype(np.float32)
+        ids = np.where(valid, ids, -1)
+        rgb = np.zeros((H * W, 3), np.float32)
+        nearest = np.full(H * W, -1, np.int64)
+        if valid.any():
+            f = self.mesh.faces[ids[valid]]
+            uv = hit["primitive_uvs"][valid]
+            bary = np.stack([1 - uv[:, 0] - uv[:, 1], uv[:, 0], uv[:, 1]], -1).astype(np.float32)
+            rgb[valid] = np.einsum("nk,nkc->nc", bary, self.mesh.colors[f])
+            nearest[valid] = f[np.arange(len(f)), bary.argmax(1)]
+        return Render(
+            rgb=np.clip(rgb, 0, 1).reshape(H, W, 3),
+            depth=depth.reshape(H, W),
+            mask=~valid.reshape(H, W),
+            face_ids=ids.reshape(H, W),
+            nearest_vertex=nearest.reshape(H, W),
+        )
+
+    def distance_to_surface(self, points: np.ndarray) -> np.ndarray:
+        """(n,) unsigned distance in metres from points (n, 3) to the mesh (inf for an empty mesh)."""
+        points = np.asarray(points, np.float32).reshape(-1, 3)
+        if not self.mesh.n_faces:
+            return np.full(len(points), np.inf)
+        return self._scene.compute_distance(self._o3d.core.Tensor(points)).numpy()
+
+
+def render(mesh: Mesh, view: View) -> Render:
+    """Render one view of ``mesh`` (builds the ray-casting scene; use :class:`MeshRenderer` for many)."""
+    return MeshRenderer(mesh).render(view)
