@@ -124,7 +124,7 @@ def look_at(eye, target, up=WORLD_UP) -> np.ndarray:
     if n < 1e-12:
         raise ValueError("look_at: eye and target coincide")
     z /= n
-    x = np.cross(z, -np.asarray(up, dtype=np.float64))
+    x = np.cross(z, np.asarray(up, dtype=np.float64))  # right = forward x up
     if np.linalg.norm(x) < 1e-9:  # looking straight along up: pick any horizontal x
         x = np.cross(z, np.array([0.0, 0.0, 1.0]))
     x /= np.linalg.norm(x)

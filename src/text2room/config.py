@@ -78,9 +78,13 @@ class TrajectoryConfig:
     max_trajectories: int | None = None
     """Use only the first N trajectories (None: all)."""
     adaptive_distance: bool = True
-    """Move each pose back along its look-at direction, T <- T - step·L, while the mean rendered depth grows."""
+    """Move each pose that is too close to the geometry back along its look-at direction, T <- T - step·L,
+    while the mean rendered depth grows (§3.4); trajectories with `adaptive` args step those args instead."""
     adaptive_step: float = 0.3
     """Step in metres of the move-back (the paper: 0.3)."""
+    adaptive_min_depth: float = 1.0
+    """A pose whose mean rendered depth (metres) is below this is too close to the geometry and moves back;
+    if it is still too close after the last step, it is discarded."""
     adaptive_max_steps: int = 10
     """At most this many steps (the paper: 10)."""
 

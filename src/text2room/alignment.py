@@ -1,0 +1,138 @@
+"""Depth alignment (§3.2 and supplement 'Effect of Depth Smoothing in Alignment').
+
+All depths are (H, W) float z-depth in metres; masks (H, W) bool.
+
+* ``least_squares`` (the paper): fit scale γ and shift β in disparity over the observed pixels,
+  ``min ||m ⊙ (γ / d̂ + β − 1 / d)||²``, aligned depth ``(γ / d̂ + β)^-1``.
+* ``harmonic`` (ours, selectable): the same global fit, then a smooth correction field ``c`` in disparity
+  whose values at the observed pixels are the residual ``1/d − (γ/d̂ + β)`` and that is harmonic (Δc = 0)
+  inside the new region — so the prediction meets the existing geometry at the mask border without a
+  seam, and the correction fades smoothly into the region.
+
+Both then blur the result with a 5x5 Gaussian in a band around the mask edge, and keep the rendered depth
+where it was observed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy import sparse
+from scipy.sparse import linalg as splinalg
+
+MIN_DISPARITY = 1e-3  # 1 / (1 km): keeps aligned depth finite and positive
+
+
+@dataclass
+class Alignment:
+    depth: np.ndarray
+    """(H, W) float32 aligned depth in metres, > 0 everywhere."""
+    scale: float
+    """γ."""
+    shift: float
+    """β in 1/m."""
+    fitted: bool
+    """False when too few pixels were observed to fit (the prediction was used as is)."""
+
+
+def fit_scale_shift(predicted: np.ndarray, rendered: np.ndarray, observed: np.ndarray) -> tuple[float, float]:
+    """Least-squares γ, β with ``γ / predicted + β ≈ 1 / rendered`` over ``observed`` pixels (Eq. 4)."""
+    x = 1.0 / predicted[observed].astype(np.float64)
+    y = 1.0 / rendered[observed].astype(np.float64)
+    A = np.stack([x, np.ones_like(x)], 1)
+    (gamma, beta), *_ = np.linalg.lstsq(A, y, rcond=None)
+    return float(gamma), float(beta)
+
+
+def harmonic_correction(residual: np.ndarray, known: np.ndarray, region: np.ndarray, eps: float = 1e-6) -> np.ndarray:
+    """Harmonic interpolation of ``residual`` from the ``known`` pixels into ``region`` (both (H, W) bool).
+
+    Returns (H, W) float64 ``c`` with ``c = residual`` on ``known`` pixels, Δc = 0 (4-neighbour Laplacian,
+    Neumann at the image border) on ``region`` pixels, 0 elsewhere. ``eps`` pulls region components that
+    touch no known pixel to 0 so the system is never singular.
+    """
+    H, W = residual.shape
+    c = np.zeros((H, W), np.float64)
+    c[known] = residual[known]
+    unknown = region & ~known
+    n = int(unknown.sum())
+    if n == 0:
+        return c
+    idx = -np.ones((H, W), np.int64)
+    idx[unknown] = np.arange(n)
+    rows, cols, vals = [], [], []
+    diag = np.full(n, eps)
+    rhs = np.zeros(n)
+    ui, uj = np.nonzero(unknown)
+    me = idx[ui, uj]
+    for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+        ni, nj = ui + di, uj + dj
+        inside = (ni >= 0) & (ni < H) & (nj >= 0) & (nj < W)
+        p, qi, qj = me[inside], ni[inside], nj[inside]
+        diag[p] += 1.0
+        q = idx[qi, qj]
+        is_unknown = q >= 0
+        rows.append(p[is_unknown]); cols.append(q[is_unknown]); vals.append(-np.ones(is_unknown.sum()))
+        kn = known[qi, qj] & ~is_unknown
+        np.add.at(rhs, p[kn], c[qi[kn], qj[kn]])
+        # neighbours that are neither known nor unknown (outside region): Neumann (no coupling)
+        other = ~is_unknown & ~kn
+        np.subtract.at(diag, p[other], 1.0)
+    A = sparse.csr_matrix(
+        (np.concatenate(vals + [diag]), (np.concatenate(rows + [np.arange(n)]), np.concatenate(cols + [np.arange(n)]))),
+        shape=(n, n),
+    )
+    c[unknown] = splinalg.spsolve(A.tocsc(), rhs)
+    return c
+
+
+def smooth_mask_edges(depth: np.ndarray, mask: np.ndarray, kernel: int = 5, band: int = 2) -> np.ndarray:
+    """Blur ``depth`` with a ``kernel`` Gaussian at pixels of ``mask`` within ``band`` pixels of its edge."""
+    if kernel <= 1 or band <= 0:
+        return depth
+    m8 = mask.astype(np.uint8)
+    k = np.ones((2 * band + 1, 2 * band + 1), np.uint8)
+    edge = (cv2.dilate(m8, k) > 0) & (cv2.erode(m8, k) == 0) & mask
+    blurred = cv2.GaussianBlur(depth.astype(np.float32), (kernel, kernel), 0)
+    return np.where(edge, blurred, depth)
+
+
+def align_depth(
+    predicted: np.ndarray,
+    rendered: np.ndarray,
+    new_region: np.ndarray,
+    method: str = "least_squares",
+    smooth_kernel: int = 5,
+    smooth_band: int = 2,
+    min_observed_pixels: int = 100,
+) -> Alignment:
+    """Align a predicted depth map to the rendered one (the paper's predict-and-align, Eq. 3-4).
+
+    ``predicted``: (H, W) > 0; ``rendered``: (H, W), 0 = unknown; ``new_region``: (H, W) bool, pixels whose
+    depth comes from the prediction. Elsewhere, where ``rendered > 0``, the rendered depth is kept.
+    """
+    predicted = np.asarray(predicted, np.float64)
+    rendered = np.asarray(rendered, np.float64)
+    new_region = np.asarray(new_region, bool)
+    if method not in ("least_squares", "harmonic", "none"):
+        raise ValueError(f"unknown alignment method '{method}' (least_squares, harmonic, none)")
+    observed = (rendered > 0) & ~new_region
+    fitted = method != "none" and int(observed.sum()) >= min_observed_pixels
+    gamma, beta = fit_scale_shift(predicted, rendered, observed) if fitted else (1.0, 0.0)
+    if fitted and gamma <= 0:  # a degenerate fit: fall back to scale only
+        gamma, beta = float(np.median((predicted / rendered)[observed])), 0.0
+    disparity = gamma / predicted + beta
+    if fitted and method == "harmonic":
+        residual = np.zeros_like(disparity)
+        residual[observed] = 1.0 / rendered[observed] - disparity[observed]
+        # boundary: observed pixels next to the new region carry the residual inward
+        ring = cv2.dilate(new_region.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool) & observed
+        disparity = disparity + harmonic_correction(residual, ring, new_region)
+    aligned = 1.0 / np.maximum(disparity, MIN_DISPARITY)
+    out = np.where(observed, rendered, aligned)
+    if method != "none":
+        out = smooth_mask_edges(out, new_region, smooth_kernel, smooth_band)
+    out = np.where(observed, rendered, out)
+    return Alignment(out.astype(np.float32), gamma, beta, fitted)

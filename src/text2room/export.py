@@ -1,0 +1,114 @@
+"""Writing results: PLY meshes, frame images, poses, nerfstudio ``transforms.json``.
+
+Every file is written to a temporary name beside its target and renamed into place, so a run that dies
+never leaves a half-written file where a finished one belongs.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from .camera import View, opencv_to_opengl
+from .mesh import Mesh
+
+
+@contextmanager
+def atomic_path(path: str | Path):
+    """Yield a temporary path in ``path``'s folder; rename it to ``path`` if the block succeeds."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
+def write_json(data, path: str | Path) -> Path:
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps(data, indent=2))
+    return Path(path)
+
+
+def write_ply(mesh: Mesh, path: str | Path) -> Path:
+    """Binary PLY with per-vertex uint8 RGB colours (readable by trimesh, open3d, Blender, MeshLab)."""
+    with atomic_path(path) as tmp:
+        mesh.to_trimesh().export(tmp, file_type="ply")
+    return Path(path)
+
+
+def read_ply(path: str | Path) -> Mesh:
+    import trimesh
+
+    tm = trimesh.load(str(path), process=False, force="mesh")
+    return Mesh.from_trimesh(tm)
+
+
+def write_rgb(image: np.ndarray, path: str | Path) -> Path:
+    """(H, W, 3) float RGB in [0, 1] -> 8-bit PNG."""
+    img8 = (np.clip(image, 0, 1) * 255).round().astype(np.uint8)
+    with atomic_path(path) as tmp:
+        cv2.imwrite(str(tmp), cv2.cvtColor(img8, cv2.COLOR_RGB2BGR))
+    return Path(path)
+
+
+def write_mask(mask: np.ndarray, path: str | Path) -> Path:
+    """(H, W) bool -> 8-bit PNG, 255 = unobserved."""
+    with atomic_path(path) as tmp:
+        cv2.imwrite(str(tmp), np.asarray(mask, np.uint8) * 255)
+    return Path(path)
+
+
+def write_depth(depth: np.ndarray, path: str | Path) -> Path:
+    """(H, W) z-depth in metres -> 16-bit PNG in millimetres (0 = unknown)."""
+    mm = np.clip(np.nan_to_num(depth) * 1000.0, 0, 65535).round().astype(np.uint16)
+    with atomic_path(path) as tmp:
+        cv2.imwrite(str(tmp), mm)
+    return Path(path)
+
+
+def read_depth(path: str | Path) -> np.ndarray:
+    return cv2.imread(str(path), cv2.IMREAD_UNCHANGED).astype(np.float32) / 1000.0
+
+
+def pose_record(view: View, **extra) -> dict:
+    """JSON-ready record of a view: both conventions, intrinsics."""
+    K = view.intrinsics
+    return {
+        **extra,
+        "world_to_camera": view.world_to_camera.tolist(),
+        "camera_to_world_opengl": opencv_to_opengl(view.camera_to_world).tolist(),
+        "intrinsics": {"fx": K.fx, "fy": K.fy, "cx": K.cx, "cy": K.cy, "width": K.width, "height": K.height},
+    }
+
+
+def transforms_json(views: list[View], image_paths: list[str]) -> dict:
+    """nerfstudio / instant-ngp ``transforms.json``: OpenGL camera-to-world matrices and pinhole intrinsics."""
+    K = views[0].intrinsics
+    return {
+        "camera_model": "OPENCV",
+        "fl_x": K.fx,
+        "fl_y": K.fy,
+        "cx": K.cx,
+        "cy": K.cy,
+        "w": K.width,
+        "h": K.height,
+        "k1": 0.0,
+        "k2": 0.0,
+        "p1": 0.0,
+        "p2": 0.0,
+        "frames": [
+            {"file_path": p, "transform_matrix": opencv_to_opengl(v.camera_to_world).tolist()}
+            for v, p in zip(views, image_paths)
+        ],
+    }

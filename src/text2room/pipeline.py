@@ -1,0 +1,268 @@
+"""The Text2Room pipeline, composed the way the paper's Figures 2 and 3 do.
+
+For every pose: ``# 1. render`` the current mesh, ``# 2. clean the mask``, ``# 3. inpaint``,
+``# 4. predict depth``, ``# 5. align`` it to the rendered depth, ``# 6. fuse`` the frame into the mesh.
+Stage 1 walks the predefined trajectories (with adaptive observation distance); stage 2 (completion) picks
+poses that see the remaining holes and inpaints them with dilated masks; then Poisson.
+
+The pipeline holds an :class:`~text2room.ports.Inpainter` and a :class:`~text2room.ports.DepthEstimator`
+and never asks which implementation they are.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import trajectories as traj
+from .alignment import align_depth
+from .camera import Intrinsics, View
+from .completion import sample_candidates
+from .config import Text2RoomConfig, to_dict
+from .export import pose_record, transforms_json, write_depth, write_json, write_mask, write_ply, write_rgb
+from .fusion import fuse
+from .masks import clean_mask
+from .mesh import Mesh
+from .ports import DepthEstimator, Inpainter, check_depth, check_inpainted
+from .postprocess import clean_mesh, decimate, largest_watertight_part, poisson_reconstruct
+from .render import MeshRenderer
+
+log = logging.getLogger("text2room")
+
+
+@dataclass
+class FrameRecord:
+    index: int
+    stage: str
+    view: View
+    prompt: str
+    new_faces: int
+    removed_faces: int
+    unobserved_pixels: int
+
+
+@dataclass
+class PipelineState:
+    """Everything needed to resume a run after a finished trajectory."""
+
+    mesh: Mesh = field(default_factory=Mesh)
+    next_frame: int = 0
+    records: list = field(default_factory=list)
+    timings: dict = field(default_factory=lambda: defaultdict(list))
+
+
+class Text2RoomPipeline:
+    def __init__(
+        self,
+        config: Text2RoomConfig,
+        inpainter: Inpainter,
+        depth_estimator: DepthEstimator,
+        out_dir: str | Path | None = None,
+        progress: bool = True,
+    ):
+        if not callable(getattr(inpainter, "inpaint", None)):
+            raise TypeError("inpainter must have an inpaint(image, mask, prompt, negative_prompt, view) method")
+        if not callable(getattr(depth_estimator, "predict", None)):
+            raise TypeError("depth_estimator must have a predict(image, view, known_depth) method")
+        self.config = config
+        self.inpainter = inpainter
+        self.depth_estimator = depth_estimator
+        self.out_dir = Path(out_dir) if out_dir is not None else None
+        self.progress = progress
+        c = config.camera
+        self.intrinsics = Intrinsics.from_fov(c.fov_deg, c.width, c.height)
+        self.state = PipelineState()
+
+    # ------------------------------------------------------------------ one frame
+    def step(
+        self,
+        renderer: MeshRenderer,
+        view: View,
+        prompt: str,
+        negative_prompt: str,
+        normal_threshold: float | None = None,
+        dilate_iterations: int | None = None,
+        stage: str = "generation",
+    ) -> FrameRecord | None:
+        """Render, inpaint, predict, align and fuse one view into ``self.state.mesh``."""
+        cfg, t = self.config, self.state.timings
+        mesh = renderer.mesh
+        # 1. render
+        t0 = time.perf_counter()
+        rendered = renderer.render(view)
+        t["render"].append(time.perf_counter() - t0)
+        n_holes = int(rendered.mask.sum())
+        if n_holes == 0:
+            return None
+        # 2. clean the mask
+        iters = cfg.masks.dilate_iterations if dilate_iterations is None else dilate_iterations
+        m = cfg.masks
+        cleaned = clean_mask(rendered.mask, rendered.rgb, m.erode_kernel, m.dilate_kernel, iters, m.telea_radius, m.keep_border)
+        fusion_mask = cleaned.inpaint_mask | rendered.mask
+        # 3. inpaint
+        t0 = time.perf_counter()
+        image = cleaned.image
+        if cleaned.inpaint_mask.any():
+            out = check_inpainted(self.inpainter.inpaint(image, cleaned.inpaint_mask, prompt, negative_prompt, view), image)
+            image = np.where(cleaned.inpaint_mask[..., None], out, image)  # known pixels stay exactly
+        t["inpaint"].append(time.perf_counter() - t0)
+        # 4. predict depth
+        t0 = time.perf_counter()
+        known = np.where(fusion_mask, 0.0, rendered.depth).astype(np.float32)
+        predicted = check_depth(self.depth_estimator.predict(image, view, known), rendered.mask.shape)
+        t["depth"].append(time.perf_counter() - t0)
+        # 5. align
+        t0 = time.perf_counter()
+        a = cfg.alignment
+        aligned = align_depth(predicted, rendered.depth, fusion_mask, a.method, a.smooth_kernel, a.smooth_band, a.min_observed_pixels)
+        t["align"].append(time.perf_counter() - t0)
+        # 6. fuse
+        t0 = time.perf_counter()
+        f = cfg.fusion
+        result = fuse(
+            mesh, rendered, view, image, aligned.depth, fusion_mask,
+            edge_threshold=f.edge_threshold,
+            normal_threshold=f.surface_normal_threshold if normal_threshold is None else normal_threshold,
+            stretch_removal=f.stretch_removal,
+            replace_tolerance=cfg.completion.removal_depth_tolerance,
+        )
+        t["fuse"].append(time.perf_counter() - t0)
+        self.state.mesh = result.mesh
+        record = FrameRecord(len(self.state.records), stage, view, prompt, result.n_new_faces, result.n_removed_faces, n_holes)
+        self.state.records.append(record)
+        if self.out_dir is not None and cfg.output.save_frames:
+            stem = self.out_dir / "frames" / f"{record.index:04d}"
+            write_rgb(image, f"{stem}_rgb.png")
+            write_mask(fusion_mask, f"{stem}_mask.png")
+            write_depth(aligned.depth, f"{stem}_depth.png")
+        return record
+
+    # ------------------------------------------------------------------ stage 1
+    def _mean_depth(self, renderer: MeshRenderer, E: np.ndarray) -> float:
+        small = self.intrinsics.scaled(48, max(2, round(48 * self.intrinsics.height / self.intrinsics.width)))
+        r = renderer.render(View(small, E))
+        return float(r.depth[~r.mask].mean()) if (~r.mask).any() else 0.0
+
+    def adapt_pose(self, renderer: MeshRenderer, frame) -> np.ndarray | None:
+        """Adaptive observation distance (§3.4): step back while the view is too close and the mean
+        rendered depth keeps growing; ``None`` (discard) if still too close after the last step."""
+        tc = self.config.trajectory
+        E = np.asarray(frame.world_to_camera, np.float64)
+        if not tc.adaptive_distance or renderer.mesh.n_faces == 0:
+            return E
+        d = self._mean_depth(renderer, E)
+        if d == 0.0 or d >= tc.adaptive_min_depth:
+            return E
+        args = {a["arg"]: frame.fn_args.get(a["arg"]) for a in frame.adaptive} if frame.adaptive else None
+        for _ in range(tc.adaptive_max_steps):
+            if args is not None:
+                for a in frame.adaptive:
+                    v = args[a["arg"]] + a["delta"]
+                    lo, hi = a.get("min"), a.get("max")
+                    args[a["arg"]] = min(max(v, lo if lo is not None else -np.inf), hi if hi is not None else np.inf)
+                E_new = traj.pose_with_adaptive(frame, args)
+            else:
+                c2w = np.linalg.inv(E)
+                c2w[:3, 3] -= tc.adaptive_step * c2w[:3, 2]
+                E_new = np.linalg.inv(c2w)
+            c_old, c_new = np.linalg.inv(E)[:3, 3], np.linalg.inv(E_new)[:3, 3]
+            move = c_new - c_old
+            dist = float(np.linalg.norm(move))
+            if dist < 1e-9:
+                break
+            hit = renderer.cast(c_old[None], (move / dist)[None])["t_hit"][0]
+            if hit < dist + 0.1:  # would pass through (or end at) existing geometry
+                break
+            d_new = self._mean_depth(renderer, E_new)
+            if d_new <= d:
+                break
+            E, d = E_new, d_new
+            if d >= tc.adaptive_min_depth:
+                return E
+        return E if d >= tc.adaptive_min_depth else None
+
+    def run_generation(self, frames: list, checkpoint=None) -> None:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(frames), initial=self.state.next_frame, desc="stage 1: trajectories", unit="frame",
+                   disable=not self.progress)
+        for k in range(self.state.next_frame, len(frames)):
+            frame = frames[k]
+            t0 = time.perf_counter()
+            renderer = MeshRenderer(self.state.mesh)
+            self.state.timings["scene_build"].append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            E = self.adapt_pose(renderer, frame)
+            self.state.timings["adapt"].append(time.perf_counter() - t0)
+            if E is not None:
+                self.step(renderer, View(self.intrinsics, E), frame.prompt, frame.negative_prompt,
+                          frame.surface_normal_threshold)
+            self.state.next_frame = k + 1
+            bar.update(1)
+            bar.set_postfix(faces=self.state.mesh.n_faces)
+            last_of_trajectory = k + 1 == len(frames) or frames[k + 1].trajectory_index != frame.trajectory_index
+            if checkpoint is not None and last_of_trajectory:
+                checkpoint(self.state)
+        bar.close()
+
+    # ------------------------------------------------------------------ stage 2
+    def run_completion(self, prompt: str, negative_prompt: str, seed: int) -> int:
+        from tqdm.auto import tqdm
+
+        cc = self.config.completion
+        done = 0
+        if not cc.enabled or self.state.mesh.n_faces == 0:
+            return 0
+        rng = np.random.default_rng([seed, 2])
+        for round_index in range(cc.rounds):
+            t0 = time.perf_counter()
+            candidates = sample_candidates(MeshRenderer(self.state.mesh), self.intrinsics, cc, rng)
+            self.state.timings["completion_select"].append(time.perf_counter() - t0)
+            if not candidates:
+                break
+            for cand in tqdm(candidates, desc=f"stage 2: completion {round_index + 1}/{cc.rounds}", unit="pose",
+                             disable=not self.progress):
+                renderer = MeshRenderer(self.state.mesh)
+                holes = renderer.render(View(self.intrinsics.scaled(cc.score_resolution, cc.score_resolution), cand.view.world_to_camera)).mask
+                if holes.sum() * (self.intrinsics.width / cc.score_resolution) ** 2 < cc.min_unobserved_pixels:
+                    continue  # an earlier completion pose already filled it
+                p, n = traj.prompt_for_view(cand.view.world_to_camera, prompt, negative_prompt)
+                if self.step(renderer, cand.view, p, n, dilate_iterations=cc.dilate_iterations, stage="completion"):
+                    done += 1
+        return done
+
+    # ------------------------------------------------------------------ final mesh
+    def finalize(self) -> Mesh:
+        pp = self.config.postprocess
+        mesh = clean_mesh(self.state.mesh, pp.min_component_faces)
+        if pp.poisson:
+            mesh = poisson_reconstruct(mesh, pp.poisson_depth, pp.poisson_density_quantile, pp.max_points, self.config.seed)
+            if pp.poisson_density_quantile == 0:
+                mesh = largest_watertight_part(mesh)
+        if pp.decimate_faces:
+            mesh = decimate(mesh, pp.decimate_faces)
+        return mesh
+
+    def records_json(self) -> list[dict]:
+        return [pose_record(r.view, index=r.index, stage=r.stage, prompt=r.prompt, new_faces=r.new_faces,
+                            removed_faces=r.removed_faces, unobserved_pixels=r.unobserved_pixels)
+                for r in self.state.records]
+
+    def config_json(self) -> dict:
+        return to_dict(self.config)
+
+
+def write_transforms(mesh: Mesh, views: list[View], out_dir: Path) -> Path:
+    """Render the final mesh from ``views`` into ``renders/`` and write nerfstudio's ``transforms.json``."""
+    renderer = MeshRenderer(mesh)
+    paths = []
+    for k, v in enumerate(views):
+        rel = f"renders/{k:04d}.png"
+        write_rgb(renderer.render(v).rgb, out_dir / rel)
+        paths.append(rel)
+    return write_json(transforms_json(views, paths), out_dir / "transforms.json")

@@ -1,0 +1,111 @@
+"""Postprocess (§3.4, last paragraph): clean the fused mesh, Poisson surface reconstruction, decimation.
+
+Poisson (open3d's screened Poisson, Kazhdan et al.) runs on the mesh's vertices with area-weighted vertex
+normals — which point towards the cameras that created them, i.e. into the room — and their colours. It
+closes what the completion stage left open and returns a watertight surface.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .mesh import Mesh
+
+
+def clean_mesh(mesh: Mesh, min_component_faces: int = 50) -> Mesh:
+    """Drop duplicate and degenerate faces, connected components under ``min_component_faces``, unused vertices."""
+    if not mesh.n_faces:
+        return mesh.compact()
+    faces = mesh.faces
+    tri = mesh.vertices[faces].astype(np.float64)
+    area2 = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    distinct = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
+    faces = faces[distinct & (area2 > 1e-12)]
+    _, first = np.unique(np.sort(faces, axis=1), axis=0, return_index=True)
+    faces = faces[np.sort(first)]
+    mesh = Mesh(mesh.vertices, mesh.colors, faces).compact()
+    if min_component_faces > 1 and mesh.n_faces:
+        labels = face_components(mesh)
+        counts = np.bincount(labels)
+        mesh = Mesh(mesh.vertices, mesh.colors, mesh.faces[counts[labels] >= min_component_faces]).compact()
+    return mesh
+
+
+def face_components(mesh: Mesh) -> np.ndarray:
+    """(M,) int component label of each face (faces sharing a vertex are connected)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    f = mesh.faces
+    n = mesh.n_vertices
+    rows = np.concatenate([f[:, 0], f[:, 1]])
+    cols = np.concatenate([f[:, 1], f[:, 2]])
+    graph = coo_matrix((np.ones(len(rows), np.int8), (rows, cols)), shape=(n, n))
+    _, vertex_label = connected_components(graph, directed=False)
+    return vertex_label[f[:, 0]]
+
+
+def vertex_normals(mesh: Mesh) -> np.ndarray:
+    """(N, 3) area-weighted unit vertex normals (zero for unused vertices)."""
+    tri = mesh.vertices[mesh.faces].astype(np.float64)
+    fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])  # length = 2 * area
+    vn = np.zeros((mesh.n_vertices, 3))
+    for k in range(3):
+        np.add.at(vn, mesh.faces[:, k], fn)
+    norm = np.linalg.norm(vn, axis=1, keepdims=True)
+    return np.divide(vn, norm, out=np.zeros_like(vn), where=norm > 0)
+
+
+def poisson_reconstruct(
+    mesh: Mesh, depth: int = 10, density_quantile: float = 0.0, max_points: int = 2_000_000, seed: int = 0
+) -> Mesh:
+    """Screened Poisson surface reconstruction of the mesh's coloured, oriented vertices."""
+    from ._o3d import o3d
+
+    if mesh.n_faces == 0:
+        raise ValueError("cannot run Poisson reconstruction on an empty mesh")
+    normals = vertex_normals(mesh)
+    ok = np.linalg.norm(normals, axis=1) > 0
+    pts, cols, nrm = mesh.vertices[ok], mesh.colors[ok], normals[ok]
+    if len(pts) > max_points:
+        pick = np.random.default_rng(seed).choice(len(pts), max_points, replace=False)
+        pts, cols, nrm = pts[pick], cols[pick], nrm[pick]
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts.astype(np.float64)))
+    pcd.normals = o3d.utility.Vector3dVector(nrm)
+    pcd.colors = o3d.utility.Vector3dVector(np.clip(cols, 0, 1).astype(np.float64))
+    with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
+        out, densities = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(pcd, depth=depth, linear_fit=False)
+    if density_quantile > 0:
+        d = np.asarray(densities)
+        out.remove_vertices_by_mask(d < np.quantile(d, density_quantile))
+    return Mesh.from_open3d(out)
+
+
+def decimate(mesh: Mesh, target_faces: int) -> Mesh:
+    """Quadric decimation to about ``target_faces`` faces (open3d)."""
+    if target_faces >= mesh.n_faces:
+        return mesh
+    o = mesh.to_open3d().simplify_quadric_decimation(int(target_faces))
+    return Mesh.from_open3d(o)
+
+
+def is_watertight(mesh: Mesh) -> bool:
+    """Every edge shared by exactly two faces with opposite orientation (trimesh's definition)."""
+    return bool(mesh.to_trimesh().is_watertight)
+
+
+def largest_watertight_part(mesh: Mesh) -> Mesh:
+    """Keep the components of a Poisson surface that are watertight (drops open fragments at the octree
+    boundary, if any); the largest one if none is."""
+    labels = face_components(mesh)
+    keep = np.zeros(mesh.n_faces, bool)
+    order = np.argsort(-np.bincount(labels))
+    for lab in order:
+        part = Mesh(mesh.vertices, mesh.colors, mesh.faces[labels == lab]).compact()
+        if part.n_faces < 4:
+            break
+        if is_watertight(part):
+            keep |= labels == lab
+    if not keep.any():
+        keep = labels == order[0]
+    return Mesh(mesh.vertices, mesh.colors, mesh.faces[keep]).compact()

@@ -1,0 +1,136 @@
+import numpy as np
+import pytest
+
+from text2room.camera import Intrinsics, View, look_at, unproject
+from text2room.fusion import fuse, stretch_filter, triangulate_grid
+from text2room.mesh import Mesh
+from text2room.render import MeshRenderer
+
+
+def wall_view(w=48, h=40):
+    # camera at the origin looking along +z at a wall z = 2 (head-on)
+    return View(Intrinsics.from_fov(55, w, h), look_at([0, 0, 0], [0, 0, 1]))
+
+
+def edge_lengths(mesh):
+    tri = mesh.vertices[mesh.faces]
+    return np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=-1)
+
+
+def test_wall_head_on_two_frames_stitch_without_gap():
+    view = wall_view()
+    H, W = view.height, view.width
+    depth = np.full((H, W), 2.0, np.float32)
+    image = np.full((H, W, 3), 0.5, np.float32)
+    # frame 1: only the left half of the wall
+    left = np.zeros((H, W), bool)
+    left[:, : W // 2] = True
+    r0 = MeshRenderer(Mesh()).render(view)
+    half = fuse(Mesh(), r0, view, image, depth, np.ones((H, W), bool)).mesh
+    # keep the quads of the left half of the image: every corner at world x > 0 (the camera looks
+    # along +z, so its right is -x)
+    half = half.remove_faces((half.vertices[half.faces][..., 0] < 0).any(1))
+    # frame 2: render what exists, fuse the rest (the holes)
+    r1 = MeshRenderer(half).render(view)
+    assert r1.mask[1:-1, -2].all() and not r1.mask[1:-1, 2].any()
+    res = fuse(half, r1, view, image, depth, r1.mask)
+    mesh = res.mesh
+    assert res.n_new_faces > 0 and res.n_removed_faces == 0
+    # no face longer than delta_edge
+    assert edge_lengths(mesh).max() <= 0.1
+    # no hole at the stitched border: the wall renders without holes inside the image (away from the
+    # outermost ring that has no quad beyond it). A slightly moved camera, so that no ray passes exactly
+    # through a vertex (ray casting may slip through a vertex it hits dead on).
+    moved = View(view.intrinsics, look_at([0.013, 0.007, 0], [0.013, 0.007, 1]))
+    r2 = MeshRenderer(mesh).render(moved)
+    assert not r2.mask[2:-2, 2:-2].any()
+    np.testing.assert_allclose(r2.depth[2:-2, 2:-2], 2.0, atol=1e-4)
+    # stitched faces reuse old vertices: some new faces mix old and new vertex indices
+    new_faces = mesh.faces[half.n_faces:]
+    mixed = (new_faces < half.n_vertices).any(1) & (new_faces >= half.n_vertices).any(1)
+    assert mixed.sum() >= H - 2
+
+
+def test_faces_face_the_camera():
+    view = wall_view(16, 16)
+    depth = np.full((16, 16), 2.0, np.float32)
+    m = fuse(Mesh(), MeshRenderer(Mesh()).render(view), view, np.zeros((16, 16, 3), np.float32), depth,
+             np.ones((16, 16), bool)).mesh
+    n = m.face_normals()
+    np.testing.assert_allclose(n, np.tile([0, 0, -1.0], (len(n), 1)), atol=1e-6)  # towards the camera at z=0
+
+
+def test_edge_filter_drops_depth_discontinuity():
+    view = wall_view(64, 64)  # pixel footprint at 3 m: 4.8 cm, diagonal 6.9 cm < delta_edge
+    depth = np.full((64, 64), 2.0, np.float32)
+    depth[:, 32:] = 3.0  # a 1 m step
+    m = fuse(Mesh(), MeshRenderer(Mesh()).render(view), view, np.zeros((64, 64, 3), np.float32), depth,
+             np.ones((64, 64), bool)).mesh
+    assert edge_lengths(m).max() <= 0.1
+    # exactly the column of quads across the step is gone: 63 rows x 2 faces
+    assert m.n_faces == 2 * 63 * 63 - 2 * 63
+
+
+@pytest.mark.parametrize("angle_deg", [80.0, 86.0, 89.0])
+def test_grazing_angle_filter(angle_deg):
+    # a triangle whose normal makes angle_deg with the direction to the camera
+    a = np.deg2rad(angle_deg)
+    center = np.array([0.0, 0.0, 2.0])
+    normal = np.array([0.0, np.sin(a), -np.cos(a)])  # towards the camera at the origin, tilted by a
+    u = np.array([1.0, 0.0, 0.0]) * 0.01
+    w = np.cross(normal, u)
+    verts = np.array([center - u - w, center + u - w, center + w])
+    face = np.array([[0, 1, 2]])
+    n = np.cross(verts[1] - verts[0], verts[2] - verts[0])
+    if n @ normal < 0:
+        face = face[:, ::-1]
+    cos = np.cos(a)
+    keep = stretch_filter(verts, face, np.zeros(3), edge_threshold=1.0, normal_threshold=0.1)
+    assert keep[0] == (cos > 0.1)
+    # -1 disables the filter
+    assert stretch_filter(verts, face, np.zeros(3), 1.0, -1.0)[0]
+
+
+def test_fusion_drops_grazing_floor_faces():
+    # a floor seen at a very shallow angle from a camera 0.05 m above it: far faces are grazing
+    view = View(Intrinsics.from_fov(55, 32, 32), look_at([0, 0.05, 0], [0, 0.05, 1]))
+    # depth of the plane y = 0 (below the camera) for the lower half of the image
+    rays_v = (np.arange(32) + 0.5 - 16) / view.intrinsics.fy
+    depth = np.where(rays_v[:, None] > 0, 0.05 / np.maximum(rays_v[:, None], 1e-6), 50.0) * np.ones((1, 32))
+    depth = np.minimum(depth, 50.0).astype(np.float32)
+    no_filter = fuse(Mesh(), MeshRenderer(Mesh()).render(view), view, np.zeros((32, 32, 3), np.float32), depth,
+                     np.ones((32, 32), bool), stretch_removal=False).mesh
+    filtered = fuse(Mesh(), MeshRenderer(Mesh()).render(view), view, np.zeros((32, 32, 3), np.float32), depth,
+                    np.ones((32, 32), bool), edge_threshold=1e9, normal_threshold=0.1).mesh
+    pts = unproject(depth, view)
+    assert filtered.n_faces < no_filter.n_faces
+    cam = view.center
+    tri = filtered.vertices[filtered.faces]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    v = cam - tri.mean(1)
+    cos = (n * v).sum(1) / np.linalg.norm(n, axis=1) / np.linalg.norm(v, axis=1)
+    assert (cos > 0.1).all()
+    assert np.isfinite(pts).all()
+
+
+def test_triangulate_grid_counts():
+    idx = np.arange(12).reshape(3, 4)
+    f = triangulate_grid(idx)
+    assert f.shape == (2 * 2 * 3, 3)
+
+
+def test_completion_replaces_faces_in_dilated_region():
+    view = wall_view(32, 32)
+    depth = np.full((32, 32), 2.0, np.float32)
+    m0 = fuse(Mesh(), MeshRenderer(Mesh()).render(view), view, np.zeros((32, 32, 3), np.float32), depth,
+              np.ones((32, 32), bool)).mesh
+    r = MeshRenderer(m0).render(view)
+    region = np.zeros((32, 32), bool)
+    region[8:24, 8:24] = True
+    res = fuse(m0, r, view, np.ones((32, 32, 3), np.float32), depth, region)
+    assert res.n_removed_faces >= 2 * 15 * 15
+    # no double cover: the face count is what one layer needs
+    assert res.mesh.n_faces == m0.n_faces - res.n_removed_faces + res.n_new_faces
+    r2 = MeshRenderer(res.mesh).render(View(view.intrinsics, look_at([0.013, 0.007, 0], [0.013, 0.007, 1])))
+    assert not r2.mask[2:-2, 2:-2].any()
+    assert r2.rgb[16, 16].min() == pytest.approx(1.0)
