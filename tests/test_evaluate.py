@@ -215,8 +215,12 @@ def _tiny_clip(path):
     letters = "abcdefghijklmnopqrstuvwxyz"
     vocab = {c: i for i, c in enumerate(letters)}
     vocab.update({c + "</w>": len(letters) + i for i, c in enumerate(letters)})
+    for merged in ("ro", "oo</w>"):  # BPE merges need their results in the vocabulary
+        vocab[merged] = len(vocab)
     vocab["<|startoftext|>"], vocab["<|endoftext|>"] = len(vocab), len(vocab) + 1
-    tok = CLIPTokenizer(vocab=vocab, merges=["r o", "o o"])
+    tok = CLIPTokenizer(vocab=vocab, merges=[("r", "o"), ("o", "o</w>")])  # transformers >= 5: vocab=, merges=
+    room_tokens = tok.convert_ids_to_tokens(tok("room").input_ids)
+    assert room_tokens == ["<|startoftext|>", "ro", "o", "m</w>", "<|endoftext|>"]
     eos, bos = vocab["<|endoftext|>"], vocab["<|startoftext|>"]
     torch.manual_seed(0)
     cfg = CLIPConfig(

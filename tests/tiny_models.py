@@ -177,7 +177,8 @@ def save_tiny_text2image_pipeline(path, seed: int = 1) -> Path:
 def build_tiny_depth_model(metric: bool = True, seed: int = 0):
     """``(model, image_processor)``: a Depth Anything model with a tiny Dinov2 backbone and a 28 px DPT processor.
 
-    ``metric=True`` gives ``depth_estimation_type='metric'`` (sigmoid head times ``max_depth`` = 10 m, i.e. depth);
+    ``metric=True`` gives ``depth_estimation_type='metric'`` (sigmoid head times ``max_depth`` = 3 m: the random model
+    predicts about 1.5 m everywhere, near enough that 64 px frames keep their faces under the 0.1 m edge filter);
     ``metric=False`` the relative head (ReLU, disparity-like).
     """
     import torch
@@ -203,7 +204,7 @@ def build_tiny_depth_model(metric: bool = True, seed: int = 0):
         fusion_hidden_size=16,
         head_hidden_size=8,
         depth_estimation_type="metric" if metric else "relative",
-        max_depth=10 if metric else 1,
+        max_depth=3 if metric else 1,
     )
     torch.manual_seed(seed)
     model = DepthAnythingForDepthEstimation(config).eval()

@@ -154,19 +154,20 @@ class _Pair:
         c = np.asarray(c, np.float64)
         return self.ref_surface.distance(c + s * (P - c)), s * self.pred_surface.distance(c + (Q - c) / s)
 
-    def approx_chamfer(self, s: float, c: np.ndarray, idx: np.ndarray) -> float:
-        """Chamfer-L1 between the point samples (nearest sample instead of nearest surface point)."""
+    def approx_chamfer(self, s: float, c: np.ndarray, idx: np.ndarray, eps: float = 0.0) -> float:
+        """Chamfer-L1 between the point samples (nearest sample instead of nearest surface point;
+        ``eps`` > 0: approximate nearest neighbours within a factor 1 + eps)."""
         from scipy.spatial import cKDTree
 
         if self._trees is None:
             self._trees = cKDTree(self.pred_pts), cKDTree(self.ref_pts)
         tree_pred, tree_ref = self._trees
         P, Q = self.pred_pts[idx], self.ref_pts[idx]
-        d_pred = tree_ref.query(c + s * (P - c), workers=-1)[0]
-        d_ref = s * tree_pred.query(c + (Q - c) / s, workers=-1)[0]
+        d_pred = tree_ref.query(c + s * (P - c), eps=eps, workers=-1)[0]
+        d_ref = s * tree_pred.query(c + (Q - c) / s, eps=eps, workers=-1)[0]
         return 0.5 * float(d_pred.mean() + d_ref.mean())
 
-    def best_scale(self, center, bounds=(0.5, 2.0), n_search: int = 50_000, n_refine: int = 20_000,
+    def best_scale(self, center, bounds=(0.5, 2.0), n_search: int = 50_000, n_refine: int = 10_000,
                    seed: int = 0) -> float:
         """Scale minimising Chamfer-L1 about ``center``: a log-spaced grid and Brent's method on the
         point samples, then Brent's method on exact distances in a ±3 % bracket."""
@@ -179,14 +180,14 @@ class _Pair:
         rng = np.random.default_rng(seed + 1)
         n = len(self.pred_pts)
         idx = rng.choice(n, min(n, n_search), replace=False)
-        # 1. coarse grid in log s (point samples, KD-trees: fast also far from the surface)
+        # 1. coarse grid in log s on a few points (KD-trees of the samples: fast also far from the surface)
         grid = np.linspace(lo, hi, 25)
-        vals = [self.approx_chamfer(math.exp(t), c, idx) for t in grid]
+        vals = [self.approx_chamfer(math.exp(t), c, idx[:5000], eps=0.5) for t in grid]
         i = int(np.argmin(vals))
         a, b = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
         res = minimize_scalar(lambda t: self.approx_chamfer(math.exp(t), c, idx), bounds=(a, b),
                               method="bounded", options={"xatol": 1e-4})
-        t0 = float(res.x) if res.fun <= vals[i] else float(grid[i])
+        t0 = float(res.x)
         # 2. refine on exact point-to-triangle distances
         idx = idx[: min(len(idx), n_refine)]
 
@@ -195,7 +196,7 @@ class _Pair:
             return 0.5 * float(dp.mean() + dr.mean())
 
         a, b = max(lo, t0 - 0.03), min(hi, t0 + 0.03)
-        res = minimize_scalar(exact_chamfer, bounds=(a, b), method="bounded", options={"xatol": 1e-5})
+        res = minimize_scalar(exact_chamfer, bounds=(a, b), method="bounded", options={"xatol": 1e-4})
         return float(math.exp(res.x))
 
 

@@ -158,15 +158,14 @@ class Text2RoomPipeline:
         d = self._mean_depth(renderer, E)
         if d == 0.0 or d >= tc.adaptive_min_depth:
             return E
-        args = {a["arg"]: frame.fn_args.get(a["arg"]) for a in frame.adaptive} if frame.adaptive else None
+        args = traj.adaptive_values(frame) if frame.adaptive else None
         for _ in range(tc.adaptive_max_steps):
-            if args is not None:
-                for a in frame.adaptive:
-                    v = args[a["arg"]] + a["delta"]
-                    lo, hi = a.get("min"), a.get("max")
-                    args[a["arg"]] = min(max(v, lo if lo is not None else -np.inf), hi if hi is not None else np.inf)
+            if args is not None:  # the trajectory names the args to step (e.g. a sphere's radius)
+                args = traj.advance_adaptive(frame, args)
+                if args is None:
+                    break
                 E_new = traj.pose_with_adaptive(frame, args)
-            else:
+            else:  # T <- T - step * L
                 c2w = np.linalg.inv(E)
                 c2w[:3, 3] -= tc.adaptive_step * c2w[:3, 2]
                 E_new = np.linalg.inv(c2w)

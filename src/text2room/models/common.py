@@ -10,6 +10,7 @@ import gc
 import importlib
 import logging
 import os
+import warnings
 from pathlib import Path
 from typing import Any, Callable
 
@@ -75,13 +76,13 @@ def looks_like_path(model: str) -> bool:
 
 def _missing_message(model_id: str, flag: str | None, reason: str | None) -> str:
     where = f"point {flag} at a local folder" if flag else "give a local folder instead"
-    why = f" ({one_line(reason)})" if reason else ""
+    why = f": {one_line(reason).rstrip('.')}" if reason else ""
     if looks_like_path(model_id):
         return (
             f"model folder '{model_id}' could not be loaded{why}; {where} saved with save_pretrained, "
             f"or give a Hugging Face id and fetch it first with `hf download <id>`"
         )
-    offline = " (HF_HUB_OFFLINE=1 is set, so nothing is downloaded)" if hub_offline() else ""
+    offline = " [HF_HUB_OFFLINE=1 is set, so nothing is downloaded]" if hub_offline() else ""
     return (
         f"model '{model_id}' is not available{why}{offline}; fetch it with `hf download {model_id}`, "
         f"or {where} that holds its files"
@@ -128,7 +129,10 @@ def load_guarded(loader: Callable[[], Any], model_id: str, flag: str | None = No
         if not p.is_dir():
             raise ModelNotAvailableError(model_id, flag, "not a folder")
     try:
-        return loader()
+        with warnings.catch_warnings():  # deprecation chatter of the loaders is not the user's business
+            warnings.simplefilter("ignore", FutureWarning)
+            warnings.filterwarnings("ignore", message=".*local_dir_use_symlinks.*")
+            return loader()
     except ModelNotAvailableError:
         raise
     except _loading_errors() as err:

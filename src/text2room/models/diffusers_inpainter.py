@@ -10,6 +10,7 @@ Only numpy, OpenCV and PIL are imported at module level; torch and diffusers are
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import cv2
@@ -151,7 +152,10 @@ def _load_pipeline(auto_class: str, model: str, device: str, dtype, flag: str):
     diffusers = require("diffusers")
     auto = getattr(diffusers, auto_class)
     source = str(Path(model).expanduser()) if looks_like_path(model) else str(model)
-    return load_guarded(lambda: auto.from_pretrained(source, torch_dtype=dtype), str(model), flag)
+    # Recent diffusers renamed `torch_dtype` to `dtype`; older releases only know `torch_dtype`.
+    pipeline_utils = require("diffusers.pipelines.pipeline_utils")
+    key = "dtype" if hasattr(pipeline_utils, "_resolve_dtype") else "torch_dtype"
+    return load_guarded(lambda: auto.from_pretrained(source, **{key: dtype}), str(model), flag)
 
 
 class _DiffusersModel:
@@ -196,7 +200,8 @@ class _DiffusersModel:
         self.vae_scale_factor = int(getattr(pipe, "vae_scale_factor", 8) or 8)
         unet = getattr(pipe, "unet", None)
         n_down = len(unet.config.block_out_channels) - 1 if unet is not None else 3
-        self.multiple = self.vae_scale_factor * 2**n_down
+        # Stable Diffusion pipelines want sides divisible by 8; the UNet by its downsampling in latent space.
+        self.multiple = math.lcm(8, self.vae_scale_factor * 2**n_down)
         native = None
         if unet is not None and getattr(unet.config, "sample_size", None):
             ss = unet.config.sample_size

@@ -1,0 +1,202 @@
+"""The synthetic-world model ports: an oracle inpainter and a deliberately wrong monocular depth model.
+
+Both render the ground-truth :class:`~text2room.synthetic.room.SyntheticRoom` at the requested view, so the
+whole pipeline runs offline without model weights, and its output can be compared with the ground truth.
+
+* :class:`OracleInpainter` fills the masked pixels with the GT render (unmasked pixels come back unchanged).
+* :class:`SyntheticDepth` returns the GT z-depth corrupted the way monocular depth is wrong: an absolute
+  scale error on the first frame, a per-frame affine change in disparity, a smooth low-frequency warp,
+  smearing across depth discontinuities and per-pixel noise (see :class:`text2room.config.SyntheticConfig`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+
+from ..camera import View
+from ..config import SyntheticConfig
+from ..render import MeshRenderer, Render
+from .room import SyntheticRoom, build_room
+
+#: depth (metres) given to pixels whose ray misses the GT room when no pixel hits it
+MISS_DEPTH = 10.0
+#: disparity' is clipped to at least this (1/m), i.e. depth at most 50 m
+MIN_DISPARITY = 0.02
+
+
+class GroundTruthRenderer:
+    """One :class:`MeshRenderer` of a room's GT mesh, with the last render cached (inpainting and depth
+    prediction usually ask for the same view one after the other)."""
+
+    def __init__(self, room: SyntheticRoom, renderer: MeshRenderer | None = None):
+        self.room = room
+        self._renderer = renderer
+        self._key = None
+        self._last: Render | None = None
+
+    @property
+    def renderer(self) -> MeshRenderer:
+        if self._renderer is None:
+            self._renderer = MeshRenderer(self.room.mesh)
+        return self._renderer
+
+    def render(self, view: View, height: int | None = None, width: int | None = None) -> Render:
+        """Render ``view`` (at ``height`` x ``width`` pixels when given: the intrinsics are rescaled)."""
+        if height is not None and width is not None and (height, width) != (view.height, view.width):
+            view = View(view.intrinsics.scaled(width, height), view.world_to_camera)
+        k = view.intrinsics
+        key = (view.world_to_camera.tobytes(), k.fx, k.fy, k.cx, k.cy, k.width, k.height)
+        if key != self._key:
+            self._last = self.renderer.render(view)
+            self._key = key
+        return self._last
+
+
+def _as_gt(room_or_gt, renderer) -> GroundTruthRenderer:
+    if isinstance(room_or_gt, GroundTruthRenderer):
+        return room_or_gt
+    if isinstance(renderer, GroundTruthRenderer):
+        return renderer
+    return GroundTruthRenderer(room_or_gt, renderer)
+
+
+def filled_depth(render: Render) -> np.ndarray:
+    """GT z-depth with ray misses set to the maximum valid depth (or :data:`MISS_DEPTH`), float64 > 0."""
+    depth = render.depth.astype(np.float64)
+    valid = ~render.mask & (depth > 0) & np.isfinite(depth)
+    if valid.all():
+        return depth
+    fill = float(depth[valid].max()) if valid.any() else MISS_DEPTH
+    return np.where(valid, depth, fill)
+
+
+class OracleInpainter:
+    """Inpainter port: masked pixels become the ground-truth render of ``view``; the rest is kept exactly."""
+
+    def __init__(self, room: SyntheticRoom, renderer: MeshRenderer | GroundTruthRenderer | None = None):
+        self.gt = _as_gt(room, renderer)
+        self.room = self.gt.room
+        self.calls = 0
+
+    def inpaint(self, image: np.ndarray, mask: np.ndarray, prompt: str, negative_prompt: str, view: View) -> np.ndarray:
+        image = np.asarray(image)
+        mask = np.asarray(mask, bool)
+        if image.ndim != 3 or image.shape[2] != 3:
+            raise ValueError(f"image must be (H, W, 3), got {image.shape}")
+        if mask.shape != image.shape[:2]:
+            raise ValueError(f"mask shape {mask.shape} does not match the image {image.shape[:2]}")
+        self.calls += 1
+        out = image.astype(np.float32, copy=True)
+        if mask.any():
+            gt = self.gt.render(view, *image.shape[:2])
+            out[mask] = gt.rgb[mask]
+        return out
+
+
+class SyntheticDepth:
+    """Depth-estimator port: the GT z-depth of ``view``, corrupted like a monocular depth model.
+
+    Deterministic for (``seed``, call index). ``known_depth`` is used only to tell the first frame (no known
+    depth anywhere), which gets an absolute scale error; later frames get a random affine change in disparity.
+    Every frame also gets the smooth warp, the smearing across depth edges and the noise. With
+    ``severity == 0`` the output is the exact GT depth.
+    """
+
+    def __init__(self, room: SyntheticRoom, config: SyntheticConfig | None = None, seed: int = 0,
+                 renderer: MeshRenderer | GroundTruthRenderer | None = None):
+        self.gt = _as_gt(room, renderer)
+        self.room = self.gt.room
+        self.config = config or SyntheticConfig()
+        self.seed = int(seed)
+        self.calls = 0
+        self.last_params: dict = {}
+        sev = float(self.config.severity)
+        sign = 1.0 if np.random.default_rng([self.seed & 0xFFFFFFFF, 7919]).random() < 0.5 else -1.0
+        self.first_frame_scale = 1.0 + sign * float(self.config.first_frame_scale_error) * sev
+
+    def predict(self, image: np.ndarray, view: View, known_depth: np.ndarray) -> np.ndarray:
+        image = np.asarray(image)
+        H, W = image.shape[:2]
+        call = self.calls
+        self.calls += 1
+        rng = np.random.default_rng([self.seed & 0xFFFFFFFF, call])
+        depth = filled_depth(self.gt.render(view, H, W))
+        first = known_depth is None or not np.any(np.asarray(known_depth) > 0)
+        cfg, sev = self.config, float(self.config.severity)
+        params = {"call": call, "first": first}
+
+        sigma = float(cfg.smear_pixels) * sev
+        if sigma > 0:
+            depth = smear_depth_edges(depth, sigma)
+        amp = float(cfg.warp_amplitude) * sev
+        if amp > 0:
+            depth = depth * (1.0 + amp * low_frequency_field(H, W, rng))
+        if first:
+            if self.first_frame_scale != 1.0:
+                depth = depth * self.first_frame_scale
+            params["scale"] = self.first_frame_scale
+        else:
+            r = math.log1p(float(cfg.scale_range)) * sev
+            s = math.exp(rng.uniform(-r, r)) if r > 0 else 1.0
+            t = rng.uniform(-1.0, 1.0) * float(cfg.shift_range) * sev
+            if s != 1.0 or t != 0.0:
+                disparity = np.maximum(s / depth + t, MIN_DISPARITY)
+                depth = 1.0 / disparity
+            params.update(disparity_scale=s, disparity_shift=t)
+        std = float(cfg.noise) * sev
+        if std > 0:
+            depth = depth * np.clip(1.0 + std * rng.standard_normal(depth.shape), 0.5, 1.5)
+        self.last_params = params
+        depth = np.nan_to_num(depth, nan=MISS_DEPTH, posinf=1.0 / MIN_DISPARITY, neginf=1e-3)
+        return np.maximum(depth, 1e-3).astype(np.float32)
+
+
+def low_frequency_field(H: int, W: int, rng: np.random.Generator, n_waves: int = 4) -> np.ndarray:
+    """(H, W) smooth random field with max |value| = 1: a sum of a few cosines of 0.25-1.2 cycles per image."""
+    y, x = np.mgrid[0:H, 0:W]
+    x = (x + 0.5) / W
+    y = (y + 0.5) / H
+    field = np.zeros((H, W))
+    for _ in range(n_waves):
+        theta = rng.uniform(0, 2 * np.pi)
+        freq = rng.uniform(0.25, 1.2)
+        phase = rng.uniform(0, 2 * np.pi)
+        field += rng.standard_normal() * np.cos(2 * np.pi * freq * (np.cos(theta) * x + np.sin(theta) * y) + phase)
+    peak = float(np.abs(field).max())
+    return field / peak if peak > 1e-12 else field
+
+
+def depth_edges(depth: np.ndarray, threshold: float = 0.05) -> np.ndarray:
+    """(H, W) bool: pixels next to a jump in log-depth larger than ``threshold`` (a depth discontinuity)."""
+    logd = np.log(np.maximum(depth, 1e-6))
+    edges = np.zeros(depth.shape, bool)
+    dx = np.abs(np.diff(logd, axis=1)) > threshold
+    dy = np.abs(np.diff(logd, axis=0)) > threshold
+    edges[:, 1:] |= dx
+    edges[:, :-1] |= dx
+    edges[1:, :] |= dy
+    edges[:-1, :] |= dy
+    return edges
+
+
+def smear_depth_edges(depth: np.ndarray, sigma: float) -> np.ndarray:
+    """Replace depth near discontinuities by a Gaussian blur of sigma ``sigma`` pixels (monocular bleeding)."""
+    edges = depth_edges(depth)
+    if not edges.any():
+        return depth
+    radius = max(1, int(math.ceil(2 * sigma)))
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+    band = cv2.dilate(edges.astype(np.uint8), kernel) > 0
+    blurred = cv2.GaussianBlur(depth.astype(np.float64), (0, 0), sigmaX=sigma, sigmaY=sigma,
+                               borderType=cv2.BORDER_REFLECT)
+    return np.where(band, blurred, depth)
+
+
+def synthetic_backend(prompt: str, config: SyntheticConfig | None = None, seed: int = 0):
+    """(room, inpainter, depth estimator) for ``prompt``, sharing one GT renderer."""
+    room = build_room(prompt, seed)
+    gt = GroundTruthRenderer(room)
+    return room, OracleInpainter(room, gt), SyntheticDepth(room, config, seed, gt)

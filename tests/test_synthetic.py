@@ -1,0 +1,337 @@
+"""The synthetic world: procedural GT rooms, the oracle inpainter and the corrupted monocular depth."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from text2room.camera import Intrinsics, View, look_at, pose_from_yaw_pitch
+from text2room.config import SyntheticConfig
+from text2room.ports import DepthEstimator, Inpainter, check_depth, check_inpainted
+from text2room.render import MeshRenderer
+from text2room.synthetic import (
+    FURNITURE_KINDS,
+    GroundTruthRenderer,
+    OracleInpainter,
+    SyntheticDepth,
+    build_room,
+    detect_room_type,
+    furniture_in_prompt,
+    synthetic_backend,
+)
+from text2room.synthetic.room import TALL_KINDS
+
+BEDROOM = "a bedroom with a bed and a wardrobe"
+ALL_KINDS_PROMPT = (
+    "a room with a bed, a wardrobe, a couch, a dining table, a chair, a desk, a bookshelf, a lamp, a bathtub, "
+    "a shower, a television, a kitchen counter, a toilet, a sink, a fireplace, a nightstand, a rug, a plant, "
+    "a fridge, a crib, a dresser, an armchair and a coffee table"
+)
+K64 = Intrinsics.from_fov(55.0, 64, 64)
+
+
+@pytest.fixture(scope="module")
+def bedroom():
+    return build_room(BEDROOM, seed=0)
+
+
+@pytest.fixture(scope="module")
+def gt(bedroom):
+    return GroundTruthRenderer(bedroom)
+
+
+def _random_dirs(n, rng):
+    d = rng.standard_normal((n, 3))
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def _view(yaw, pitch=-10.0, pos=(0.0, 0.0, 0.0), K=K64):
+    return View(K, pose_from_yaw_pitch(np.asarray(pos, float), yaw, pitch))
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Rooms
+# ---------------------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("prompt,seed", [(BEDROOM, 0), (BEDROOM, 1), ("a kitchen", 2), ("an office", 3),
+                                         ("an L-shaped living room", 4), (ALL_KINDS_PROMPT, 5)])
+def test_origin_inside_room_with_clearance(prompt, seed):
+    room = build_room(prompt, seed)
+    origin = np.zeros((1, 2))
+    assert room.inside_footprint(origin)[0]
+    assert room.wall_distance(origin)[0] >= 1.4
+    assert 1.3 <= room.camera_height <= 1.6 and np.isclose(room.floor_y, -room.camera_height)
+    assert 2.5 <= room.ceiling_y - room.floor_y <= 2.9
+    extent = room.footprint.max(0) - room.footprint.min(0)
+    assert (extent >= 3.6).all() and (extent <= 6.0).all()
+    assert room.contains(np.zeros((1, 3)))[0]
+
+    # no furniture or fixture inside the clear cylinder; heights below 2 m except wardrobes/shelves (<= 2.2 m)
+    parts = np.array([k != "baseboard" for k in room.box_kinds])
+    boxes = room.boxes[parts]
+    dx = np.maximum(0, np.maximum(boxes[:, 0, 0], -boxes[:, 1, 0]))
+    dz = np.maximum(0, np.maximum(boxes[:, 0, 2], -boxes[:, 1, 2]))
+    assert np.hypot(dx, dz).min() >= 1.1
+    height = boxes[:, 1, 1] - room.floor_y
+    tall = np.array([k in TALL_KINDS for k in np.array(room.box_kinds)[parts]])
+    assert height[~tall].max() < 2.0
+    assert height.max() <= 2.2 + 1e-9
+
+
+def test_l_shaped_prompt_gives_l_shaped_footprint():
+    room = build_room("an L-shaped living room", 0)
+    assert len(room.footprint) == 6
+
+
+def test_room_type_detection():
+    assert detect_room_type("a cozy bedroom with a bed") == "bedroom"
+    assert detect_room_type("A living room with a couch") == "living room"
+    assert detect_room_type("modern kitchen, marble countertops") == "kitchen"
+    assert detect_room_type("a bathroom with a tub") == "bathroom"
+    assert detect_room_type("a home office") == "office"
+    assert detect_room_type("an old library full of books") == "library"
+    assert detect_room_type("a baby room with a crib") == "nursery"
+    assert detect_room_type("a nursery") == "nursery"
+    assert detect_room_type("a room full of sunlight") == "generic"
+    assert build_room("a bathroom", 0).room_type == "bathroom"
+
+
+def test_furniture_words_are_recognised():
+    found = furniture_in_prompt(ALL_KINDS_PROMPT)
+    assert len(found) >= 12
+    assert set(found) == set(FURNITURE_KINDS)
+    assert set(furniture_in_prompt("a couch, a television, a furnace, a tub, an oven and a bookcase")) == {
+        "sofa", "tv", "fireplace", "bathtub", "counter", "shelf"}
+    assert furniture_in_prompt("a table with two chairs") == {"table": 1, "chair": 2}
+    assert furniture_in_prompt("a bed room") == {}  # 'bed room' is a room word, not a bed
+    assert furniture_in_prompt("a bedside table and a coffee table") == {"nightstand": 1, "coffee_table": 1}
+
+
+def test_named_furniture_is_placed(bedroom):
+    assert bedroom.room_type == "bedroom"
+    assert sorted(bedroom.furniture) == ["bed", "wardrobe"]
+    room = build_room("a living room with a sofa, a coffee table, a lamp and a tv", 3)
+    assert sorted(room.furniture) == ["coffee_table", "lamp", "sofa", "tv"]
+    big = build_room(ALL_KINDS_PROMPT, 0)
+    assert len(set(big.furniture)) >= 12
+
+
+def test_room_type_defaults_without_furniture_words():
+    bath = build_room("a bathroom", 1)
+    assert {"bathtub", "sink", "toilet"} <= set(bath.furniture)
+    assert "counter" in build_room("a kitchen", 1).furniture
+    assert "bed" in build_room("a bedroom", 1).furniture
+    assert len(build_room("a room full of sunlight", 1).furniture) >= 2
+
+
+def test_seeds_change_the_room_and_same_seed_repeats(bedroom):
+    again = build_room(BEDROOM, seed=0)
+    np.testing.assert_array_equal(again.mesh.vertices, bedroom.mesh.vertices)
+    np.testing.assert_array_equal(again.mesh.colors, bedroom.mesh.colors)
+    np.testing.assert_array_equal(again.mesh.faces, bedroom.mesh.faces)
+    other = build_room(BEDROOM, seed=1)
+    assert other.mesh.n_vertices != bedroom.mesh.n_vertices or not np.array_equal(
+        other.mesh.vertices, bedroom.mesh.vertices)
+    assert other.floor_y != bedroom.floor_y
+
+
+def test_mesh_is_dense_and_textured(bedroom):
+    mesh = bedroom.mesh
+    assert 100_000 <= mesh.n_faces <= 600_000
+    assert mesh.colors.dtype == np.float32 and mesh.colors.min() >= 0 and mesh.colors.max() <= 1
+    lengths = np.linalg.norm(mesh.vertices[mesh.faces[:, 1]] - mesh.vertices[mesh.faces[:, 0]], axis=1)
+    assert np.median(lengths) < 0.06
+    floor = np.abs(mesh.vertices[:, 1] - bedroom.floor_y) < 1e-5
+    assert mesh.colors[floor].std(0).max() > 0.03  # a pattern, not a flat colour
+
+
+def test_shell_is_closed_and_faces_point_into_the_room(bedroom, gt):
+    rng = np.random.default_rng(0)
+    for room, renderer in ((bedroom, gt.renderer), (lr := build_room("an L-shaped living room", 0), MeshRenderer(lr.mesh))):
+        dirs = _random_dirs(2000, rng)
+        hit = renderer.cast(np.zeros_like(dirs), dirs)
+        assert np.isfinite(hit["t_hit"]).all() and (hit["primitive_ids"] >= 0).all()
+        normals = room.mesh.face_normals()[hit["primitive_ids"]]
+        assert ((normals * dirs).sum(1) < 0).all()
+
+
+def test_furniture_boxes_are_closed_with_outward_normals():
+    import trimesh
+
+    from text2room.synthetic.room import _Geometry
+
+    geo = _Geometry(cell=0.04, seed=0)
+    lo, hi = np.array([0.1, -1.2, 0.3]), np.array([0.23, -0.4, 1.0])
+    geo.box(lo, hi, "wood", (0.5, 0.4, 0.3), pid=1)
+    mesh = geo.build()
+    assert mesh.n_faces > 12  # subdivided
+    tm = trimesh.Trimesh(mesh.vertices, mesh.faces, process=True)  # merges the faces' shared edge vertices
+    assert tm.is_watertight and tm.is_winding_consistent
+    assert tm.volume == pytest.approx(np.prod(hi - lo), rel=1e-4)  # > 0: normals point outward
+
+
+def test_furniture_is_closed_seen_from_outside(bedroom, gt):
+    # rays from the room's free space hit furniture on faces that point back at them
+    pts = bedroom.sample_free_points(200, np.random.default_rng(2), margin=0.2)
+    rng = np.random.default_rng(3)
+    dirs = _random_dirs(len(pts), rng)
+    hit = gt.renderer.cast(pts, dirs)
+    assert (hit["primitive_ids"] >= 0).all()
+    normals = bedroom.mesh.face_normals()[hit["primitive_ids"]]
+    assert ((normals * dirs).sum(1) < 0).all()
+
+
+def test_colour_words_colour_the_walls():
+    room = build_room("a bedroom with blue walls and a bed", 0)
+    v = room.mesh.vertices
+    on_wall = (room.wall_distance(v[:, [0, 2]]) < 1e-4) & (v[:, 1] > room.floor_y + 0.3) & (v[:, 1] < room.ceiling_y - 0.2)
+    mean = room.mesh.colors[on_wall].mean(0)
+    assert mean[2] > mean[0] + 0.15
+
+
+def test_contains_and_free_point_sampling(bedroom, gt):
+    assert bedroom.contains(np.zeros((1, 3)))[0]
+    lo, hi = bedroom.bounds
+    outside = np.array([[hi[0] + 0.5, 0, 0], [0, bedroom.floor_y - 0.1, 0], [0, bedroom.ceiling_y + 0.1, 0]])
+    assert not bedroom.contains(outside).any()
+    in_furniture = bedroom.boxes[[k == "bed" for k in bedroom.box_kinds]].mean(1)
+    assert not bedroom.contains(in_furniture).any()
+    pts = bedroom.sample_free_points(300, np.random.default_rng(0), margin=0.3)
+    assert pts.shape == (300, 3)
+    assert bedroom.contains(pts, margin=0.3).all()
+    assert gt.renderer.distance_to_surface(pts).min() >= 0.3 - 1e-3
+    again = bedroom.sample_free_points(300, np.random.default_rng(0), margin=0.3)
+    np.testing.assert_array_equal(pts, again)
+
+
+def test_build_room_is_fast():
+    import time
+
+    start = time.perf_counter()
+    build_room("a living room with a sofa and a lamp", 7)
+    assert time.perf_counter() - start < 3.0  # well under 1 s on an idle core
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Oracle inpainter
+# ---------------------------------------------------------------------------------------------------------
+
+def test_oracle_inpainter_keeps_unmasked_pixels_and_fills_with_gt(bedroom, gt):
+    inpainter = OracleInpainter(bedroom, gt)
+    assert isinstance(inpainter, Inpainter)
+    view = _view(30.0)
+    rng = np.random.default_rng(0)
+    image = rng.random((64, 64, 3)).astype(np.float32)
+    mask = np.zeros((64, 64), bool)
+    mask[10:40, 20:50] = True
+    out = inpainter.inpaint(image, mask, "a bedroom", "blurry", view)
+    assert out.dtype == np.float32 and out.shape == image.shape
+    np.testing.assert_array_equal(out[~mask], image[~mask])
+    ref = MeshRenderer(bedroom.mesh).render(view).rgb
+    np.testing.assert_array_equal(out[mask], ref[mask])
+    full = inpainter.inpaint(np.zeros_like(image), np.ones((64, 64), bool), "a bedroom", "", view)
+    np.testing.assert_array_equal(full, ref)
+    check_inpainted(full, image)
+
+
+def test_oracle_inpainter_renders_at_the_image_resolution(bedroom, gt):
+    inpainter = OracleInpainter(bedroom, gt)
+    view = View(Intrinsics.from_fov(55.0, 128, 128), pose_from_yaw_pitch(np.zeros(3), 100.0, 0.0))
+    out = inpainter.inpaint(np.zeros((32, 32, 3), np.float32), np.ones((32, 32), bool), "", "", view)
+    ref = MeshRenderer(bedroom.mesh).render(View(K64.scaled(32, 32), view.world_to_camera)).rgb
+    np.testing.assert_array_equal(out, ref)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Synthetic depth
+# ---------------------------------------------------------------------------------------------------------
+
+def _gt_depth(room, view):
+    return MeshRenderer(room.mesh).render(view).depth
+
+
+def test_depth_with_severity_zero_is_the_gt(bedroom, gt):
+    cfg = SyntheticConfig(severity=0.0)
+    depth = SyntheticDepth(bedroom, cfg, seed=3, renderer=gt)
+    assert isinstance(depth, DepthEstimator)
+    image = np.zeros((64, 64, 3), np.float32)
+    for k, yaw in enumerate((0.0, 80.0, 200.0)):
+        view = _view(yaw)
+        known = np.zeros((64, 64), np.float32) if k == 0 else np.full((64, 64), 2.0, np.float32)
+        out = depth.predict(image, view, known)
+        assert out.dtype == np.float32
+        np.testing.assert_array_equal(out, _gt_depth(bedroom, view))
+
+
+def test_first_frame_has_an_absolute_scale_error(bedroom, gt):
+    cfg = SyntheticConfig()
+    image = np.zeros((64, 64, 3), np.float32)
+    view = _view(45.0)
+    ref = _gt_depth(bedroom, view).astype(np.float64)
+    signs = set()
+    for seed in range(6):
+        out = SyntheticDepth(bedroom, cfg, seed=seed, renderer=gt).predict(image, view, np.zeros((64, 64)))
+        ratio = float(np.median(out / ref))
+        assert abs(ratio - 1.0) > 0.05  # the scale is off ...
+        assert abs(abs(ratio - 1.0) - cfg.first_frame_scale_error) < 0.03  # ... by about 10 %
+        signs.add(np.sign(ratio - 1.0))
+    assert signs == {-1.0, 1.0}
+
+
+def _disparity_fit_error(pred, ref):
+    A = np.stack([1.0 / pred.ravel(), np.ones(pred.size)], 1)
+    coef, *_ = np.linalg.lstsq(A, 1.0 / ref.ravel(), rcond=None)
+    fitted = 1.0 / (A @ coef)
+    return float(np.median(np.abs(fitted / ref.ravel() - 1.0)))
+
+
+def test_later_frames_need_a_disparity_alignment(bedroom, gt):
+    depth = SyntheticDepth(bedroom, SyntheticConfig(), seed=0, renderer=gt)
+    image = np.zeros((64, 64, 3), np.float32)
+    depth.predict(image, _view(0.0), np.zeros((64, 64)))
+    raw, fitted = [], []
+    for yaw in (60.0, 130.0, 210.0, 290.0):
+        view = _view(yaw, pos=(0.2, 0.1, -0.3))
+        ref = _gt_depth(bedroom, view).astype(np.float64)
+        out = depth.predict(image, view, np.full((64, 64), 1.0)).astype(np.float64)
+        assert np.isfinite(out).all() and (out > 0).all()
+        raw.append(float(np.median(np.abs(out / ref - 1.0))))
+        fitted.append(_disparity_fit_error(out, ref))
+    assert np.mean(raw) > 0.05  # not explainable by the identity
+    assert np.mean(fitted) < 0.02 and max(fitted) < 0.03  # a scale/shift in disparity explains most of it
+    assert np.mean(fitted) < 0.3 * np.mean(raw)
+
+
+def test_depth_is_deterministic_per_seed_and_call(bedroom, gt):
+    image = np.zeros((64, 64, 3), np.float32)
+    views = [_view(10.0), _view(100.0)]
+    known = [np.zeros((64, 64)), np.ones((64, 64))]
+
+    def run(seed):
+        d = SyntheticDepth(bedroom, SyntheticConfig(), seed=seed, renderer=gt)
+        return [d.predict(image, v, k) for v, k in zip(views, known)]
+
+    a, b, c = run(5), run(5), run(6)
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x, y)
+    assert not np.array_equal(a[1], c[1])
+
+
+def test_depth_stays_positive_and_finite_outside_the_room(bedroom, gt):
+    cfg = dataclasses.replace(SyntheticConfig(), severity=3.0)
+    depth = SyntheticDepth(bedroom, cfg, seed=1, renderer=gt)
+    lo, hi = bedroom.bounds
+    outside = np.array([hi[0] + 3.0, 0.0, 0.0])
+    views = [View(K64, look_at(outside, np.zeros(3))), View(K64, look_at(outside, outside + [1.0, 0, 0])),
+             _view(0.0, pitch=-80.0), _view(0.0, pitch=80.0)]
+    image = np.zeros((64, 64, 3), np.float32)
+    for k, view in enumerate(views):
+        out = depth.predict(image, view, np.zeros((64, 64)) if k == 0 else np.ones((64, 64)))
+        check_depth(out, (64, 64))
+
+
+def test_synthetic_backend_shares_one_renderer():
+    room, inpainter, depth = synthetic_backend("a kitchen", SyntheticConfig(), seed=0)
+    assert inpainter.gt is depth.gt and room.room_type == "kitchen"
