@@ -92,9 +92,9 @@ def test_best_scale_recovers_a_scaled_copy():
     c = np.array([0.4, 1.5, -0.3])
     s0 = 1.25
     pred = scale_mesh_about(ref, c, s0)
-    s = best_scale_about(pred, ref, c, n_points=20000)
+    s = best_scale_about(pred, ref, c, n_points=10000)
     assert s == pytest.approx(1 / s0, rel=0.01)
-    g = geometry_metrics(pred, ref, n_points=20000, center=c)
+    g = geometry_metrics(pred, ref, n_points=10000, center=c)
     assert g["scale"] == pytest.approx(1 / s0, rel=0.01)
     assert g["chamfer_l1"] > 0.1
     assert g["chamfer_l1_scaled"] < 0.01
@@ -259,6 +259,16 @@ def test_missing_models_are_unavailable(tmp_path):
     assert "\n" not in err.value.reason and "no_such_model" in err.value.reason
     with pytest.raises(MetricUnavailable):
         InceptionScorer(str(tmp_path / "no_such_classifier"))
+
+
+def test_uncached_hub_model_fails_fast_offline(monkeypatch):
+    pytest.importorskip("transformers")
+    import text2room.evaluate as ev
+
+    monkeypatch.setattr(ev, "_hub_unreachable", lambda: "huggingface.co is unreachable (test)")
+    with pytest.raises(MetricUnavailable) as err:
+        ClipScorer("text2room-tests/no-such-clip-model")
+    assert "unreachable (test)" in err.value.reason
 
 
 def test_inception_score():

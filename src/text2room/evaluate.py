@@ -144,6 +144,7 @@ class _Pair:
         self.pred_surface = _Surface(pred, origin)
         self.ref_surface = _Surface(ref, origin)
         self._trees = None
+        self.n_tree = 50_000  # points of the KD-trees of the approximate search (far queries cost ~ tree size)
 
     def exact(self, s: float = 1.0, c=None, idx=None) -> tuple[np.ndarray, np.ndarray]:
         """Exact distances (pred -> ref, ref -> pred) with the result scaled by ``s`` about ``c``."""
@@ -159,15 +160,15 @@ class _Pair:
         ``eps`` > 0: approximate nearest neighbours within a factor 1 + eps)."""
         from scipy.spatial import cKDTree
 
-        if self._trees is None:
-            self._trees = cKDTree(self.pred_pts), cKDTree(self.ref_pts)
+        if self._trees is None:  # samples are i.i.d., so a prefix is a random subsample; small trees stay fast
+            self._trees = cKDTree(self.pred_pts[: self.n_tree]), cKDTree(self.ref_pts[: self.n_tree])
         tree_pred, tree_ref = self._trees
         P, Q = self.pred_pts[idx], self.ref_pts[idx]
         d_pred = tree_ref.query(c + s * (P - c), eps=eps, workers=-1)[0]
         d_ref = s * tree_pred.query(c + (Q - c) / s, eps=eps, workers=-1)[0]
         return 0.5 * float(d_pred.mean() + d_ref.mean())
 
-    def best_scale(self, center, bounds=(0.5, 2.0), n_search: int = 50_000, n_refine: int = 10_000,
+    def best_scale(self, center, bounds=(0.5, 2.0), n_search: int = 20_000, n_refine: int = 10_000,
                    seed: int = 0) -> float:
         """Scale minimising Chamfer-L1 about ``center``: a log-spaced grid and Brent's method on the
         point samples, then Brent's method on exact distances in a ±3 % bracket."""
@@ -487,6 +488,48 @@ def _first_line(err: BaseException) -> str:
     return f"{type(err).__name__}: {text[0] if text else ''}".strip().rstrip(":")
 
 
+def _hub_unreachable() -> str | None:
+    """Why the Hugging Face hub cannot be reached (its host name does not resolve), or None if it may be.
+
+    Checked before a download so that an offline machine fails at once instead of after minutes of retries.
+    Behind a proxy nothing is checked.
+    """
+    import os
+    import socket
+    from urllib.parse import urlparse
+
+    if os.environ.get("HF_HUB_OFFLINE", "").lower() in ("1", "true", "yes"):
+        return "HF_HUB_OFFLINE is set"
+    if any(os.environ.get(k) for k in ("HTTPS_PROXY", "https_proxy", "ALL_PROXY", "all_proxy")):
+        return None
+    host = urlparse(os.environ.get("HF_ENDPOINT") or "https://huggingface.co").hostname or "huggingface.co"
+    try:
+        socket.getaddrinfo(host, 443)
+    except OSError as err:
+        return f"{host} is unreachable ({err.strerror or err})"
+    return None
+
+
+def _load_pretrained(what: str, model_id: str, loaders: Sequence[Callable]) -> list:
+    """``[load(model_id, local_files_only=...) for load in loaders]``: from a folder or the local cache
+    first, then from the hub if it is reachable; any failure raises :class:`MetricUnavailable`."""
+    path = Path(model_id).expanduser()
+    if model_id.startswith(("/", "./", "../", "~", ".\\")) and not path.exists():
+        raise MetricUnavailable(f"cannot load {what} '{model_id}': no such folder")
+    try:
+        return [load(model_id, local_files_only=True) for load in loaders]
+    except Exception as err:  # noqa: BLE001 - any loading failure makes the metric unavailable
+        local_error = err
+    offline = _hub_unreachable()
+    if path.exists() or offline:
+        why = _first_line(local_error) if not offline else f"not in the local cache and {offline}"
+        raise MetricUnavailable(f"cannot load {what} '{model_id}': {why}") from None
+    try:
+        return [load(model_id, local_files_only=False) for load in loaders]
+    except Exception as err:  # noqa: BLE001
+        raise MetricUnavailable(f"cannot load {what} '{model_id}': {_first_line(err)}") from None
+
+
 def _to_uint8(images) -> list[np.ndarray]:
     out = []
     for im in images:
@@ -521,12 +564,10 @@ class ClipScorer:
         self.model_id = str(model_id_or_path)
         self.device = device
         self.batch_size = batch_size
-        try:
-            self.model = CLIPModel.from_pretrained(self.model_id).eval().to(device)
-            self.tokenizer = AutoTokenizer.from_pretrained(self.model_id)
-            self.image_processor = AutoImageProcessor.from_pretrained(self.model_id)
-        except Exception as err:  # noqa: BLE001 - any loading failure makes the metric unavailable
-            raise MetricUnavailable(f"cannot load CLIP model '{self.model_id}': {_first_line(err)}") from None
+        self.model, self.tokenizer, self.image_processor = _load_pretrained(
+            "CLIP model", self.model_id,
+            [CLIPModel.from_pretrained, AutoTokenizer.from_pretrained, AutoImageProcessor.from_pretrained])
+        self.model = self.model.eval().to(device)
 
     def text_embedding(self, prompt: str):
         torch = self._torch
@@ -597,12 +638,13 @@ class InceptionScorer:
         else:
             try:
                 from transformers import AutoImageProcessor, AutoModelForImageClassification
-
-                self.model = AutoModelForImageClassification.from_pretrained(str(model_id_or_path)).eval().to(device)
-                self.image_processor = AutoImageProcessor.from_pretrained(str(model_id_or_path))
-            except Exception as err:  # noqa: BLE001
-                raise MetricUnavailable(f"cannot load image classifier '{model_id_or_path}': {_first_line(err)}"
+            except ImportError as err:
+                raise MetricUnavailable(f"Inception score with a classifier needs transformers: {_first_line(err)}"
                                         ) from None
+            self.model, self.image_processor = _load_pretrained(
+                "image classifier", str(model_id_or_path),
+                [AutoModelForImageClassification.from_pretrained, AutoImageProcessor.from_pretrained])
+            self.model = self.model.eval().to(device)
             self._kind = "transformers"
 
     def class_probabilities(self, images) -> np.ndarray:

@@ -570,6 +570,7 @@ class _Geometry:
         c1 = np.repeat(np.stack([c[7] for c in self.chunks]), counts, axis=0)
         c2 = np.repeat(np.stack([c[8] for c in self.chunks]), counts, axis=0)
         pid = np.repeat(np.array([c[9] for c in self.chunks]), counts)
+        self.face_pid = pid[faces[:, 0]]
         colors = np.empty((len(P), 3))
         for k, name in enumerate(self.materials):
             sel = mat == k
@@ -1133,6 +1134,36 @@ class SyntheticRoom:
         return pts[:n]
 
 
+HIDDEN_TOLERANCE = 0.008
+"""Metres: a face whose corners all lie within this of the inside of another box is hidden (touching parts)."""
+
+
+def _cull_hidden_faces(mesh: Mesh, face_pid: np.ndarray, boxes: list, box_pids: list) -> Mesh:
+    """Drop the faces no camera can see because another closed part covers them: the floor under a box,
+    the wall behind a box flush with it, the faces where two parts of a piece touch. The ground truth is
+    then the surface of the union of the solids, which is what a reconstruction can be held to."""
+    if not boxes:
+        return mesh
+    B = np.stack(boxes)
+    pids = np.asarray(box_pids)
+    tri = mesh.vertices[mesh.faces]
+    hidden = np.zeros(len(tri), bool)
+    # the tolerance bridges a small gap between a face and a box (so a face is never dropped where the box
+    # covers only part of it in its own plane)
+    # along the face's normal only, and only for the shell (floor, ceiling, walls: pid 1-3) behind parts
+    # standing a few millimetres off it; parts hide each other only where they touch or overlap, so no gap
+    # between two parts is ever opened into their insides
+    normal_axis = np.abs(mesh.face_normals()).argmax(1)
+    tol = np.where(face_pid <= 3, HIDDEN_TOLERANCE, 0.0)[:, None] * np.eye(3)[normal_axis]  # (M, 3)
+    for start in range(0, len(tri), 10000):
+        t = tri[start:start + 10000, :, None, :]  # (n, 3, 1, 3)
+        e = tol[start:start + 10000, None, None, :]
+        inside = ((t > B[None, None, :, 0] - e - 1e-6) & (t < B[None, None, :, 1] + e + 1e-6)).all(-1).all(1)
+        inside &= face_pid[start:start + 10000, None] != pids[None, :]
+        hidden[start:start + 10000] = inside.any(1)
+    return Mesh(mesh.vertices, mesh.colors, mesh.faces[~hidden]).compact()
+
+
 def _rect_overlap(a: np.ndarray, b: np.ndarray, gap: float) -> np.ndarray:
     """a (n, 2, 3), b (m, 2, 3) AABBs -> (n, m) overlap in 3D, x/z grown by ``gap``."""
     g = np.array([gap, 0.0, gap])
@@ -1563,7 +1594,7 @@ def build_room(prompt: str, seed: int = 0) -> SyntheticRoom:
                  pid=3, s0=s_acc, t0=0.0)
         s_acc += L
     # baseboards
-    boxes, box_kinds = [], []
+    boxes, box_kinds, box_pids = [], [], []
     base_col = pal["white"] * 0.95
     for p, q in zip(poly, np.roll(poly, -1, axis=0)):
         L = float(np.linalg.norm(q - p))
@@ -1575,6 +1606,7 @@ def build_room(prompt: str, seed: int = 0) -> SyntheticRoom:
         geo.box(lo, hi, "plain", base_col, pid=4)
         boxes.append(np.stack([lo, hi]))
         box_kinds.append("baseboard")
+        box_pids.append(4)
     # furniture and fixtures
     pid = 10
     for kind, parts, world in pieces:
@@ -1583,10 +1615,12 @@ def build_room(prompt: str, seed: int = 0) -> SyntheticRoom:
             if mat == "wood" and float(np.mean(part.c1)) > 0.8:  # white-painted wood: no grain
                 mat = "paint"
             geo.box(wb[0], wb[1], mat, part.c1, part.c2, pid=pid)
-            pid += 1
             boxes.append(wb)
             box_kinds.append(kind)
+            box_pids.append(pid)
+            pid += 1
     mesh = geo.build()
+    mesh = _cull_hidden_faces(mesh, geo.face_pid, boxes, box_pids)
     return SyntheticRoom(
         mesh=mesh, prompt=prompt, room_type=room_type, furniture=placed_kinds, floor_y=floor_y, ceiling_y=ceiling_y,
         footprint=poly, boxes=np.stack(boxes) if boxes else np.zeros((0, 2, 3)), box_kinds=box_kinds,
