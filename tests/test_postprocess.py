@@ -2,7 +2,9 @@ import numpy as np
 import trimesh
 
 from text2room.mesh import Mesh, box_mesh
-from text2room.postprocess import clean_mesh, is_watertight, poisson_reconstruct, vertex_normals
+from text2room.postprocess import (
+    clean_mesh, fill_small_holes, is_watertight, poisson_reconstruct, vertex_normals, watertight_parts,
+)
 
 
 def dense_room(hole=True):
@@ -42,3 +44,26 @@ def test_vertex_normals_point_inward():
     used = np.linalg.norm(n, axis=1) > 0
     # inward: normal . position < 0 for a room centred at the origin
     assert ((n[used] * room.vertices[used]).sum(1) < 0).all()
+
+
+def test_pinched_surface_is_repaired_to_watertight():
+    # two closed boxes that share one edge: that edge has four faces (a marching-cubes pinch)
+    a = trimesh.creation.box(bounds=[[0, 0, 0], [1, 1, 1]]).subdivide()
+    b = trimesh.creation.box(bounds=[[1, 1, 0], [2, 2, 1]]).subdivide()
+    tm = trimesh.util.concatenate([a, b])
+    tm.merge_vertices()
+    edges, counts = np.unique(tm.edges_sorted, axis=0, return_counts=True)
+    assert (counts == 4).any()
+    m = Mesh(tm.vertices, np.full((len(tm.vertices), 3), 0.5), tm.faces)
+    assert not is_watertight(m)
+    fixed = watertight_parts(m)
+    assert is_watertight(fixed)
+    assert fixed.n_faces >= m.n_faces - 8  # only the faces at the pinch were touched
+
+
+def test_fill_small_holes_closes_a_missing_face_with_the_right_orientation():
+    tm = trimesh.creation.icosphere(subdivisions=2)
+    m = Mesh(tm.vertices, np.zeros((len(tm.vertices), 3)), tm.faces[1:])  # one face missing
+    assert not is_watertight(m)
+    filled = fill_small_holes(m)
+    assert is_watertight(filled) and filled.to_trimesh().is_winding_consistent

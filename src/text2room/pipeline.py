@@ -29,7 +29,7 @@ from .fusion import fuse
 from .masks import clean_mask
 from .mesh import Mesh
 from .ports import DepthEstimator, Inpainter, check_depth, check_inpainted
-from .postprocess import clean_mesh, decimate, largest_watertight_part, poisson_reconstruct
+from .postprocess import clean_mesh, decimate, poisson_reconstruct, watertight_parts
 from .render import MeshRenderer
 
 log = logging.getLogger("text2room")
@@ -242,7 +242,7 @@ class Text2RoomPipeline:
         if pp.poisson:
             mesh = poisson_reconstruct(mesh, pp.poisson_depth, pp.poisson_density_quantile, pp.max_points, self.config.seed)
             if pp.poisson_density_quantile == 0:
-                mesh = largest_watertight_part(mesh)
+                mesh = watertight_parts(mesh)
         if pp.decimate_faces:
             mesh = decimate(mesh, pp.decimate_faces)
         return mesh

@@ -94,18 +94,83 @@ def is_watertight(mesh: Mesh) -> bool:
     return bool(mesh.to_trimesh().is_watertight)
 
 
-def largest_watertight_part(mesh: Mesh) -> Mesh:
-    """Keep the components of a Poisson surface that are watertight (drops open fragments at the octree
-    boundary, if any); the largest one if none is."""
+def fill_small_holes(mesh: Mesh, max_edges: int = 64) -> Mesh:
+    """Close boundary loops of at most ``max_edges`` edges with a triangle fan, oriented like their faces."""
+    f = mesh.faces
+    half = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    n = mesh.n_vertices
+    key = half[:, 0] * n + half[:, 1]
+    boundary = half[~np.isin(half[:, 1] * n + half[:, 0], key)]
+    if not len(boundary):
+        return mesh
+    existing = set((np.minimum(half[:, 0], half[:, 1]) * n + np.maximum(half[:, 0], half[:, 1])).tolist())
+    out_edges: dict[int, list[int]] = {}
+    for k, a in enumerate(boundary[:, 0].tolist()):
+        out_edges.setdefault(a, []).append(k)
+    used = np.zeros(len(boundary), bool)
+    new_faces = []
+    for first in range(len(boundary)):  # walk loops edge by edge (a pinched vertex may start two edges)
+        if used[first]:
+            continue
+        loop, k = [], first
+        while not used[k] and len(loop) <= max_edges:
+            used[k] = True
+            loop.append(int(boundary[k, 0]))
+            nxt = [e for e in out_edges.get(int(boundary[k, 1]), []) if not used[e]]
+            if int(boundary[k, 1]) == loop[0] or not nxt:
+                break
+            k = nxt[0]
+        if int(boundary[k, 1]) != loop[0] or len(loop) > max_edges:
+            continue
+        for simple in _simple_loops(loop):
+            # fan from an apex whose diagonals are not edges already (that would pinch the surface again)
+            for r in range(len(simple)):
+                cand = simple[r:] + simple[:r]
+                if not any(min(cand[0], u) * n + max(cand[0], u) in existing for u in cand[2:-1]):
+                    break
+            new_faces += [(cand[0], cand[i + 1], cand[i]) for i in range(1, len(cand) - 1)]
+    if not new_faces:
+        return mesh
+    return Mesh(mesh.vertices, mesh.colors, np.concatenate([f, np.array(new_faces)]))
+
+
+def _simple_loops(loop: list[int]) -> list[list[int]]:
+    """Split a closed vertex loop that passes a vertex more than once into simple loops."""
+    out, stack, where = [], [], {}
+    for v in loop + [loop[0]]:
+        if v in where:
+            i = where[v]
+            sub = stack[i:]
+            for u in sub[1:]:
+                where.pop(u, None)
+            del stack[i + 1:]
+            if len(sub) >= 3:
+                out.append(sub)
+        else:
+            where[v] = len(stack)
+            stack.append(v)
+    return out
+
+
+def repair_non_manifold(mesh: Mesh) -> Mesh:
+    """Make a Poisson surface watertight where marching cubes left a pinch (an edge shared by four faces):
+    drop the offending faces (open3d) and close the small holes that leaves."""
+    o = mesh.to_open3d()
+    o.remove_non_manifold_edges()
+    o.remove_unreferenced_vertices()
+    return fill_small_holes(Mesh.from_open3d(o))
+
+
+def watertight_parts(mesh: Mesh) -> Mesh:
+    """Keep the connected components that are watertight, after :func:`repair_non_manifold` if needed."""
+    if not is_watertight(mesh):
+        mesh = repair_non_manifold(mesh)
     labels = face_components(mesh)
     keep = np.zeros(mesh.n_faces, bool)
-    order = np.argsort(-np.bincount(labels))
-    for lab in order:
-        part = Mesh(mesh.vertices, mesh.colors, mesh.faces[labels == lab]).compact()
-        if part.n_faces < 4:
-            break
-        if is_watertight(part):
-            keep |= labels == lab
-    if not keep.any():
-        keep = labels == order[0]
+    for lab in np.unique(labels):
+        sel = labels == lab
+        if is_watertight(Mesh(mesh.vertices, mesh.colors, mesh.faces[sel]).compact()):
+            keep |= sel
+    if not keep.any():  # nothing closed: keep everything rather than nothing
+        return mesh
     return Mesh(mesh.vertices, mesh.colors, mesh.faces[keep]).compact()
