@@ -259,10 +259,26 @@ def test_depth_with_severity_zero_is_the_gt(bedroom, gt):
     image = np.zeros((64, 64, 3), np.float32)
     for k, yaw in enumerate((0.0, 80.0, 200.0)):
         view = _view(yaw)
-        known = np.zeros((64, 64), np.float32) if k == 0 else np.full((64, 64), 2.0, np.float32)
+        ref = _gt_depth(bedroom, view)
+        known = np.zeros((64, 64), np.float32)
+        if k:  # the image shows existing geometry (here: the true one) on its left half
+            known[:, :32] = ref[:, :32]
         out = depth.predict(image, view, known)
         assert out.dtype == np.float32
-        np.testing.assert_array_equal(out, _gt_depth(bedroom, view))
+        np.testing.assert_array_equal(out, ref)
+
+
+def test_depth_follows_what_the_image_shows(bedroom, gt):
+    # where the image shows the existing mesh (known depth), the model sees that surface, not the truth
+    cfg = SyntheticConfig(severity=0.0)
+    depth = SyntheticDepth(bedroom, cfg, seed=0, renderer=gt)
+    image = np.zeros((64, 64, 3), np.float32)
+    depth.predict(image, _view(0.0), np.zeros((64, 64)))
+    known = np.zeros((64, 64), np.float32)
+    known[:, :20] = 1.234
+    out = depth.predict(image, _view(0.0), known)
+    np.testing.assert_allclose(out[:, :20], 1.234, rtol=1e-6)
+    np.testing.assert_array_equal(out[:, 20:], _gt_depth(bedroom, _view(0.0))[:, 20:])
 
 
 def test_first_frame_has_an_absolute_scale_error(bedroom, gt):
@@ -295,7 +311,9 @@ def test_later_frames_need_a_disparity_alignment(bedroom, gt):
     for yaw in (60.0, 130.0, 210.0, 290.0):
         view = _view(yaw, pos=(0.2, 0.1, -0.3))
         ref = _gt_depth(bedroom, view).astype(np.float64)
-        out = depth.predict(image, view, np.full((64, 64), 1.0)).astype(np.float64)
+        known = np.zeros((64, 64))
+        known[:, :16] = ref[:, :16] * depth.first_frame_scale  # existing geometry in the model's units
+        out = depth.predict(image, view, known).astype(np.float64)
         assert np.isfinite(out).all() and (out > 0).all()
         raw.append(float(np.median(np.abs(out / ref - 1.0))))
         fitted.append(_disparity_fit_error(out, ref))

@@ -37,12 +37,29 @@ class Alignment:
     """False when too few pixels were observed to fit (the prediction was used as is)."""
 
 
-def fit_scale_shift(predicted: np.ndarray, rendered: np.ndarray, observed: np.ndarray) -> tuple[float, float]:
-    """Least-squares γ, β with ``γ / predicted + β ≈ 1 / rendered`` over ``observed`` pixels (Eq. 4)."""
+def fit_scale_shift(
+    predicted: np.ndarray, rendered: np.ndarray, observed: np.ndarray, robust_iterations: int = 2
+) -> tuple[float, float]:
+    """Least-squares γ, β with ``γ / predicted + β ≈ 1 / rendered`` over ``observed`` pixels (Eq. 4).
+
+    With ``robust_iterations > 0`` the fit is repeated that many times without the pixels whose residual
+    exceeds 3 robust standard deviations (1.4826 · MAD) — rendered depth that belongs to another surface
+    (a stretched face at an occlusion edge, a pinhole) then does not bend the fit.
+    """
     x = 1.0 / predicted[observed].astype(np.float64)
     y = 1.0 / rendered[observed].astype(np.float64)
-    A = np.stack([x, np.ones_like(x)], 1)
-    (gamma, beta), *_ = np.linalg.lstsq(A, y, rcond=None)
+    keep = np.ones(len(x), bool)
+    for it in range(robust_iterations + 1):
+        A = np.stack([x[keep], np.ones(int(keep.sum()))], 1)
+        (gamma, beta), *_ = np.linalg.lstsq(A, y[keep], rcond=None)
+        if it == robust_iterations:
+            break
+        r = y - (gamma * x + beta)
+        mad = 1.4826 * np.median(np.abs(r[keep] - np.median(r[keep])))
+        new_keep = np.abs(r) <= max(3.0 * mad, 1e-9)
+        if new_keep.sum() < max(10, 0.5 * len(x)) or (new_keep == keep).all():
+            break
+        keep = new_keep
     return float(gamma), float(beta)
 
 
@@ -122,7 +139,7 @@ def align_depth(
     fitted = method != "none" and int(observed.sum()) >= min_observed_pixels
     gamma, beta = fit_scale_shift(predicted, rendered, observed) if fitted else (1.0, 0.0)
     if fitted and gamma <= 0:  # a degenerate fit: fall back to scale only
-        gamma, beta = float(np.median((predicted / rendered)[observed])), 0.0
+        gamma, beta = float(np.median(predicted[observed] / rendered[observed])), 0.0
     disparity = gamma / predicted + beta
     if fitted and method == "harmonic":
         residual = np.zeros_like(disparity)

@@ -58,9 +58,9 @@ class GenerationResult:
 
 
 def synthetic_backend(prompt: str, config: Text2RoomConfig) -> Backend:
-    from .synthetic import OracleInpainter, SyntheticDepth, build_room
+    from .synthetic import synthetic_backend as build
 
-    room = build_room(prompt, seed=config.seed)
+    room, inpainter, depth = build(prompt, config.synthetic, seed=config.seed)
     info = {
         "room": {
             "room_type": room.room_type,
@@ -70,8 +70,7 @@ def synthetic_backend(prompt: str, config: Text2RoomConfig) -> Backend:
             "footprint": np.asarray(room.footprint).tolist(),
         }
     }
-    return Backend(OracleInpainter(room), SyntheticDepth(room, config.synthetic, seed=config.seed),
-                   {"ground_truth": room.mesh}, info)
+    return Backend(inpainter, depth, {"ground_truth": room.mesh}, info)
 
 
 def diffusers_backend(config: Text2RoomConfig, options: dict) -> Backend:

@@ -153,7 +153,7 @@ class SyntheticConfig:
     """Per-frame disparity scale is drawn log-uniformly from [1/(1+r), 1+r]."""
     shift_range: float = 0.05
     """Per-frame disparity shift (1/m) is drawn from [-r, r]."""
-    warp_amplitude: float = 0.04
+    warp_amplitude: float = 0.015
     """Relative amplitude of the smooth low-frequency depth warp."""
     smear_pixels: float = 2.0
     """Blur radius (pixels) of depth across discontinuities."""

@@ -92,6 +92,10 @@ class Text2RoomPipeline:
         """Render, inpaint, predict, align and fuse one view into ``self.state.mesh``."""
         cfg, t = self.config, self.state.timings
         mesh = renderer.mesh
+        for model in (self.inpainter, self.depth_estimator):  # optional hook: per-frame seeding (resume)
+            reset = getattr(model, "reset", None)
+            if callable(reset):
+                reset(len(self.state.records))
         # 1. render
         t0 = time.perf_counter()
         rendered = renderer.render(view)

@@ -162,15 +162,16 @@ def repair_non_manifold(mesh: Mesh) -> Mesh:
 
 
 def watertight_parts(mesh: Mesh) -> Mesh:
-    """Keep the connected components that are watertight, after :func:`repair_non_manifold` if needed."""
+    """The Poisson surface without its open fragments: the largest component plus every other component
+    that is watertight, after :func:`repair_non_manifold` where needed. (The largest component is open only
+    where the scene itself is: a partial room meets Poisson's bounding box.)"""
     if not is_watertight(mesh):
         mesh = repair_non_manifold(mesh)
     labels = face_components(mesh)
-    keep = np.zeros(mesh.n_faces, bool)
+    largest = np.bincount(labels).argmax()
+    keep = labels == largest
     for lab in np.unique(labels):
         sel = labels == lab
-        if is_watertight(Mesh(mesh.vertices, mesh.colors, mesh.faces[sel]).compact()):
+        if lab != largest and is_watertight(Mesh(mesh.vertices, mesh.colors, mesh.faces[sel]).compact()):
             keep |= sel
-    if not keep.any():  # nothing closed: keep everything rather than nothing
-        return mesh
     return Mesh(mesh.vertices, mesh.colors, mesh.faces[keep]).compact()

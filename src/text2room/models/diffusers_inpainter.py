@@ -395,6 +395,15 @@ class StartFrameInpainter:
                 return out
         return self.inner.inpaint(image, mask, prompt, negative_prompt, view)
 
+    def reset(self, frame: int = 0) -> None:
+        """Per-frame seeding (see :meth:`DiffusersInpainter.reset`); frames after the first never ask for a
+        start frame again (a resumed run)."""
+        if frame > 0:
+            self.started = True
+        inner_reset = getattr(self.inner, "reset", None)
+        if callable(inner_reset):
+            inner_reset(frame)
+
     def _close_t2i(self):
         t2i, self.t2i = self.t2i, None
         close = getattr(t2i, "close", None)

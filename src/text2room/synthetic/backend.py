@@ -99,8 +99,10 @@ class OracleInpainter:
 class SyntheticDepth:
     """Depth-estimator port: the GT z-depth of ``view``, corrupted like a monocular depth model.
 
-    Deterministic for (``seed``, call index). ``known_depth`` is used only to tell the first frame (no known
-    depth anywhere), which gets an absolute scale error; later frames get a random affine change in disparity.
+    Deterministic for (``seed``, call index). The depth it corrupts is that of the image it is given: the
+    ground truth where the image was generated (``known_depth == 0``), the existing mesh where the image shows
+    it (``known_depth`` divided by the first frame's scale, i.e. in the model's own units). The first frame
+    (no known depth anywhere) gets an absolute scale error; later frames a random affine change in disparity.
     Every frame also gets the smooth warp, the smearing across depth edges and the noise. With
     ``severity == 0`` the output is the exact GT depth.
     """
@@ -117,6 +119,11 @@ class SyntheticDepth:
         sign = 1.0 if np.random.default_rng([self.seed & 0xFFFFFFFF, 7919]).random() < 0.5 else -1.0
         self.first_frame_scale = 1.0 + sign * float(self.config.first_frame_scale_error) * sev
 
+    def reset(self, frame: int = 0) -> None:
+        """Draw the next frame's corruption as frame ``frame`` (the pipeline calls this before each frame,
+        so a resumed run repeats an uninterrupted one)."""
+        self.calls = int(frame)
+
     def predict(self, image: np.ndarray, view: View, known_depth: np.ndarray) -> np.ndarray:
         image = np.asarray(image)
         H, W = image.shape[:2]
@@ -125,6 +132,12 @@ class SyntheticDepth:
         rng = np.random.default_rng([self.seed & 0xFFFFFFFF, call])
         depth = filled_depth(self.gt.render(view, H, W))
         first = known_depth is None or not np.any(np.asarray(known_depth) > 0)
+        if not first:
+            # a monocular model predicts the depth of the image it is given: where the image shows the
+            # existing mesh (known depth), that is the mesh's surface — in the model's own units, which the
+            # first frame fixed — not whatever the ground truth holds there (e.g. an object the mesh lacks)
+            known = np.asarray(known_depth, np.float64)
+            depth = np.where(known > 0, known / self.first_frame_scale, depth)
         cfg, sev = self.config, float(self.config.severity)
         params = {"call": call, "first": first}
 

@@ -1,0 +1,167 @@
+"""The command line end to end on the synthetic backend, and its error paths."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import trimesh
+
+from text2room.cli import main
+
+# a short run: 3 trajectories of the preset at the --fast settings
+SHORT = {"trajectory": {"max_trajectories": 3}, "completion": {"max_poses": 4}}
+
+
+def run_cli(args, capsys):
+    code = main(args)
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.fixture(scope="module")
+def short_config(tmp_path_factory):
+    p = tmp_path_factory.mktemp("cfg") / "short.json"
+    p.write_text(json.dumps(SHORT))
+    return str(p)
+
+
+@pytest.fixture(scope="module")
+def fast_run(tmp_path_factory):
+    """The README's main job: the whole bedroom preset at the --fast settings."""
+    out = tmp_path_factory.mktemp("run") / "bedroom"
+    code = main(["generate", "a bedroom with a bed and a wardrobe", "--backend", "synthetic", "--fast",
+                 "--out", str(out), "--quiet"])
+    assert code == 0
+    return out
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory, short_config):
+    out = tmp_path_factory.mktemp("run") / "short"
+    code = main(["generate", "a bedroom with a bed and a wardrobe", "--fast", "--out", str(out), "--config",
+                 short_config, "--quiet"])
+    assert code == 0
+    return out
+
+
+def test_fast_run_writes_a_watertight_mesh_and_all_outputs(fast_run):
+    tm = trimesh.load(fast_run / "mesh.ply", process=False)
+    assert tm.is_watertight and len(tm.faces) > 1000
+    assert tm.visual.vertex_colors.shape[0] == len(tm.vertices)
+    from text2room._o3d import o3d
+
+    o = o3d.io.read_triangle_mesh(str(fast_run / "mesh.ply"))
+    assert len(o.triangles) == len(tm.faces) and o.has_vertex_colors()
+    for name in ["mesh_stage1.ply", "mesh_stage2.ply", "ground_truth.ply", "poses.json", "config.json",
+                 "transforms.json", "run.json"]:
+        assert (fast_run / name).exists(), name
+    frames = sorted((fast_run / "frames").glob("*_rgb.png"))
+    assert frames and len(list((fast_run / "frames").glob("*_depth.png"))) == len(frames)
+    assert not (fast_run / "checkpoint").exists()
+    poses = json.loads((fast_run / "poses.json").read_text())
+    E = np.array(poses[0]["world_to_camera"])
+    assert np.allclose(E[:3, :3] @ E[:3, :3].T, np.eye(3), atol=1e-9)
+    tf = json.loads((fast_run / "transforms.json").read_text())
+    assert tf["w"] == 128 and tf["frames"] and (fast_run / tf["frames"][0]["file_path"]).exists()
+    # the OpenGL matrix looks along -z of the OpenCV one
+    gl = np.array(poses[0]["camera_to_world_opengl"])
+    assert np.allclose(gl[:3, 2], -np.linalg.inv(E)[:3, 2])
+    run = json.loads((fast_run / "run.json").read_text())
+    assert run["watertight"] and run["faces"]["final"] == len(tm.faces)
+    cfg = json.loads((fast_run / "config.json").read_text())
+    assert cfg["camera"]["width"] == 128 and cfg["trajectory"]["n_images"] == 4
+
+
+def test_summary_is_printed(tmp_path, short_config, capsys):
+    code, out, err = run_cli(["generate", "a small office with a desk", "--fast", "--no-frames", "--no-completion",
+                              "--out", str(tmp_path / "o"), "--config", short_config, "--quiet"], capsys)
+    assert code == 0
+    assert "faces" in out and "mesh.ply" in out and "time per stage" in out
+    assert not (tmp_path / "o" / "frames").exists()
+
+
+def test_resume_after_a_crash_gives_the_same_mesh(tmp_path, short_config, short_run, monkeypatch, capsys):
+    from text2room import pipeline
+
+    out = tmp_path / "crash"
+    real_step = pipeline.Text2RoomPipeline.step
+    calls = {"n": 0}
+
+    def dying_step(self, *a, **k):
+        calls["n"] += 1
+        if calls["n"] == 7:  # dies in the second trajectory, after the first checkpoint
+            raise KeyboardInterrupt
+        return real_step(self, *a, **k)
+
+    monkeypatch.setattr(pipeline.Text2RoomPipeline, "step", dying_step)
+    args = ["generate", "a bedroom with a bed and a wardrobe", "--fast", "--out", str(out), "--config",
+            short_config, "--quiet"]
+    code, _, err = run_cli(args, capsys)
+    assert code == 130 and "--resume" in err
+    assert (out / "checkpoint" / "state.json").exists() and not (out / "mesh.ply").exists()
+    monkeypatch.setattr(pipeline.Text2RoomPipeline, "step", real_step)
+    code, _, _ = run_cli(args + ["--resume"], capsys)
+    assert code == 0
+    a = trimesh.load(out / "mesh_stage2.ply", process=False)
+    b = trimesh.load(short_run / "mesh_stage2.ply", process=False)
+    assert len(a.faces) == len(b.faces)
+    np.testing.assert_allclose(a.vertices, b.vertices, atol=1e-6)
+
+
+@pytest.mark.parametrize(
+    "args,needle",
+    [
+        (["generate", "   "], "prompt is empty"),
+        (["generate", "a bedroom", "--trajectory", "castle"], "bedroom"),
+        (["generate", "a bedroom", "--config", "/nonexistent/cfg.json"], "config file not found"),
+    ],
+)
+def test_bad_input_one_line_error(args, needle, capsys, tmp_path):
+    code, out, err = run_cli(args + ["--out", str(tmp_path / "x")], capsys)
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("text2room: error:") and needle in lines[0]
+
+
+def test_malformed_trajectory_names_entry_and_field(tmp_path, capsys):
+    bad = tmp_path / "t.json"
+    bad.write_text(json.dumps([{"fn_name": "rot_left", "fn_args": {}}, {"fn_name": "rot_left", "n_images": "ten"}]))
+    code, _, err = run_cli(["generate", "a bedroom", "--trajectory", str(bad), "--out", str(tmp_path / "o")], capsys)
+    assert code == 2 and "entry 1" in err and "n_images" in err and len(err.strip().splitlines()) == 1
+    bad.write_text('[{"fn_name": "rot_left",}]')
+    code, _, err = run_cli(["generate", "a bedroom", "--trajectory", str(bad), "--out", str(tmp_path / "o")], capsys)
+    assert code == 2 and "line 1" in err
+    bad.write_text(json.dumps([{"fn_name": "teleport"}]))
+    code, _, err = run_cli(["generate", "a bedroom", "--trajectory", str(bad), "--out", str(tmp_path / "o")], capsys)
+    assert code == 2 and "entry 0" in err and "fn_name" in err and "teleport" in err
+    assert not (tmp_path / "o" / "mesh.ply").exists()
+
+
+def test_unwritable_output_dir(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    code, _, err = run_cli(["generate", "a bedroom", "--out", str(blocker / "out")], capsys)
+    assert code == 2 and "cannot be written" in err
+
+
+def test_no_traceback_in_a_real_process(tmp_path):
+    p = subprocess.run([sys.executable, "-m", "text2room.cli", "generate", "", "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True)
+    assert p.returncode == 2
+    assert "Traceback" not in p.stderr and p.stderr.strip().startswith("text2room: error:")
+
+
+def test_presets_listed(capsys):
+    code, out, _ = run_cli(["presets"], capsys)
+    names = out.split()
+    assert code == 0 and {"living_room", "bedroom", "bathroom", "office", "library", "kitchen_living_room"} <= set(names)
+
+
+def test_eval_command(fast_run, capsys):
+    code, out, _ = run_cli(["eval", str(fast_run), "--views", "8", "--clip-model", str(fast_run / "no-clip")], capsys)
+    assert code == 0 and "fscore" in out
+    m = json.loads((fast_run / "metrics.json").read_text())
+    assert "skipped" in json.dumps(m["clip_score"])
+    assert 0.0 <= m["hole_ratio"] <= 1.0
