@@ -73,3 +73,15 @@ def test_harmonic_correction_interpolates_linear_function_exactly():
     known = ~region
     c = harmonic_correction(f, known, region, eps=0.0)
     np.testing.assert_allclose(c[region], f[region], atol=1e-8)
+
+
+def test_seam_error_measures_the_jump_at_the_border():
+    from text2room.alignment import seam_error
+
+    rendered = np.full((20, 20), 2.0)
+    new = np.zeros((20, 20), bool)
+    new[:, 10:] = True
+    rendered[new] = 0
+    depth = np.where(new, 2.2, 2.0)
+    assert seam_error(depth, rendered, new) == pytest.approx(0.1)
+    assert seam_error(np.full((20, 20), 2.0), rendered, new) == 0.0

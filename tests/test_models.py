@@ -347,3 +347,53 @@ def test_loader_errors_online_become_one_line(monkeypatch, error):
         msg = str(info.value)
         assert "\n" not in msg and "someone/some-depth-model" in msg and "hf download" in msg
         assert "HF_HUB_OFFLINE" not in msg
+
+
+# ----------------------------------------------------------------------------------------------- end to end
+E2E_CONFIG = {"trajectory": {"max_trajectories": 2}, "completion": {"max_poses": 3}}
+
+
+def _generate_with_tiny_models(tiny_dirs, out, cfg_path):
+    from text2room.cli import main
+
+    return main(["generate", "a bedroom with a bed", "--backend", "diffusers", "--inpaint-model", str(tiny_dirs["inpaint"]),
+                 "--depth-model", str(tiny_dirs["depth"]), "--t2i-model", str(tiny_dirs["t2i"]), "--resolution", "64",
+                 "--steps", "2", "--device", "cpu", "--fast", "--out", str(out), "--config", str(cfg_path), "--quiet"])
+
+
+def test_generate_end_to_end_with_tiny_models_is_repeatable(tiny_dirs, tmp_path):
+    import json
+
+    import trimesh
+
+    from text2room.export import read_depth
+
+    cfg_path = tmp_path / "cfg.json"
+    cfg_path.write_text(json.dumps(E2E_CONFIG))
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert _generate_with_tiny_models(tiny_dirs, a, cfg_path) == 0
+    assert _generate_with_tiny_models(tiny_dirs, b, cfg_path) == 0
+    ma = trimesh.load(a / "mesh_stage2.ply", process=False)
+    mb = trimesh.load(b / "mesh_stage2.ply", process=False)
+    assert len(ma.faces) > 0
+    assert len(ma.faces) == len(mb.faces)
+    np.testing.assert_array_equal(ma.vertices, mb.vertices)  # same seed, same mesh
+    np.testing.assert_array_equal(ma.visual.vertex_colors, mb.visual.vertex_colors)
+    assert (a / "mesh.ply").exists()
+    run = json.loads((a / "run.json").read_text())
+    assert run["backend"] == "diffusers" and run["models"]["inpaint_model"] == str(tiny_dirs["inpaint"])
+    for f in sorted((a / "frames").glob("*_depth.png")):
+        assert (read_depth(f) > 0).all()  # every aligned depth value positive (and finite: it is a PNG)
+
+
+def test_generate_with_a_missing_model_exits_3_in_one_line(tiny_dirs, tmp_path):
+    p = subprocess.run([sys.executable, "-m", "text2room.cli", "generate", "a bedroom", "--backend", "diffusers",
+                        "--inpaint-model", str(tmp_path / "no-such-model"), "--depth-model", str(tiny_dirs["depth"]),
+                        "--device", "cpu", "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True, env={**__import__("os").environ, "HF_HUB_OFFLINE": "1"})
+    assert p.returncode == 3
+    errors = [ln for ln in p.stderr.strip().splitlines() if "error" in ln.lower()]
+    assert "Traceback" not in p.stderr
+    assert len(errors) == 1 and errors[0].startswith("text2room: error:"), p.stderr
+    assert "no-such-model" in errors[0] and "--inpaint-model" in errors[0]
+    assert not (tmp_path / "o" / "mesh.ply").exists()

@@ -153,3 +153,17 @@ def align_depth(
         out = smooth_mask_edges(out, new_region, smooth_kernel, smooth_band)
     out = np.where(observed, rendered, out)
     return Alignment(out.astype(np.float32), gamma, beta, fitted)
+
+
+def seam_error(depth: np.ndarray, rendered: np.ndarray, new_region: np.ndarray) -> float:
+    """Median relative depth jump across the border of ``new_region``: over 4-neighbour pixel pairs with one
+    pixel new and one observed (``rendered > 0``), ``|depth_new − rendered_observed| / rendered_observed``.
+    NaN when the region has no observed neighbour."""
+    jumps = []
+    obs = (rendered > 0) & ~new_region
+    for a, b in ((np.s_[:, 1:], np.s_[:, :-1]), (np.s_[:, :-1], np.s_[:, 1:]), (np.s_[1:], np.s_[:-1]), (np.s_[:-1], np.s_[1:])):
+        pair = new_region[a] & obs[b]
+        if pair.any():
+            r = rendered[b][pair]
+            jumps.append(np.abs(depth[a][pair] - r) / r)
+    return float(np.median(np.concatenate(jumps))) if jumps else float("nan")

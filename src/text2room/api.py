@@ -114,7 +114,8 @@ def _save_checkpoint(out_dir: Path, state: PipelineState, fingerprint: str) -> N
     records = [pose_record(r.view, index=r.index, stage=r.stage, prompt=r.prompt, new_faces=r.new_faces,
                            removed_faces=r.removed_faces, unobserved_pixels=r.unobserved_pixels) for r in state.records]
     write_json({"fingerprint": fingerprint, "next_frame": state.next_frame, "records": records,
-                "timings": {k: list(v) for k, v in state.timings.items()}}, ck / "state.json")
+                "timings": {k: list(v) for k, v in state.timings.items()},
+                "stats": {k: list(v) for k, v in state.stats.items()}}, ck / "state.json")
 
 
 def _load_checkpoint(out_dir: Path, fingerprint: str) -> PipelineState | None:
@@ -133,6 +134,8 @@ def _load_checkpoint(out_dir: Path, fingerprint: str) -> PipelineState | None:
                                          r["new_faces"], r["removed_faces"], r["unobserved_pixels"]))
     for k, v in data["timings"].items():
         state.timings[k] = list(v)
+    for k, v in data.get("stats", {}).items():
+        state.stats[k] = list(v)
     return state
 
 
@@ -235,6 +238,8 @@ def generate(
             "faces": {"stage1": stage1.n_faces, "stage2": stage2.n_faces, "final": final.n_faces},
             "watertight": watertight, "timings_s": timings,
             "per_frame_ms": {k: 1000 * float(np.median(v)) for k, v in pipe.state.timings.items() if v},
+            "seam_error_median": float(np.nanmedian(pipe.state.stats["seam_error"])) if pipe.state.stats["seam_error"] else None,
+            "resolution": [config.camera.width, config.camera.height],
             **be.info,
         }
         paths["run"] = write_json(run, out / "run.json")

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from . import trajectories as traj
-from .alignment import align_depth
+from .alignment import align_depth, seam_error
 from .camera import Intrinsics, View
 from .completion import sample_candidates
 from .config import Text2RoomConfig, to_dict
@@ -54,6 +54,8 @@ class PipelineState:
     next_frame: int = 0
     records: list = field(default_factory=list)
     timings: dict = field(default_factory=lambda: defaultdict(list))
+    stats: dict = field(default_factory=lambda: defaultdict(list))
+    """Per-frame quality figures (e.g. the seam error of the alignment)."""
 
 
 class Text2RoomPipeline:
@@ -125,6 +127,8 @@ class Text2RoomPipeline:
         a = cfg.alignment
         aligned = align_depth(predicted, rendered.depth, fusion_mask, a.method, a.smooth_kernel, a.smooth_band, a.min_observed_pixels)
         t["align"].append(time.perf_counter() - t0)
+        if aligned.fitted:
+            self.state.stats["seam_error"].append(seam_error(aligned.depth, rendered.depth, fusion_mask))
         # 6. fuse
         t0 = time.perf_counter()
         f = cfg.fusion

@@ -58,6 +58,23 @@ __all__ = [
 _NO_T2I = {"", "none", "off", "inpaint"}
 
 
+def _quiet_libraries() -> None:
+    try:
+        import transformers
+
+        transformers.utils.logging.set_verbosity_error()
+        transformers.utils.logging.disable_progress_bar()
+    except ImportError:  # pragma: no cover - the extra is missing; load_backend says so
+        pass
+    try:
+        import diffusers
+
+        diffusers.utils.logging.set_verbosity_error()
+        diffusers.utils.logging.disable_progress_bar()
+    except ImportError:  # pragma: no cover
+        pass
+
+
 def load_backend(
     inpaint_model: str | None = None,
     t2i_model: str | None = None,
@@ -91,6 +108,8 @@ def load_backend(
     """
     image = load_start_image(start_image) if isinstance(start_image, (str, bytes)) or hasattr(start_image, "__fspath__") else start_image
     device = resolve_device(device)
+    if not progress:  # one line per problem in our log; the libraries' own bars and notices stay quiet
+        _quiet_libraries()
     inpaint_id = inpaint_model or DEFAULT_INPAINT_MODEL
     t2i_id = DEFAULT_T2I_MODEL if t2i_model is None else str(t2i_model)
     diffusion = dict(

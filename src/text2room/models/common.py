@@ -198,3 +198,19 @@ def release_memory() -> None:
             mps.empty_cache()
     except Exception:  # pragma: no cover - best effort
         pass
+
+
+class Releasable:
+    """``release`` as an alias of ``close`` and use as a context manager, for the model adapters."""
+
+    def close(self) -> None:  # pragma: no cover - overridden
+        raise NotImplementedError
+
+    def release(self) -> None:
+        self.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

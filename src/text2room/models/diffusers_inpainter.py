@@ -17,6 +17,7 @@ import cv2
 import numpy as np
 
 from .common import (
+    Releasable,
     StartImageError,
     load_guarded,
     logger,
@@ -158,7 +159,7 @@ def _load_pipeline(auto_class: str, model: str, device: str, dtype, flag: str):
     return load_guarded(lambda: auto.from_pretrained(source, **{key: dtype}), str(model), flag)
 
 
-class _DiffusersModel:
+class _DiffusersModel(Releasable):
     """Loading, scheduler, device placement, seeding and release shared by the diffusers adapters."""
 
     _auto_class = ""
@@ -264,14 +265,6 @@ class _DiffusersModel:
                 pass
         del pipe
         release_memory()
-
-    release = close
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
 
 
 class DiffusersInpainter(_DiffusersModel):

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .common import (
+    Releasable,
     load_guarded,
     logger,
     looks_like_path,
@@ -82,7 +83,7 @@ def repair_positive(values: np.ndarray, minimum: float) -> tuple[np.ndarray, int
     return out.astype(np.float32), n_bad + n_small
 
 
-class TransformersDepth:
+class TransformersDepth(Releasable):
     """Monocular depth through ``AutoModelForDepthEstimation`` + ``AutoImageProcessor``.
 
     * ``output``: 'depth' (the model predicts z-depth), 'disparity' (inverse depth: returned as 1 / disparity) or
@@ -225,11 +226,3 @@ class TransformersDepth:
         self.model = None
         self.processor = None
         release_memory()
-
-    release = close
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
