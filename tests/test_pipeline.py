@@ -1,0 +1,89 @@
+"""The pipeline with user-written port implementations (no synthetic world involved)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import text2room
+from text2room.camera import camera_rays
+from text2room.config import default_config, update
+
+
+class ConstantInpainter:
+    """Paints every unobserved pixel one colour."""
+
+    def __init__(self):
+        self.calls = []
+
+    def inpaint(self, image, mask, prompt, negative_prompt, view):
+        self.calls.append((prompt, negative_prompt, mask.mean()))
+        out = image.copy()
+        out[mask] = (0.2, 0.4, 0.6)
+        return out
+
+
+class SphereDepth:
+    """The z-depth of a sphere of radius 2 m around the world origin, seen from the view (a closed 'room')."""
+
+    def predict(self, image, view, known_depth):
+        c2w = view.camera_to_world
+        d = camera_rays(view.intrinsics) @ c2w[:3, :3].T
+        o = c2w[:3, 3]
+        a = (d * d).sum(-1)
+        b = 2 * (d @ o)
+        c = o @ o - 4.0
+        t = (-b + np.sqrt(b * b - 4 * a * c)) / (2 * a)
+        return t.astype(np.float32)
+
+
+def small_config():
+    return update(default_config(), {
+        "camera": {"width": 48, "height": 48},
+        "trajectory": {"n_images": 3, "max_trajectories": 6},
+        "completion": {"max_poses": 3, "samples_per_cell": 4, "score_resolution": 32, "min_unobserved_pixels": 5},
+        "postprocess": {"poisson_depth": 6},
+        "output": {"save_frames": False},
+    })
+
+
+def test_custom_ports_plug_in_and_geometry_follows_their_depth():
+    inp, depth = ConstantInpainter(), SphereDepth()
+    res = text2room.generate("a round room", None, config=small_config(), trajectory="living_room",
+                             inpainter=inp, depth_estimator=depth, progress=False)
+    assert inp.calls and inp.calls[0][2] == 1.0  # the first frame is a full mask
+    assert any("floor" in p for p, _, _ in inp.calls)  # floor-looking poses got floor prompts
+    m = res.mesh
+    r = np.linalg.norm(m.vertices, axis=1)
+    assert np.median(r) == pytest.approx(2.0, abs=0.1)  # exact depth in: the sphere comes out
+    np.testing.assert_allclose(np.median(m.colors, axis=0), [0.2, 0.4, 0.6], atol=0.05)
+    assert res.paths == {}
+
+
+def test_a_port_without_the_method_is_refused():
+    with pytest.raises(TypeError, match="inpaint"):
+        text2room.Text2RoomPipeline(default_config(), object(), SphereDepth())
+
+
+def test_bad_depth_from_a_port_is_a_clear_error():
+    class Bad(SphereDepth):
+        def predict(self, image, view, known_depth):
+            d = super().predict(image, view, known_depth)
+            d[0, 0] = np.nan
+            return d
+
+    with pytest.raises(ValueError, match="NaN"):
+        text2room.generate("a room", None, config=small_config(), inpainter=ConstantInpainter(),
+                           depth_estimator=Bad(), progress=False)
+
+
+def test_config_rejects_unknown_and_mistyped_settings():
+    with pytest.raises(ValueError, match="unknown setting 'fusion.edge'"):
+        update(default_config(), {"fusion": {"edge": 1}})
+    with pytest.raises(ValueError, match="must be int"):
+        update(default_config(), {"camera": {"width": "wide"}})
+    cfg = update(default_config(), {"fusion": {"edge_threshold": 1}})
+    assert cfg.fusion.edge_threshold == 1.0 and isinstance(cfg.fusion.edge_threshold, float)
+    fast = text2room.fast_config()
+    assert fast.camera.width < default_config().camera.width
+    assert dataclasses.asdict(default_config())["fusion"]["edge_threshold"] == 0.1
