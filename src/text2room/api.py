@@ -208,6 +208,10 @@ def generate(
         release = getattr(model, "close", None)
         if callable(release):
             release()
+    paths: dict = {}
+    if out is not None:  # the fused meshes first: a failure in Poisson leaves them on disk
+        paths["mesh_stage1"] = write_ply(stage1.compact(), out / "mesh_stage1.ply")
+        paths["mesh_stage2"] = write_ply(stage2.compact(), out / "mesh_stage2.ply")
     t0 = time.perf_counter()
     final = pipe.finalize()
     post_time = time.perf_counter() - t0
@@ -215,12 +219,9 @@ def generate(
 
     timings = {"models": load_time, "stage1_generation": stage1_time, "stage2_completion": stage2_time,
                "postprocess": post_time}
-    paths: dict = {}
     if out is not None:
         # 4. outputs
-        paths["mesh"] = write_ply(final, out / "mesh.ply")
-        paths["mesh_stage1"] = write_ply(stage1.compact(), out / "mesh_stage1.ply")
-        paths["mesh_stage2"] = write_ply(stage2.compact(), out / "mesh_stage2.ply")
+        paths = {"mesh": write_ply(final, out / "mesh.ply"), **paths}
         for name, m in be.extra_meshes.items():
             paths[name] = write_ply(m, out / f"{name}.ply")
         paths["poses"] = write_json(pipe.records_json(), out / "poses.json")

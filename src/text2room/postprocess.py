@@ -161,17 +161,35 @@ def repair_non_manifold(mesh: Mesh) -> Mesh:
     return fill_small_holes(Mesh.from_open3d(o))
 
 
+def component_watertightness(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
+    """(M,) component label per face and (K,) bool per label: is that component watertight (every edge in
+    exactly two faces, traversed in opposite directions)? Vectorised over all components at once."""
+    labels = face_components(mesh)
+    f = mesh.faces
+    a = np.concatenate([f[:, 0], f[:, 1], f[:, 2]])
+    b = np.concatenate([f[:, 1], f[:, 2], f[:, 0]])
+    face_of = np.tile(np.arange(len(f)), 3)
+    n = np.int64(mesh.n_vertices)
+    key = np.minimum(a, b) * n + np.maximum(a, b)
+    forward = (a < b).astype(np.int64)
+    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    n_forward = np.bincount(inverse, weights=forward, minlength=len(counts))
+    good_edge = (counts == 2) & (n_forward == 1)
+    bad_face = np.zeros(len(f), bool)
+    np.logical_or.at(bad_face, face_of, ~good_edge[inverse])
+    k = labels.max() + 1 if len(labels) else 0
+    watertight = np.bincount(labels, weights=bad_face, minlength=k) == 0
+    return labels, watertight
+
+
 def watertight_parts(mesh: Mesh) -> Mesh:
     """The Poisson surface without its open fragments: the largest component plus every other component
     that is watertight, after :func:`repair_non_manifold` where needed. (The largest component is open only
     where the scene itself is: a partial room meets Poisson's bounding box.)"""
-    if not is_watertight(mesh):
+    labels, watertight = component_watertightness(mesh)
+    if not watertight.all():
         mesh = repair_non_manifold(mesh)
-    labels = face_components(mesh)
+        labels, watertight = component_watertightness(mesh)
     largest = np.bincount(labels).argmax()
-    keep = labels == largest
-    for lab in np.unique(labels):
-        sel = labels == lab
-        if lab != largest and is_watertight(Mesh(mesh.vertices, mesh.colors, mesh.faces[sel]).compact()):
-            keep |= sel
+    keep = (labels == largest) | watertight[labels]
     return Mesh(mesh.vertices, mesh.colors, mesh.faces[keep]).compact()
