@@ -236,6 +236,7 @@ def generate(
         run = {
             "prompt": prompt, "seed": config.seed, "backend": config.backend, "first_camera_center": first,
             "frames": len(pipe.state.records), "completion_frames": n_completion,
+            "discarded_frames": len(pipe.state.stats["discarded_frames"]),
             "faces": {"stage1": stage1.n_faces, "stage2": stage2.n_faces, "final": final.n_faces},
             "watertight": watertight, "timings_s": timings,
             "per_frame_ms": {k: 1000 * float(np.median(v)) for k, v in pipe.state.timings.items() if v},

@@ -206,7 +206,9 @@ class Text2RoomPipeline:
             t0 = time.perf_counter()
             E = self.adapt_pose(renderer, frame)
             self.state.timings["adapt"].append(time.perf_counter() - t0)
-            if E is not None:
+            if E is None:  # still too close to the geometry after the last step back (§3.4): discarded
+                self.state.stats["discarded_frames"].append(k)
+            else:
                 self.step(renderer, View(self.intrinsics, E), frame.prompt, frame.negative_prompt,
                           frame.surface_normal_threshold)
             self.state.next_frame = k + 1

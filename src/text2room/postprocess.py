@@ -95,20 +95,21 @@ def is_watertight(mesh: Mesh) -> bool:
 
 
 def fill_small_holes(mesh: Mesh, max_edges: int = 64) -> Mesh:
-    """Close boundary loops of at most ``max_edges`` edges with a triangle fan, oriented like their faces."""
+    """Close boundary loops of at most ``max_edges`` edges, oriented like their faces: a triangle for a
+    3-loop, else a fan around a new vertex at the loop's centroid (which can never duplicate an edge)."""
     f = mesh.faces
     half = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
     n = mesh.n_vertices
-    key = half[:, 0] * n + half[:, 1]
-    boundary = half[~np.isin(half[:, 1] * n + half[:, 0], key)]
+    undirected = np.minimum(half[:, 0], half[:, 1]) * n + np.maximum(half[:, 0], half[:, 1])
+    _, inverse, counts = np.unique(undirected, return_inverse=True, return_counts=True)
+    boundary = half[counts[inverse] == 1]  # edges of exactly one face
     if not len(boundary):
         return mesh
-    existing = set((np.minimum(half[:, 0], half[:, 1]) * n + np.maximum(half[:, 0], half[:, 1])).tolist())
     out_edges: dict[int, list[int]] = {}
     for k, a in enumerate(boundary[:, 0].tolist()):
         out_edges.setdefault(a, []).append(k)
     used = np.zeros(len(boundary), bool)
-    new_faces = []
+    new_faces, new_vertices, new_colors = [], [], []
     for first in range(len(boundary)):  # walk loops edge by edge (a pinched vertex may start two edges)
         if used[first]:
             continue
@@ -123,15 +124,18 @@ def fill_small_holes(mesh: Mesh, max_edges: int = 64) -> Mesh:
         if int(boundary[k, 1]) != loop[0] or len(loop) > max_edges:
             continue
         for simple in _simple_loops(loop):
-            # fan from an apex whose diagonals are not edges already (that would pinch the surface again)
-            for r in range(len(simple)):
-                cand = simple[r:] + simple[:r]
-                if not any(min(cand[0], u) * n + max(cand[0], u) in existing for u in cand[2:-1]):
-                    break
-            new_faces += [(cand[0], cand[i + 1], cand[i]) for i in range(1, len(cand) - 1)]
+            if len(simple) == 3:
+                new_faces.append((simple[0], simple[2], simple[1]))
+                continue
+            c = n + len(new_vertices)
+            new_vertices.append(mesh.vertices[simple].mean(0))
+            new_colors.append(mesh.colors[simple].mean(0))
+            new_faces += [(c, simple[(i + 1) % len(simple)], simple[i]) for i in range(len(simple))]
     if not new_faces:
         return mesh
-    return Mesh(mesh.vertices, mesh.colors, np.concatenate([f, np.array(new_faces)]))
+    return Mesh(np.concatenate([mesh.vertices, np.array(new_vertices).reshape(-1, 3)]),
+                np.concatenate([mesh.colors, np.array(new_colors).reshape(-1, 3)]),
+                np.concatenate([f, np.array(new_faces)]))
 
 
 def _simple_loops(loop: list[int]) -> list[list[int]]:
@@ -158,7 +162,17 @@ def repair_non_manifold(mesh: Mesh) -> Mesh:
     o = mesh.to_open3d()
     o.remove_non_manifold_edges()
     o.remove_unreferenced_vertices()
-    return fill_small_holes(Mesh.from_open3d(o))
+    m = Mesh.from_open3d(o)
+    # an edge whose two faces run it the same way (orientation flips where the pinch was): drop both faces
+    f = m.faces
+    a, b = f.ravel(), f[:, [1, 2, 0]].ravel()
+    n = np.int64(m.n_vertices)
+    _, inverse, counts = np.unique(np.minimum(a, b) * n + np.maximum(a, b), return_inverse=True, return_counts=True)
+    forward = np.bincount(inverse, weights=(a < b), minlength=len(counts))
+    flipped = ((counts == 2) & (forward != 1))[inverse].reshape(-1, 3).any(1)
+    if flipped.any():
+        m = m.remove_faces(flipped).compact()
+    return fill_small_holes(m)
 
 
 def component_watertightness(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
