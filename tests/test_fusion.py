@@ -134,3 +134,21 @@ def test_completion_replaces_faces_in_dilated_region():
     r2 = MeshRenderer(res.mesh).render(View(view.intrinsics, look_at([0.013, 0.007, 0], [0.013, 0.007, 1])))
     assert not r2.mask[2:-2, 2:-2].any()
     assert r2.rgb[16, 16].min() == pytest.approx(1.0)
+
+
+def test_old_faces_stay_where_the_new_content_is_filtered_out():
+    view = wall_view(32, 32)
+    depth = np.full((32, 32), 2.0, np.float32)
+    m0 = fuse(Mesh(), MeshRenderer(Mesh()).render(view), view, np.zeros((32, 32, 3), np.float32), depth,
+              np.ones((32, 32), bool)).mesh
+    r = MeshRenderer(m0).render(view)
+    region = np.zeros((32, 32), bool)
+    region[8:24, 8:24] = True
+    jagged = depth.copy()
+    jagged[::2] = 3.0  # every other row 1 m further: every new face has a long edge and is dropped
+    res = fuse(m0, r, view, np.ones((32, 32, 3), np.float32), jagged, region)
+    assert res.n_removed_faces < 0.25 * 2 * 15 * 15  # only where a stitched border face survived
+    # the region stays covered where the new content was dropped (a few pixels at most open up next to the
+    # surviving stitched faces, which replace old faces only around their own vertices)
+    r2 = MeshRenderer(res.mesh).render(View(view.intrinsics, look_at([0.013, 0.007, 0], [0.013, 0.007, 1])))
+    assert r2.mask[2:-2, 2:-2].sum() < 0.1 * region.sum()

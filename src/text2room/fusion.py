@@ -98,20 +98,13 @@ def fuse(
 
     ``render``: what ``view`` saw of ``mesh`` (face ids, nearest vertices, holes). ``image``: (H, W, 3) in
     [0, 1]; ``depth``: (H, W) aligned z-depth > 0 in metres; ``fusion_mask``: (H, W) bool, pixels that get
-    new geometry (must include every hole of ``render``). Existing faces seen inside the mask (where it
-    covers observed pixels, e.g. a dilated completion mask) are removed first when ``replace_tolerance``
-    is not None.
+    new geometry (must include every hole of ``render``). Where the mask covers observed pixels (a dilated
+    completion mask) and a new face survives the filters, the existing faces seen there are replaced
+    (removed) when ``replace_tolerance`` is not None.
     """
     H, W = fusion_mask.shape
     fusion_mask = fusion_mask | render.mask
-    # 1. remove existing faces that the new content replaces
-    replaced = fusion_mask & ~render.mask
-    n_removed = 0
-    if replace_tolerance is not None and replaced.any():
-        drop = faces_to_replace(mesh, render, view, replaced, replace_tolerance)
-        n_removed = int(drop.sum())
-        mesh = mesh.remove_faces(drop)
-    # 2. vertex index per pixel: new vertices inside the mask, existing ones outside
+    # 1. vertex index per pixel: new vertices inside the mask, existing ones outside
     n_old = mesh.n_vertices
     new_px = fusion_mask.ravel()
     index = np.where(fusion_mask, -1, render.nearest_vertex).ravel().copy()
@@ -120,18 +113,31 @@ def fuse(
     points = unproject(depth, view).reshape(-1, 3)[new_px].astype(np.float32)
     colors = np.asarray(image, np.float32).reshape(-1, 3)[new_px]
     all_vertices = np.concatenate([mesh.vertices, points])
-    # 3. triangulate quads touching the mask; corners outside it stitch to existing vertices
+    # 2. triangulate quads touching the mask; corners outside it stitch to existing vertices
     faces = triangulate_grid(index)
+    quad = np.tile(np.arange((H - 1) * (W - 1)), 2)  # the 2x2 quad each face comes from
     touches_new = (faces >= n_old).any(1) & (faces >= 0).all(1)
-    faces = faces[touches_new]
-    # 4. stretch filters
+    faces, quad = faces[touches_new], quad[touches_new]
+    # 3. stretch filters
     n_candidates = len(faces)
     if stretch_removal and len(faces):
-        faces = faces[stretch_filter(all_vertices, faces, view.center, edge_threshold, normal_threshold)]
-    # 5. keep only new vertices that a face uses
+        keep = stretch_filter(all_vertices, faces, view.center, edge_threshold, normal_threshold)
+        faces, quad = faces[keep], quad[keep]
     used = np.zeros(len(points), bool)
-    new_refs = faces[faces >= n_old] - n_old
-    used[new_refs] = True
+    used[faces[faces >= n_old] - n_old] = True
+    # 4. remove the existing faces that the new content replaces: observed pixels inside the mask (a dilated
+    #    mask) whose four surrounding quads survived the filters — where the new content was dropped, the
+    #    old surface stays
+    n_removed = 0
+    if replace_tolerance is not None:
+        quad_ok = np.pad((np.bincount(quad, minlength=(H - 1) * (W - 1)) == 2).reshape(H - 1, W - 1), 1)
+        covered = quad_ok[:-1, :-1] & quad_ok[:-1, 1:] & quad_ok[1:, :-1] & quad_ok[1:, 1:]
+        replaced = fusion_mask & ~render.mask & covered
+        if replaced.any():
+            drop = faces_to_replace(mesh, render, view, replaced, replace_tolerance)
+            n_removed = int(drop.sum())
+            mesh = mesh.remove_faces(drop)  # vertices stay, so the indices above remain valid
+    # 5. keep only new vertices that a face uses
     remap = np.arange(n_old + len(points))
     remap[n_old:] = n_old + np.cumsum(used) - 1
     faces = remap[faces]
