@@ -1,5 +1,8 @@
 """The paper's ablations (Table 1) and our alignment against the paper's, on synthetic rooms with ground truth.
 
+'Ours' is the paper's method (least-squares alignment); the ablations edit it; 'harmonic' is our alignment
+(the package default).
+
 For each room x seed it runs the full method, 'w/o alignment' (depth used as predicted), 'w/o stretch
 removal' (no edge / grazing-angle filter) and the 'harmonic' alignment; 'w/o completion' is the full run's
 stage-1 mesh through the same postprocess (stage 1 is identical, completion runs after it). Geometry is
@@ -24,7 +27,8 @@ import numpy as np
 import text2room
 from text2room.config import default_config, update
 from text2room.evaluate import (
-    geometry_metrics, hole_ratio, load_mesh, random_views_inside, room_free_point_sampler, stretched_face_ratio,
+    geometry_metrics, hole_ratio, load_mesh, random_views_inside, room_free_point_sampler, scale_mesh_about,
+    stretched_face_ratio,
 )
 from text2room.config import fast_config
 from text2room.export import write_ply
@@ -32,11 +36,12 @@ from text2room.postprocess import clean_mesh, poisson_reconstruct, watertight_pa
 
 ROOMS = ["a bedroom with a bed and a wardrobe", "a living room with a sofa, a table and a lamp",
          "an office with a desk, a chair and a bookshelf"]
+PAPER = {"alignment": {"method": "least_squares"}}  # the paper's method; the ablations are edits of it
 VARIANTS = {
     "Ours w/o alignment": {"alignment": {"method": "none"}},
-    "Ours w/o stretch removal": {"fusion": {"stretch_removal": False}},
+    "Ours w/o stretch removal": {**PAPER, "fusion": {"stretch_removal": False}},
     "Ours (harmonic alignment)": {"alignment": {"method": "harmonic"}},
-    "Ours": {},
+    "Ours": PAPER,
 }
 
 
@@ -50,7 +55,8 @@ def measure(mesh_path: Path, fused_path: Path, run: dict, gt, n_views: int, seed
                                 avoid=gt)
     return {
         "F@5cm": g["fscore@0.05_scaled"], "chamfer": g["chamfer_l1_scaled"], "acc": g["accuracy_scaled"],
-        "comp": g["completeness_scaled"], "F@5cm_raw": g["fscore@0.05"], "holes_fused": hole_ratio(fused, views),
+        "comp": g["completeness_scaled"], "F@5cm_raw": g["fscore@0.05"],
+        "holes_fused": hole_ratio(scale_mesh_about(fused, run["first_camera_center"], g["scale"]), views),
         "stretched": stretched_face_ratio(fused), "seam": run.get("seam_error_median") or float("nan"),
     }
 

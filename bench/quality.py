@@ -2,7 +2,8 @@
 
 Runs the default (not --fast) bedroom preset, or measures an existing run folder, and prints for the final
 mesh, the fused mesh before Poisson, and the same pipeline without completion (its stage-1 mesh through the
-same postprocess): the hole ratio from 60 random poses inside the ground-truth room, and the fraction of the
+same postprocess): the hole ratio from 60 random poses inside the ground-truth room (the mesh brought to the
+ground truth's scale about the first camera centre first), and the fraction of the
 ground-truth surface within 5 cm of the mesh (recall@5cm), raw and after the best single scale about the
 first camera centre, with F-score and Chamfer. Prints figures; asserts nothing.
 
@@ -20,7 +21,9 @@ from pathlib import Path
 
 import text2room
 from text2room.config import load_config
-from text2room.evaluate import geometry_metrics, hole_ratio, load_mesh, random_views_inside, room_free_point_sampler
+from text2room.evaluate import (
+    geometry_metrics, hole_ratio, load_mesh, random_views_inside, room_free_point_sampler, scale_mesh_about,
+)
 from text2room.export import write_ply
 from text2room.postprocess import clean_mesh, poisson_reconstruct, watertight_parts
 
@@ -62,7 +65,9 @@ def main():
     for name, path in rows:
         m = load_mesh(path)
         g = geometry_metrics(m, gt, n_points=200_000, center=run["first_camera_center"])
-        print(f"{name:<24}{hole_ratio(m, views):>8.4f}{g['recall@0.05_scaled']:>12.4f}{g['recall@0.05']:>8.4f}"
+        # the views live in the ground truth's frame: bring the mesh there (the first frame fixed its scale)
+        holes = hole_ratio(scale_mesh_about(m, run["first_camera_center"], g["scale"]), views)
+        print(f"{name:<24}{holes:>8.4f}{g['recall@0.05_scaled']:>12.4f}{g['recall@0.05']:>8.4f}"
               f"{g['fscore@0.05_scaled']:>8.4f}{g['chamfer_l1_scaled']:>9.4f}{g['scale']:>7.3f}")
     if tmp is not None:
         tmp.cleanup()

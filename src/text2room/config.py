@@ -43,9 +43,10 @@ class MaskConfig:
 class AlignmentConfig:
     """Depth alignment (§3.2 and supplement)."""
 
-    method: str = "least_squares"
-    """'least_squares' (the paper: scale and shift in disparity) or 'harmonic' (least squares plus a smooth
-    correction field that carries the residual at the observed pixels into the new region)."""
+    method: str = "harmonic"
+    """'harmonic' (default: the paper's least-squares scale and shift in disparity plus a smooth correction
+    field that carries the residual at the observed pixels into the new region; it beat the paper's on seam
+    error and F-score in bench/ablation.py), 'least_squares' (the paper, §3.2) or 'none' (ablation)."""
     smooth_kernel: int = 5
     """Gaussian kernel (pixels) applied to the aligned depth at the mask edges."""
     smooth_band: int = 2
@@ -123,8 +124,9 @@ class PostprocessConfig:
     min_component_faces: int = 50
     """Connected components with fewer faces are removed before Poisson."""
     poisson: bool = True
-    poisson_depth: int = 10
-    """Octree depth of Poisson surface reconstruction."""
+    poisson_depth: int = 9
+    """Octree depth of Poisson surface reconstruction (9: about 1 cm cells in a 5 m room, ~2M faces; 10
+    quadruples the faces and the time)."""
     poisson_density_quantile: float = 0.0
     """Vertices below this density quantile are trimmed (0 keeps the result watertight)."""
     max_points: int = 2_000_000
