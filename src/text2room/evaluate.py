@@ -769,6 +769,12 @@ def evaluate_run(run_dir: str | Path, reference: str | Path | Mesh | None = None
         source = "reference bounding box" if ref is not None else "result bounding box"
     metrics["views"] = {"n": n_views, "width": resolution, "height": resolution, "fov_deg": fov_deg,
                         "seed": seed, "positions": source}
+    # the views live in the reference's frame; the first frame fixed the result's scale, so the result is
+    # brought to the reference's scale about the first camera centre before it is rendered from them
+    scale = metrics.get("geometry", {}).get("scale") if isinstance(metrics.get("geometry"), dict) else None
+    if isinstance(scale, float) and center is not None:
+        pred = scale_mesh_about(pred, center, scale)
+        metrics["views"]["result_scaled_by"] = scale
     pred_renders = render_views(pred, views)
 
     # 4. holes, stretched faces, novel views
