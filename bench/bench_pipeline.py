@@ -13,8 +13,6 @@ import dataclasses
 import tempfile
 import time
 
-import numpy as np
-
 import text2room
 from text2room.config import default_config
 
@@ -38,9 +36,9 @@ def main():
         import json
 
         run = json.load(open(f"{out}/run.json"))
-    W = run.get("resolution", None)
     print(f"text2room pipeline benchmark — prompt {args.prompt!r}, trajectory {args.trajectory}, "
-          f"{'fast' if args.fast else 'default'} settings, {res.n_frames} frames")
+          f"{'fast' if args.fast else 'default'} settings, {run['resolution'][0]}x{run['resolution'][1]} px, "
+          f"{res.n_frames} frames")
     print(f"{'stage':<22}{'median ms/frame':>16}")
     for k, v in run["per_frame_ms"].items():
         print(f"{k:<22}{v:>16.1f}")

@@ -10,7 +10,6 @@ import dataclasses
 import hashlib
 import json
 import logging
-import os
 import shutil
 import time
 from dataclasses import dataclass, field
@@ -21,9 +20,9 @@ import numpy as np
 from . import trajectories as traj
 from .camera import Intrinsics, View
 from .config import Text2RoomConfig, default_config, fast_config, to_dict
-from .export import atomic_path, pose_record, write_json, write_ply
+from .export import atomic_path, write_json, write_ply
 from .mesh import Mesh
-from .pipeline import FrameRecord, PipelineState, Text2RoomPipeline, write_transforms
+from .pipeline import FrameRecord, PipelineState, Text2RoomPipeline, records_json, write_transforms
 from .postprocess import is_watertight
 
 log = logging.getLogger("text2room")
@@ -111,9 +110,7 @@ def _save_checkpoint(out_dir: Path, state: PipelineState, fingerprint: str) -> N
     with atomic_path(ck / "mesh.npz") as tmp:
         with open(tmp, "wb") as fh:
             np.savez(fh, vertices=state.mesh.vertices, colors=state.mesh.colors, faces=state.mesh.faces)
-    records = [pose_record(r.view, index=r.index, stage=r.stage, prompt=r.prompt, new_faces=r.new_faces,
-                           removed_faces=r.removed_faces, unobserved_pixels=r.unobserved_pixels) for r in state.records]
-    write_json({"fingerprint": fingerprint, "next_frame": state.next_frame, "records": records,
+    write_json({"fingerprint": fingerprint, "next_frame": state.next_frame, "records": records_json(state.records),
                 "timings": {k: list(v) for k, v in state.timings.items()},
                 "stats": {k: list(v) for k, v in state.stats.items()}}, ck / "state.json")
 

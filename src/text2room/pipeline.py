@@ -24,7 +24,7 @@ from .alignment import align_depth, seam_error
 from .camera import Intrinsics, View
 from .completion import sample_candidates
 from .config import Text2RoomConfig, to_dict
-from .export import pose_record, transforms_json, write_depth, write_json, write_mask, write_ply, write_rgb
+from .export import pose_record, transforms_json, write_depth, write_json, write_mask, write_rgb
 from .fusion import fuse
 from .masks import clean_mask
 from .mesh import Mesh
@@ -258,12 +258,16 @@ class Text2RoomPipeline:
         return mesh
 
     def records_json(self) -> list[dict]:
-        return [pose_record(r.view, index=r.index, stage=r.stage, prompt=r.prompt, new_faces=r.new_faces,
-                            removed_faces=r.removed_faces, unobserved_pixels=r.unobserved_pixels)
-                for r in self.state.records]
+        return records_json(self.state.records)
 
     def config_json(self) -> dict:
         return to_dict(self.config)
+
+
+def records_json(records: list[FrameRecord]) -> list[dict]:
+    """JSON-ready poses of the frames (see :func:`text2room.export.pose_record`)."""
+    return [pose_record(r.view, index=r.index, stage=r.stage, prompt=r.prompt, new_faces=r.new_faces,
+                        removed_faces=r.removed_faces, unobserved_pixels=r.unobserved_pixels) for r in records]
 
 
 def write_transforms(mesh: Mesh, views: list[View], out_dir: Path) -> Path:
