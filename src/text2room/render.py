@@ -44,6 +44,8 @@ class MeshRenderer:
                 o3d.core.Tensor(np.ascontiguousarray(mesh.faces, np.uint32)),
             )
         self._o3d = o3d
+        if mesh.n_faces:  # open3d builds the BVH lazily at the first cast: build it here, where it is timed
+            self.cast(np.zeros((1, 3)), np.array([[0.0, 0.0, 1.0]]))
 
     def cast(self, origins: np.ndarray, directions: np.ndarray) -> dict:
         """Cast rays (n, 3) + (n, 3); returns open3d's result as numpy (t_hit in units of |direction|)."""
