@@ -544,6 +544,13 @@ def _to_uint8(images) -> list[np.ndarray]:
     return out
 
 
+def _pixel_batches(image_processor, images, batch_size: int, device):
+    """Model-ready ``pixel_values`` tensors for ``images`` ((H, W, 3) float in [0, 1]), ``batch_size`` at a time."""
+    ims = _to_uint8(images)
+    for i in range(0, len(ims), batch_size):
+        yield image_processor(images=ims[i:i + batch_size], return_tensors="pt")["pixel_values"].to(device)
+
+
 class ClipScorer:
     """CLIP score of images against a prompt with a transformers CLIP model (``CLIPModel`` + its tokenizer and
     image processor).
@@ -581,12 +588,10 @@ class ClipScorer:
 
     def image_embeddings(self, images):
         torch = self._torch
-        ims = _to_uint8(images)
         out = []
-        for i in range(0, len(ims), self.batch_size):
-            px = self.image_processor(images=ims[i:i + self.batch_size], return_tensors="pt")["pixel_values"]
+        for px in _pixel_batches(self.image_processor, images, self.batch_size, self.device):
             with torch.no_grad():
-                e = self.model.get_image_features(pixel_values=px.to(self.device))
+                e = self.model.get_image_features(pixel_values=px)
             e = e if isinstance(e, torch.Tensor) else e.pooler_output
             out.append(torch.nn.functional.normalize(e.float(), dim=-1))
         return torch.cat(out)
@@ -650,12 +655,10 @@ class InceptionScorer:
     def class_probabilities(self, images) -> np.ndarray:
         """(n, k) p(y|x) of the transformers classifier."""
         torch = self._torch
-        ims = _to_uint8(images)
         out = []
-        for i in range(0, len(ims), self.batch_size):
-            px = self.image_processor(images=ims[i:i + self.batch_size], return_tensors="pt")["pixel_values"]
+        for px in _pixel_batches(self.image_processor, images, self.batch_size, self.device):
             with torch.no_grad():
-                logits = self.model(pixel_values=px.to(self.device)).logits
+                logits = self.model(pixel_values=px).logits
             out.append(torch.softmax(logits.float(), -1).cpu().numpy())
         return np.concatenate(out)
 
