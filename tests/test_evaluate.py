@@ -331,5 +331,6 @@ def test_evaluate_run_without_reference_or_models(tmp_path):
     m = evaluate_run(tmp_path, n_views=3, resolution=24, clip_model=str(tmp_path / "missing"))
     assert "skipped" in m["geometry"] and "skipped" in m["novel_view"]
     assert m["hole_ratio"] == 0.0 and m["views"]["positions"] == "room"
-    assert "missing" in m["clip_score"]["skipped"]
+    reason = m["clip_score"]["skipped"]  # the missing folder, or (without the models extra) the extra to install
+    assert "missing" in reason or "text2room[models]" in reason
     assert "skipped: " in format_table(m)
