@@ -32,7 +32,7 @@ from text2room.evaluate import (
 )
 from text2room.config import fast_config
 from text2room.export import write_ply
-from text2room.postprocess import clean_mesh, poisson_reconstruct, watertight_parts
+from text2room.postprocess import finalize_mesh
 
 ROOMS = ["a bedroom with a bed and a wardrobe", "a living room with a sofa, a table and a lamp",
          "an office with a desk, a chair and a bookshelf"]
@@ -84,10 +84,7 @@ def main():
                     rows[name].append(measure(out / "mesh.ply", out / "mesh_stage2.ply", run, gt, args.views, seed))
                     if name == "Ours":  # w/o completion: the same stage 1 through the same postprocess
                         c = cfg if args.full else fast_config(cfg)
-                        s1 = load_mesh(out / "mesh_stage1.ply")
-                        pp = c.postprocess
-                        final = watertight_parts(poisson_reconstruct(clean_mesh(s1, pp.min_component_faces),
-                                                                     pp.poisson_depth, 0.0, pp.max_points, seed))
+                        final = finalize_mesh(load_mesh(out / "mesh_stage1.ply"), c.postprocess, seed)
                         write_ply(final, out / "mesh_no_completion.ply")
                         rows["Ours w/o completion"].append(
                             measure(out / "mesh_no_completion.ply", out / "mesh_stage1.ply", run, gt, args.views, seed))

@@ -25,7 +25,7 @@ from text2room.evaluate import (
     geometry_metrics, hole_ratio, load_mesh, random_views_inside, room_free_point_sampler, scale_mesh_about,
 )
 from text2room.export import write_ply
-from text2room.postprocess import clean_mesh, poisson_reconstruct, watertight_parts
+from text2room.postprocess import finalize_mesh
 
 
 def main():
@@ -52,10 +52,7 @@ def main():
     views = random_views_inside(room_free_point_sampler(room["floor_y"], room["ceiling_y"], room["footprint"]),
                                 n=args.views, intrinsics=text2room.Intrinsics.from_fov(55, args.resolution, args.resolution),
                                 seed=0, avoid=gt)
-    pp = cfg.postprocess
-    s1 = load_mesh(out / "mesh_stage1.ply")
-    no_completion = watertight_parts(poisson_reconstruct(clean_mesh(s1, pp.min_component_faces), pp.poisson_depth,
-                                                         0.0, pp.max_points, cfg.seed))
+    no_completion = finalize_mesh(load_mesh(out / "mesh_stage1.ply"), cfg.postprocess, cfg.seed)
     write_ply(no_completion, out / "mesh_no_completion.ply")
     rows = [("final mesh (Poisson)", out / "mesh.ply"), ("fused, before Poisson", out / "mesh_stage2.ply"),
             ("w/o completion: final", out / "mesh_no_completion.ply"), ("w/o completion: fused", out / "mesh_stage1.ply")]

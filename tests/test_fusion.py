@@ -12,6 +12,19 @@ def wall_view(w=48, h=40):
     return View(Intrinsics.from_fov(55, w, h), look_at([0, 0, 0], [0, 0, 1]))
 
 
+def first_frame(view, depth, image=None):
+    """Fuse a whole frame into an empty mesh."""
+    H, W = depth.shape
+    image = np.zeros((H, W, 3), np.float32) if image is None else image
+    return fuse(Mesh(), MeshRenderer(Mesh()).render(view), view, image, depth, np.ones((H, W), bool)).mesh
+
+
+def nudged(view):
+    """The head-on wall view moved a little, so that no ray passes exactly through a vertex (ray casting
+    may slip through a vertex it hits dead on)."""
+    return View(view.intrinsics, look_at([0.013, 0.007, 0], [0.013, 0.007, 1]))
+
+
 def edge_lengths(mesh):
     tri = mesh.vertices[mesh.faces]
     return np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=-1)
@@ -25,8 +38,7 @@ def test_wall_head_on_two_frames_stitch_without_gap():
     # frame 1: only the left half of the wall
     left = np.zeros((H, W), bool)
     left[:, : W // 2] = True
-    r0 = MeshRenderer(Mesh()).render(view)
-    half = fuse(Mesh(), r0, view, image, depth, np.ones((H, W), bool)).mesh
+    half = first_frame(view, depth, image)
     # keep the quads of the left half of the image: every corner at world x > 0 (the camera looks
     # along +z, so its right is -x)
     half = half.remove_faces((half.vertices[half.faces][..., 0] < 0).any(1))
@@ -41,7 +53,7 @@ def test_wall_head_on_two_frames_stitch_without_gap():
     # no hole at the stitched border: the wall renders without holes inside the image (away from the
     # outermost ring that has no quad beyond it). A slightly moved camera, so that no ray passes exactly
     # through a vertex (ray casting may slip through a vertex it hits dead on).
-    moved = View(view.intrinsics, look_at([0.013, 0.007, 0], [0.013, 0.007, 1]))
+    moved = nudged(view)
     r2 = MeshRenderer(mesh).render(moved)
     assert not r2.mask[2:-2, 2:-2].any()
     np.testing.assert_allclose(r2.depth[2:-2, 2:-2], 2.0, atol=1e-4)
@@ -54,8 +66,7 @@ def test_wall_head_on_two_frames_stitch_without_gap():
 def test_faces_face_the_camera():
     view = wall_view(16, 16)
     depth = np.full((16, 16), 2.0, np.float32)
-    m = fuse(Mesh(), MeshRenderer(Mesh()).render(view), view, np.zeros((16, 16, 3), np.float32), depth,
-             np.ones((16, 16), bool)).mesh
+    m = first_frame(view, depth)
     n = m.face_normals()
     np.testing.assert_allclose(n, np.tile([0, 0, -1.0], (len(n), 1)), atol=1e-6)  # towards the camera at z=0
 
@@ -64,8 +75,7 @@ def test_edge_filter_drops_depth_discontinuity():
     view = wall_view(64, 64)  # pixel footprint at 3 m: 4.8 cm, diagonal 6.9 cm < delta_edge
     depth = np.full((64, 64), 2.0, np.float32)
     depth[:, 32:] = 3.0  # a 1 m step
-    m = fuse(Mesh(), MeshRenderer(Mesh()).render(view), view, np.zeros((64, 64, 3), np.float32), depth,
-             np.ones((64, 64), bool)).mesh
+    m = first_frame(view, depth)
     assert edge_lengths(m).max() <= 0.1
     # exactly the column of quads across the step is gone: 63 rows x 2 faces
     assert m.n_faces == 2 * 63 * 63 - 2 * 63
@@ -122,8 +132,7 @@ def test_triangulate_grid_counts():
 def test_completion_replaces_faces_in_dilated_region():
     view = wall_view(32, 32)
     depth = np.full((32, 32), 2.0, np.float32)
-    m0 = fuse(Mesh(), MeshRenderer(Mesh()).render(view), view, np.zeros((32, 32, 3), np.float32), depth,
-              np.ones((32, 32), bool)).mesh
+    m0 = first_frame(view, depth)
     r = MeshRenderer(m0).render(view)
     region = np.zeros((32, 32), bool)
     region[8:24, 8:24] = True
@@ -131,7 +140,7 @@ def test_completion_replaces_faces_in_dilated_region():
     assert res.n_removed_faces >= 2 * 15 * 15
     # no double cover: the face count is what one layer needs
     assert res.mesh.n_faces == m0.n_faces - res.n_removed_faces + res.n_new_faces
-    r2 = MeshRenderer(res.mesh).render(View(view.intrinsics, look_at([0.013, 0.007, 0], [0.013, 0.007, 1])))
+    r2 = MeshRenderer(res.mesh).render(nudged(view))
     assert not r2.mask[2:-2, 2:-2].any()
     assert r2.rgb[16, 16].min() == pytest.approx(1.0)
 
@@ -139,8 +148,7 @@ def test_completion_replaces_faces_in_dilated_region():
 def test_old_faces_stay_where_the_new_content_is_filtered_out():
     view = wall_view(32, 32)
     depth = np.full((32, 32), 2.0, np.float32)
-    m0 = fuse(Mesh(), MeshRenderer(Mesh()).render(view), view, np.zeros((32, 32, 3), np.float32), depth,
-              np.ones((32, 32), bool)).mesh
+    m0 = first_frame(view, depth)
     r = MeshRenderer(m0).render(view)
     region = np.zeros((32, 32), bool)
     region[8:24, 8:24] = True
@@ -150,5 +158,5 @@ def test_old_faces_stay_where_the_new_content_is_filtered_out():
     assert res.n_removed_faces < 0.25 * 2 * 15 * 15  # only where a stitched border face survived
     # the region stays covered where the new content was dropped (a few pixels at most open up next to the
     # surviving stitched faces, which replace old faces only around their own vertices)
-    r2 = MeshRenderer(res.mesh).render(View(view.intrinsics, look_at([0.013, 0.007, 0], [0.013, 0.007, 1])))
+    r2 = MeshRenderer(res.mesh).render(nudged(view))
     assert r2.mask[2:-2, 2:-2].sum() < 0.1 * region.sum()

@@ -55,13 +55,15 @@ def cmd_generate(args) -> int:
     import dataclasses
 
     from .api import generate
-    from .config import default_config, load_config
+    from .config import default_config, fast_config, load_config
 
     cfg = load_config(args.config) if args.config else default_config()
     if args.no_frames:
         cfg = dataclasses.replace(cfg, output=dataclasses.replace(cfg.output, save_frames=False))
     if args.no_completion:
         cfg = dataclasses.replace(cfg, completion=dataclasses.replace(cfg.completion, enabled=False))
+    if args.fast:  # before --resolution, so an explicit frame size wins over the --fast one
+        cfg = fast_config(cfg)
     if args.resolution is not None:
         if args.resolution < 16:
             raise ValueError(f"--resolution must be at least 16, got {args.resolution}")
@@ -74,15 +76,8 @@ def cmd_generate(args) -> int:
             "resolution": args.resolution or 512, "start_image": args.start_image, "depth_output": args.depth_output,
         }
         options = {k: v for k, v in options.items() if v is not None}
-    fast = args.fast
-    if fast and args.resolution is not None:  # --fast keeps an explicit --resolution
-        from .config import fast_config
-
-        cfg = fast_config(cfg)
-        cfg = dataclasses.replace(cfg, camera=dataclasses.replace(cfg.camera, width=args.resolution, height=args.resolution))
-        fast = False
     result = generate(args.prompt, args.out, config=cfg, trajectory=args.trajectory, backend=args.backend,
-                      backend_options=options, seed=args.seed, fast=fast, resume=args.resume, progress=not args.quiet)
+                      backend_options=options, seed=args.seed, resume=args.resume, progress=not args.quiet)
     print(summary(result))
     return 0
 

@@ -29,7 +29,7 @@ from .fusion import fuse
 from .masks import clean_mask
 from .mesh import Mesh
 from .ports import DepthEstimator, Inpainter, check_depth, check_inpainted
-from .postprocess import clean_mesh, decimate, poisson_reconstruct, watertight_parts
+from .postprocess import finalize_mesh
 from .render import MeshRenderer
 
 log = logging.getLogger("text2room")
@@ -247,15 +247,7 @@ class Text2RoomPipeline:
 
     # ------------------------------------------------------------------ final mesh
     def finalize(self) -> Mesh:
-        pp = self.config.postprocess
-        mesh = clean_mesh(self.state.mesh, pp.min_component_faces)
-        if pp.poisson:
-            mesh = poisson_reconstruct(mesh, pp.poisson_depth, pp.poisson_density_quantile, pp.max_points, self.config.seed)
-            if pp.poisson_density_quantile == 0:
-                mesh = watertight_parts(mesh)
-        if pp.decimate_faces:
-            mesh = decimate(mesh, pp.decimate_faces)
-        return mesh
+        return finalize_mesh(self.state.mesh, self.config.postprocess, self.config.seed)
 
     def records_json(self) -> list[dict]:
         return records_json(self.state.records)

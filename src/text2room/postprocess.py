@@ -91,7 +91,7 @@ def decimate(mesh: Mesh, target_faces: int) -> Mesh:
 
 def is_watertight(mesh: Mesh) -> bool:
     """Every edge shared by exactly two faces with opposite orientation (trimesh's definition)."""
-    return bool(mesh.to_trimesh().is_watertight)
+    return mesh.n_faces > 0 and bool(component_watertightness(mesh)[1].all())
 
 
 def fill_small_holes(mesh: Mesh, max_edges: int = 64) -> Mesh:
@@ -207,3 +207,16 @@ def watertight_parts(mesh: Mesh) -> Mesh:
     largest = np.bincount(labels).argmax()
     keep = (labels == largest) | watertight[labels]
     return Mesh(mesh.vertices, mesh.colors, mesh.faces[keep]).compact()
+
+
+def finalize_mesh(mesh: Mesh, config, seed: int = 0) -> Mesh:
+    """The final mesh from a fused one (``config``: a :class:`~text2room.config.PostprocessConfig`): clean,
+    Poisson (watertight parts kept when no density trimming opens it), optional decimation."""
+    mesh = clean_mesh(mesh, config.min_component_faces)
+    if config.poisson:
+        mesh = poisson_reconstruct(mesh, config.poisson_depth, config.poisson_density_quantile, config.max_points, seed)
+        if config.poisson_density_quantile == 0:
+            mesh = watertight_parts(mesh)
+    if config.decimate_faces:
+        mesh = decimate(mesh, config.decimate_faces)
+    return mesh
