@@ -353,3 +353,46 @@ def test_depth_stays_positive_and_finite_outside_the_room(bedroom, gt):
 def test_synthetic_backend_shares_one_renderer():
     room, inpainter, depth = synthetic_backend("a kitchen", SyntheticConfig(), seed=0)
     assert inpainter.gt is depth.gt and room.room_type == "kitchen"
+
+
+def test_the_world_takes_the_first_frames_scale(bedroom, gt):
+    """What the oracle paints and the depth it predicts at a moved camera are those of the GT room scaled by
+    the first frame's scale about the first camera: the scene the first frame committed to."""
+    from text2room.mesh import Mesh
+
+    depth = SyntheticDepth(bedroom, SyntheticConfig(), seed=0, renderer=gt)
+    s = depth.first_frame_scale
+    assert abs(s - 1.0) > 0.05
+    c0 = np.array([0.1, 0.0, -0.2])
+    image = np.zeros((64, 64, 3), np.float32)
+    first = depth.predict(image, _view(30.0, pos=c0), np.zeros((64, 64)))
+    np.testing.assert_allclose(depth.frame.anchor, c0, atol=1e-12)
+    # the first frame sees the scaled room: its depth is the GT's times s (up to the warp, smear, noise)
+    assert abs(np.median(first / _gt_depth(bedroom, _view(30.0, pos=c0))) - s) < 0.02
+    scaled = Mesh(c0 + s * (bedroom.mesh.vertices - c0), bedroom.mesh.colors, bedroom.mesh.faces)
+    oracle = OracleInpainter(bedroom, gt, frame=depth.frame)
+    moved = _view(100.0, pitch=5.0, pos=(0.6, 0.2, 0.4))
+    want = MeshRenderer(scaled).render(moved)
+    ok = ~want.mask
+    # the GT camera that sees the same picture in the GT room
+    got = gt.render(depth.frame.gt_view(moved))
+    np.testing.assert_allclose(got.depth[ok] * s, want.depth[ok], rtol=1e-4)
+    painted = oracle.inpaint(image, np.ones((64, 64), bool), "", "", moved)
+    assert np.mean(np.abs(painted[ok] - want.rgb[ok]) < 1e-4) > 0.98  # same texture cells (but for ties)
+    # the depth model predicts the picture's depth (GT metres); with severity 0 it is exact
+    exact = SyntheticDepth(bedroom, SyntheticConfig(severity=0.0), seed=0, renderer=gt, anchor=c0)
+    exact.frame.scale = s
+    out = exact.predict(image, moved, np.zeros((64, 64)))
+    np.testing.assert_allclose(out[ok] * s, want.depth[ok], rtol=1e-4)
+
+
+def test_world_frame_is_the_identity_before_the_first_frame():
+    from text2room.synthetic import WorldFrame
+
+    view = _view(10.0, pos=(0.3, 0.0, 0.1))
+    np.testing.assert_array_equal(WorldFrame(1.1).gt_view(view).world_to_camera, view.world_to_camera)
+    at_anchor = WorldFrame(1.1, view.center).gt_view(view)
+    np.testing.assert_allclose(at_anchor.world_to_camera, view.world_to_camera, atol=1e-12)
+    moved = WorldFrame(0.5, np.zeros(3)).gt_view(view)
+    np.testing.assert_allclose(moved.center, 2.0 * view.center)
+    np.testing.assert_allclose(moved.world_to_camera[:3, :3], view.world_to_camera[:3, :3])

@@ -56,10 +56,12 @@ class GenerationResult:
     watertight: bool
 
 
-def synthetic_backend(prompt: str, config: Text2RoomConfig) -> Backend:
+def synthetic_backend(prompt: str, config: Text2RoomConfig, first_camera_center=None) -> Backend:
+    """The synthetic world; ``first_camera_center`` anchors the scene's scale (so a resumed run sees the
+    same world as an uninterrupted one)."""
     from .synthetic import synthetic_backend as build
 
-    room, inpainter, depth = build(prompt, config.synthetic, seed=config.seed)
+    room, inpainter, depth = build(prompt, config.synthetic, seed=config.seed, anchor=first_camera_center)
     info = {
         "room": {
             "room_type": room.room_type,
@@ -79,9 +81,10 @@ def diffusers_backend(config: Text2RoomConfig, options: dict) -> Backend:
     return Backend(inpainter, depth, {}, {"models": {k: v for k, v in options.items() if k.endswith("model")}})
 
 
-def make_backend(name: str, prompt: str, config: Text2RoomConfig, options: dict | None = None) -> Backend:
+def make_backend(name: str, prompt: str, config: Text2RoomConfig, options: dict | None = None,
+                 first_camera_center=None) -> Backend:
     if name == "synthetic":
-        return synthetic_backend(prompt, config)
+        return synthetic_backend(prompt, config, first_camera_center)
     if name == "diffusers":
         return diffusers_backend(config, options or {})
     raise Text2RoomError(f"unknown backend '{name}' (choose synthetic or diffusers)")
@@ -179,7 +182,8 @@ def generate(
 
     # 2. models
     t0 = time.perf_counter()
-    be = make_backend(backend, prompt, config, backend_options) if (inpainter is None or depth_estimator is None) else Backend(None, None)
+    first_center = np.linalg.inv(frames[0].world_to_camera)[:3, 3]  # the first frame is never moved
+    be = make_backend(backend, prompt, config, backend_options, first_center) if (inpainter is None or depth_estimator is None) else Backend(None, None)
     be.inpainter = inpainter or be.inpainter
     be.depth_estimator = depth_estimator or be.depth_estimator
     load_time = time.perf_counter() - t0

@@ -9,6 +9,7 @@ from .backend import (
     GroundTruthRenderer,
     OracleInpainter,
     SyntheticDepth,
+    WorldFrame,
     depth_edges,
     filled_depth,
     low_frequency_field,
@@ -29,5 +30,5 @@ from .room import (
 __all__ = [
     "build_room", "SyntheticRoom", "detect_room_type", "furniture_in_prompt", "FURNITURE_KINDS", "ROOM_TYPES",
     "WALL_CLEARANCE", "CLEAR_RADIUS", "OracleInpainter", "SyntheticDepth", "GroundTruthRenderer",
-    "synthetic_backend", "filled_depth", "low_frequency_field", "depth_edges", "smear_depth_edges",
+    "WorldFrame", "synthetic_backend", "filled_depth", "low_frequency_field", "depth_edges", "smear_depth_edges",
 ]

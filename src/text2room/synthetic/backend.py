@@ -7,11 +7,20 @@ whole pipeline runs offline without model weights, and its output can be compare
 * :class:`SyntheticDepth` returns the GT z-depth corrupted the way monocular depth is wrong: an absolute
   scale error on the first frame, a per-frame affine change in disparity, a smooth low-frequency warp,
   smearing across depth discontinuities and per-pixel noise (see :class:`text2room.config.SyntheticConfig`).
+
+The first frame's scale error ``s`` fixes the scale of the whole scene, as it does with a real model: the
+mesh becomes the GT room scaled by ``s`` about the first camera centre ``c0``. The synthetic world then *is*
+that scaled room (a :class:`WorldFrame` both ports share): a pipeline camera at ``c`` sees the GT room from
+``c0 + (c - c0) / s`` — the picture the scaled room gives at ``c`` — so what the oracle paints continues what
+the frame already shows, as a real inpainter's content does. (Painting the unscaled room from the metric
+trajectory poses into a mesh of another scale adds a parallax error that no real inpainter makes.)
+Evaluation undoes ``s`` with the best single scale about ``c0``.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
@@ -25,6 +34,28 @@ from .room import SyntheticRoom, build_room
 MISS_DEPTH = 10.0
 #: disparity' is clipped to at least this (1/m), i.e. depth at most 50 m
 MIN_DISPARITY = 0.02
+
+
+@dataclass
+class WorldFrame:
+    """Where the GT room sits in the pipeline's world: scaled by ``scale`` about ``anchor`` (world coords).
+
+    ``anchor`` is the first camera centre; ``None`` until the first frame sets it (the identity until then,
+    which is exact for the first frame's own view)."""
+
+    scale: float = 1.0
+    anchor: np.ndarray | None = None
+
+    def gt_view(self, view: View) -> View:
+        """The GT camera that sees, in the GT room, what ``view`` sees in the pipeline's world (same
+        rotation and intrinsics; centre ``anchor + (c - anchor) / scale``). GT depths are then in GT metres:
+        multiply by ``scale`` for the pipeline's units."""
+        if self.anchor is None or self.scale == 1.0:
+            return view
+        E = np.array(view.world_to_camera, np.float64)
+        center = self.anchor + (view.center - self.anchor) / self.scale
+        E[:3, 3] = -E[:3, :3] @ center
+        return View(view.intrinsics, E)
 
 
 class GroundTruthRenderer:
@@ -74,11 +105,16 @@ def filled_depth(render: Render) -> np.ndarray:
 
 
 class OracleInpainter:
-    """Inpainter port: masked pixels become the ground-truth render of ``view``; the rest is kept exactly."""
+    """Inpainter port: masked pixels become the ground-truth render of ``view``; the rest is kept exactly.
 
-    def __init__(self, room: SyntheticRoom, renderer: MeshRenderer | GroundTruthRenderer | None = None):
+    ``frame``: the :class:`WorldFrame` of the run (share the depth estimator's, as :func:`synthetic_backend`
+    does); by default the GT room as it is."""
+
+    def __init__(self, room: SyntheticRoom, renderer: MeshRenderer | GroundTruthRenderer | None = None,
+                 frame: WorldFrame | None = None):
         self.gt = _as_gt(room, renderer)
         self.room = self.gt.room
+        self.frame = frame or WorldFrame()
         self.calls = 0
 
     def inpaint(self, image: np.ndarray, mask: np.ndarray, prompt: str, negative_prompt: str, view: View) -> np.ndarray:
@@ -91,7 +127,7 @@ class OracleInpainter:
         self.calls += 1
         out = image.astype(np.float32, copy=True)
         if mask.any():
-            gt = self.gt.render(view, *image.shape[:2])
+            gt = self.gt.render(self.frame.gt_view(view), *image.shape[:2])
             out[mask] = gt.rgb[mask]
         return out
 
@@ -108,7 +144,7 @@ class SyntheticDepth:
     """
 
     def __init__(self, room: SyntheticRoom, config: SyntheticConfig | None = None, seed: int = 0,
-                 renderer: MeshRenderer | GroundTruthRenderer | None = None):
+                 renderer: MeshRenderer | GroundTruthRenderer | None = None, anchor=None):
         self.gt = _as_gt(room, renderer)
         self.room = self.gt.room
         self.config = config or SyntheticConfig()
@@ -118,6 +154,9 @@ class SyntheticDepth:
         sev = float(self.config.severity)
         sign = 1.0 if np.random.default_rng([self.seed & 0xFFFFFFFF, 7919]).random() < 0.5 else -1.0
         self.first_frame_scale = 1.0 + sign * float(self.config.first_frame_scale_error) * sev
+        # the scene takes the first frame's scale (module docstring); ``anchor``: the first camera centre when
+        # known in advance (a resumed run), else the first frame's
+        self.frame = WorldFrame(self.first_frame_scale, None if anchor is None else np.asarray(anchor, np.float64))
 
     def reset(self, frame: int = 0) -> None:
         """Draw the next frame's corruption as frame ``frame`` (the pipeline calls this before each frame,
@@ -130,8 +169,10 @@ class SyntheticDepth:
         call = self.calls
         self.calls += 1
         rng = np.random.default_rng([self.seed & 0xFFFFFFFF, call])
-        depth = filled_depth(self.gt.render(view, H, W))
         first = known_depth is None or not np.any(np.asarray(known_depth) > 0)
+        if first and self.frame.anchor is None:
+            self.frame.anchor = np.asarray(view.center, np.float64)
+        depth = filled_depth(self.gt.render(self.frame.gt_view(view), H, W))  # GT metres
         if not first:
             # a monocular model predicts the depth of the image it is given: where the image shows the
             # existing mesh (known depth), that is the mesh's surface — in the model's own units, which the
@@ -208,8 +249,12 @@ def smear_depth_edges(depth: np.ndarray, sigma: float) -> np.ndarray:
     return np.where(band, blurred, depth)
 
 
-def synthetic_backend(prompt: str, config: SyntheticConfig | None = None, seed: int = 0):
-    """(room, inpainter, depth estimator) for ``prompt``, sharing one GT renderer."""
+def synthetic_backend(prompt: str, config: SyntheticConfig | None = None, seed: int = 0, anchor=None):
+    """(room, inpainter, depth estimator) for ``prompt``, sharing one GT renderer and one :class:`WorldFrame`.
+
+    ``anchor``: the run's first camera centre, when known in advance (a resumed run passes it; otherwise the
+    depth estimator takes it from its first frame)."""
     room = build_room(prompt, seed)
     gt = GroundTruthRenderer(room)
-    return room, OracleInpainter(room, gt), SyntheticDepth(room, config, seed, gt)
+    depth = SyntheticDepth(room, config, seed, gt, anchor=anchor)
+    return room, OracleInpainter(room, gt, frame=depth.frame), depth
