@@ -1,5 +1,7 @@
 """Per-stage timings of a synthetic run: median ms per frame of render, alignment, fusion (and the rest),
-plus the completion-stage time. Prints figures; asserts nothing.
+plus the completion-stage time; then, on the run's fused mesh and for its own poses, the ray-casting scene
+build + render of the whole mesh against the frustum-culled one the pipeline uses (medians and ratio, same
+run). Prints figures; asserts nothing.
 
     python bench/bench_pipeline.py                      # default run (512x512, bedroom preset)
     python bench/bench_pipeline.py --fast               # quick look
@@ -13,8 +15,28 @@ import dataclasses
 import tempfile
 import time
 
+import numpy as np
+
 import text2room
+from text2room.camera import Intrinsics, View
 from text2room.config import default_config
+from text2room.evaluate import load_mesh
+from text2room.render import MeshRenderer, frustum_faces
+
+
+def scene_build_comparison(mesh, views, margin: float) -> tuple[list, list, float]:
+    """(full ms, culled ms, mean kept fraction): scene build + one render per view, whole mesh vs culled."""
+    full, culled, kept = [], [], []
+    for view in views:
+        t0 = time.perf_counter()
+        MeshRenderer(mesh).render(view)
+        full.append(1000 * (time.perf_counter() - t0))
+        t0 = time.perf_counter()
+        keep = frustum_faces(mesh, view, margin)
+        MeshRenderer(mesh, keep).render(view)
+        culled.append(1000 * (time.perf_counter() - t0))
+        kept.append(keep.mean())
+    return full, culled, float(np.mean(kept))
 
 
 def main():
@@ -36,6 +58,11 @@ def main():
         import json
 
         run = json.load(open(f"{out}/run.json"))
+        mesh = load_mesh(f"{out}/mesh_stage2.ply")
+        poses = json.load(open(f"{out}/poses.json"))
+        views = [View(Intrinsics(**p["intrinsics"]), np.array(p["world_to_camera"])) for p in poses]
+        views = views[:: max(1, len(views) // 20)][:20]
+        full, culled, kept = scene_build_comparison(mesh, views, 1.01 * cfg.fusion.edge_threshold + 1e-3)
     print(f"text2room pipeline benchmark — prompt {args.prompt!r}, trajectory {args.trajectory}, "
           f"{'fast' if args.fast else 'default'} settings, {run['resolution'][0]}x{run['resolution'][1]} px, "
           f"{res.n_frames} frames")
@@ -46,6 +73,9 @@ def main():
     print(f"completion stage      {t['stage2_completion']:.1f} s ({run['completion_frames']} poses)")
     print(f"stage 1 (trajectories) {t['stage1_generation']:.1f} s, postprocess {t['postprocess']:.1f} s, wall {wall:.1f} s")
     print(f"faces: stage1 {run['faces']['stage1']:,}, stage2 {run['faces']['stage2']:,}, final {run['faces']['final']:,}")
+    f, c = float(np.median(full)), float(np.median(culled))
+    print(f"scene build + render on the fused mesh ({mesh.n_faces:,} faces, {len(views)} of the run's poses): "
+          f"whole mesh {f:.0f} ms, frustum-culled {c:.0f} ms (median; {f / c:.1f}x; {100 * kept:.0f} % of faces kept)")
 
 
 if __name__ == "__main__":

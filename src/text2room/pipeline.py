@@ -30,7 +30,7 @@ from .masks import clean_mask
 from .mesh import Mesh
 from .ports import DepthEstimator, Inpainter, check_depth, check_inpainted
 from .postprocess import finalize_mesh
-from .render import MeshRenderer
+from .render import MeshRenderer, frustum_faces
 
 log = logging.getLogger("text2room")
 
@@ -150,6 +150,14 @@ class Text2RoomPipeline:
             write_depth(aligned.depth, f"{stem}_depth.png")
         return record
 
+    def renderer_for(self, view: View) -> MeshRenderer:
+        """A renderer of the current mesh for ``view``: only the faces in its frustum go into the ray-casting
+        scene (exact, because no fused face has an edge longer than δ_edge; without stretch removal, all)."""
+        mesh, f = self.state.mesh, self.config.fusion
+        if not f.stretch_removal or mesh.n_faces == 0:
+            return MeshRenderer(mesh)
+        return MeshRenderer(mesh, frustum_faces(mesh, view, 1.01 * f.edge_threshold + 1e-3))
+
     # ------------------------------------------------------------------ stage 1
     def _mean_depth(self, renderer: MeshRenderer, E: np.ndarray) -> float:
         small = self.intrinsics.scaled(48, max(2, round(48 * self.intrinsics.height / self.intrinsics.width)))
@@ -166,6 +174,8 @@ class Text2RoomPipeline:
         d = self._mean_depth(renderer, E)
         if d == 0.0 or d >= tc.adaptive_min_depth:
             return E
+        if renderer.face_index is not None:  # stepping back looks behind the view: the whole mesh is needed
+            renderer = MeshRenderer(renderer.mesh)
         args = traj.adaptive_values(frame) if frame.adaptive else None
         for _ in range(tc.adaptive_max_steps):
             if args is not None:  # the trajectory names the args to step (e.g. a sphere's radius)
@@ -201,10 +211,13 @@ class Text2RoomPipeline:
         for k in range(self.state.next_frame, len(frames)):
             frame = frames[k]
             t0 = time.perf_counter()
-            renderer = MeshRenderer(self.state.mesh)
+            start = np.asarray(frame.world_to_camera, np.float64)
+            renderer = self.renderer_for(View(self.intrinsics, start))
             self.state.timings["scene_build"].append(time.perf_counter() - t0)
             t0 = time.perf_counter()
             E = self.adapt_pose(renderer, frame)
+            if E is not None and not np.array_equal(E, start):  # moved back: the frustum changed
+                renderer = self.renderer_for(View(self.intrinsics, E))
             self.state.timings["adapt"].append(time.perf_counter() - t0)
             if E is None:  # still too close to the geometry after the last step back (§3.4): discarded
                 self.state.stats["discarded_frames"].append(k)
@@ -236,7 +249,7 @@ class Text2RoomPipeline:
                 break
             for cand in tqdm(candidates, desc=f"stage 2: completion {round_index + 1}/{cc.rounds}", unit="pose",
                              disable=not self.progress):
-                renderer = MeshRenderer(self.state.mesh)
+                renderer = self.renderer_for(cand.view)
                 holes = renderer.render(View(self.intrinsics.scaled(cc.score_resolution, cc.score_resolution), cand.view.world_to_camera)).mask
                 if holes.sum() * (self.intrinsics.width / cc.score_resolution) ** 2 < cc.min_unobserved_pixels:
                     continue  # an earlier completion pose already filled it

@@ -30,33 +30,67 @@ class Render:
         return float(self.mask.mean())
 
 
-class MeshRenderer:
-    """Ray-casts one fixed mesh; build once, render many views (the BVH build is the costly part)."""
+def frustum_faces(mesh: Mesh, view: View, margin: float) -> np.ndarray:
+    """(F,) bool: the faces that may intersect ``view``'s viewing frustum (the pyramid through the image
+    borders, in front of the camera) — conservatively, given that no edge is longer than ``margin`` metres:
+    a face is kept if any corner lies within ``margin`` of the frustum. Rays through the image's pixels
+    can hit no other face, so a renderer of these faces renders ``view`` exactly as one of the whole mesh."""
+    if mesh.n_faces == 0:
+        return np.zeros(0, bool)
+    E = np.asarray(view.world_to_camera, np.float64)
+    p = mesh.vertices.astype(np.float64) @ E[:3, :3].T + E[:3, 3]
+    x, y, z = p[:, 0], p[:, 1], p[:, 2]
+    k = view.intrinsics
+    near = z > -margin
+    # side planes through the camera centre and the image borders u = 0, W and v = 0, H; each test is the
+    # signed distance (inside > 0) of the point to the plane
+    inside = near
+    for coord, slope in ((x, -k.cx / k.fx), (y, -k.cy / k.fy)):
+        inside &= (coord - slope * z) / np.hypot(1.0, slope) > -margin
+    for coord, slope in ((x, (k.width - k.cx) / k.fx), (y, (k.height - k.cy) / k.fy)):
+        inside &= (slope * z - coord) / np.hypot(1.0, slope) > -margin
+    return inside[mesh.faces].any(1)
 
-    def __init__(self, mesh: Mesh):
+
+class MeshRenderer:
+    """Ray-casts one fixed mesh; build once, render many views (the BVH build is the costly part).
+
+    ``faces``: optional (F,) bool mask of the faces to put in the ray-casting scene (e.g.
+    :func:`frustum_faces` of the one view to render, which makes the build several times cheaper); the
+    others are invisible to :meth:`cast`, :meth:`render` and :meth:`distance_to_surface`. Face ids in the
+    results always index ``mesh.faces``.
+    """
+
+    def __init__(self, mesh: Mesh, faces: np.ndarray | None = None):
         from ._o3d import o3d
 
         self.mesh = mesh
+        self.face_index = None if faces is None else np.flatnonzero(np.asarray(faces, bool))
+        tri = mesh.faces if self.face_index is None else mesh.faces[self.face_index]
+        self.n_scene_faces = len(tri)
         self._scene = o3d.t.geometry.RaycastingScene()
-        if mesh.n_faces:
+        if self.n_scene_faces:
             self._scene.add_triangles(
                 o3d.core.Tensor(np.ascontiguousarray(mesh.vertices, np.float32)),
-                o3d.core.Tensor(np.ascontiguousarray(mesh.faces, np.uint32)),
+                o3d.core.Tensor(np.ascontiguousarray(tri, np.uint32)),
             )
         self._o3d = o3d
-        if mesh.n_faces:  # open3d builds the BVH lazily at the first cast: build it here, where it is timed
+        if self.n_scene_faces:  # open3d builds the BVH lazily at the first cast: build it here, where it is timed
             self.cast(np.zeros((1, 3)), np.array([[0.0, 0.0, 1.0]]))
 
     def cast(self, origins: np.ndarray, directions: np.ndarray) -> dict:
         """Cast rays (n, 3) + (n, 3); returns open3d's result as numpy (t_hit in units of |direction|)."""
         rays = np.concatenate([origins, directions], axis=-1).astype(np.float32).reshape(-1, 6)
-        if not self.mesh.n_faces:
+        if not self.n_scene_faces:
             n = len(rays)
             return {"t_hit": np.full(n, np.inf, np.float32), "primitive_ids": np.full(n, -1, np.int64),
                     "primitive_uvs": np.zeros((n, 2), np.float32)}
         out = self._scene.cast_rays(self._o3d.core.Tensor(rays))
         ids = out["primitive_ids"].numpy().astype(np.int64)
-        ids[ids == np.iinfo(np.uint32).max] = -1
+        miss = ids == np.iinfo(np.uint32).max
+        ids[miss] = -1
+        if self.face_index is not None:
+            ids[~miss] = self.face_index[ids[~miss]]
         return {"t_hit": out["t_hit"].numpy(), "primitive_ids": ids, "primitive_uvs": out["primitive_uvs"].numpy()}
 
     def render(self, view: View) -> Render:
@@ -89,7 +123,7 @@ class MeshRenderer:
     def distance_to_surface(self, points: np.ndarray) -> np.ndarray:
         """(n,) unsigned distance in metres from points (n, 3) to the mesh (inf for an empty mesh)."""
         points = np.asarray(points, np.float32).reshape(-1, 3)
-        if not self.mesh.n_faces:
+        if not self.n_scene_faces:
             return np.full(len(points), np.inf)
         return self._scene.compute_distance(self._o3d.core.Tensor(points)).numpy()
 
