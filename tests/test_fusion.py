@@ -160,3 +160,28 @@ def test_old_faces_stay_where_the_new_content_is_filtered_out():
     # surviving stitched faces, which replace old faces only around their own vertices)
     r2 = MeshRenderer(res.mesh).render(nudged(view))
     assert r2.mask[2:-2, 2:-2].sum() < 0.1 * region.sum()
+
+
+def test_frustum_candidates_replace_the_same_faces():
+    """Replacement restricted to the frustum's faces (the pipeline's culled renderer) removes exactly what
+    a search over every face removes, also with geometry beside and behind the view."""
+    from text2room.render import frustum_faces
+
+    view = wall_view(32, 32)
+    depth = np.full((32, 32), 2.0, np.float32)
+    m0 = first_frame(view, depth)
+    side = View(view.intrinsics, look_at([0, 0, 0], [1, 0, 0]))
+    back = View(view.intrinsics, look_at([0, 0, 0], [0, 0, -1]))
+    for v in (side, back):
+        m0 = fuse(m0, MeshRenderer(m0).render(v), v, np.zeros((32, 32, 3), np.float32),
+                  np.full((32, 32), 1.5, np.float32), np.ones((32, 32), bool)).mesh
+    view = nudged(view)  # rays through the wall's vertices would make the hit face a tie
+    keep = frustum_faces(m0, view, margin=0.11)
+    assert 0 < keep.sum() < 0.7 * m0.n_faces
+    region = np.zeros((32, 32), bool)
+    region[8:24, 8:24] = True
+    args = (np.ones((32, 32, 3), np.float32), depth, region)
+    whole = fuse(m0, MeshRenderer(m0).render(view), view, *args)
+    culled = fuse(m0, MeshRenderer(m0, keep).render(view), view, *args, candidate_faces=np.flatnonzero(keep))
+    assert whole.n_removed_faces >= 2 * 15 * 15 and culled.n_removed_faces == whole.n_removed_faces
+    np.testing.assert_array_equal(culled.mesh.faces, whole.mesh.faces)

@@ -59,18 +59,21 @@ def stretch_filter(
     return keep
 
 
-def faces_to_replace(mesh: Mesh, render: Render, view: View, region: np.ndarray, rel_tol: float) -> np.ndarray:
+def faces_to_replace(mesh: Mesh, render: Render, view: View, region: np.ndarray, rel_tol: float,
+                     candidates: np.ndarray | None = None) -> np.ndarray:
     """(M,) bool: faces that fall into ``region`` (H, W bool) and lie close to the rendered depth.
 
     These are replaced by the new content (supplement, completion stage). A face qualifies if a pixel of
     the region sees it, or if its centroid projects into the region within ``rel_tol`` relative depth of
-    the render there.
+    the render there. ``candidates``: indices of the faces that can lie in the view's frustum (e.g. a
+    frustum-culled renderer's ``face_index``); only they are projected (None: all faces).
     """
     remove = np.zeros(mesh.n_faces, bool)
     seen = render.face_ids[region & (render.face_ids >= 0)]
     remove[seen] = True
     if mesh.n_faces and region.any():
-        centroids = mesh.vertices[mesh.faces].mean(1)
+        index = np.arange(mesh.n_faces) if candidates is None else np.asarray(candidates, np.int64)
+        centroids = mesh.vertices[mesh.faces[index]].mean(1)
         uv, z = project(centroids, view)
         j, i = np.floor(uv[:, 0]).astype(np.int64), np.floor(uv[:, 1]).astype(np.int64)
         ok = (z > 0) & (i >= 0) & (i < view.height) & (j >= 0) & (j < view.width)
@@ -78,7 +81,7 @@ def faces_to_replace(mesh: Mesh, render: Render, view: View, region: np.ndarray,
         ii, jj = i[cand], j[cand]
         rd = render.depth[ii, jj]
         close = region[ii, jj] & (rd > 0) & (np.abs(z[cand] - rd) <= rel_tol * rd)
-        remove[cand[close]] = True
+        remove[index[cand[close]]] = True
     return remove
 
 
@@ -93,6 +96,7 @@ def fuse(
     normal_threshold: float = 0.1,
     stretch_removal: bool = True,
     replace_tolerance: float | None = 0.05,
+    candidate_faces: np.ndarray | None = None,
 ) -> FusionResult:
     """Fuse a new frame into the mesh (the paper's Eq. 6: M_{t+1} = fuse(M_t, Î_t, d̂_t, m_t, E_t)).
 
@@ -100,7 +104,8 @@ def fuse(
     [0, 1]; ``depth``: (H, W) aligned z-depth > 0 in metres; ``fusion_mask``: (H, W) bool, pixels that get
     new geometry (must include every hole of ``render``). Where the mask covers observed pixels (a dilated
     completion mask) and a new face survives the filters, the existing faces seen there are replaced
-    (removed) when ``replace_tolerance`` is not None.
+    (removed) when ``replace_tolerance`` is not None. ``candidate_faces``: indices of the existing faces that
+    can lie in the view's frustum (see :func:`faces_to_replace`; None: all).
     """
     H, W = fusion_mask.shape
     fusion_mask = fusion_mask | render.mask
@@ -134,7 +139,7 @@ def fuse(
         covered = quad_ok[:-1, :-1] & quad_ok[:-1, 1:] & quad_ok[1:, :-1] & quad_ok[1:, 1:]
         replaced = fusion_mask & ~render.mask & covered
         if replaced.any():
-            drop = faces_to_replace(mesh, render, view, replaced, replace_tolerance)
+            drop = faces_to_replace(mesh, render, view, replaced, replace_tolerance, candidate_faces)
             n_removed = int(drop.sum())
             mesh = mesh.remove_faces(drop)  # vertices stay, so the indices above remain valid
     # 5. keep only new vertices that a face uses

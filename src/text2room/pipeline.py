@@ -138,6 +138,7 @@ class Text2RoomPipeline:
             normal_threshold=f.surface_normal_threshold if normal_threshold is None else normal_threshold,
             stretch_removal=f.stretch_removal,
             replace_tolerance=cfg.completion.removal_depth_tolerance,
+            candidate_faces=renderer.face_index,
         )
         t["fuse"].append(time.perf_counter() - t0)
         self.state.mesh = result.mesh
