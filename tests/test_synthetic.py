@@ -396,3 +396,30 @@ def test_world_frame_is_the_identity_before_the_first_frame():
     moved = WorldFrame(0.5, np.zeros(3)).gt_view(view)
     np.testing.assert_allclose(moved.center, 2.0 * view.center)
     np.testing.assert_allclose(moved.world_to_camera[:3, :3], view.world_to_camera[:3, :3])
+
+
+def test_a_run_with_only_the_first_frames_scale_error_is_exact_up_to_that_scale():
+    """The first frame's scale error alone must cost nothing but the scale: the mesh is the ground truth
+    scaled about the first camera (before the world took the first frame's scale, moving cameras saw
+    painted content with the wrong parallax and the geometry doubled up)."""
+    import text2room
+    from text2room.config import default_config, update
+    from text2room.evaluate import geometry_metrics
+
+    cfg = update(default_config(), {
+        "camera": {"width": 64, "height": 64},
+        "trajectory": {"n_images": 3, "max_trajectories": 4},
+        "completion": {"enabled": False}, "postprocess": {"poisson": False}, "output": {"save_frames": False},
+        "synthetic": {"smear_pixels": 0.0, "noise": 0.0, "warp_amplitude": 0.0, "scale_range": 0.0,
+                      "shift_range": 0.0},
+    })
+    room, inpainter, depth = synthetic_backend(BEDROOM, cfg.synthetic, seed=0)
+    assert abs(depth.first_frame_scale - 1.0) > 0.05
+    res = text2room.generate(BEDROOM, None, config=cfg, trajectory="bedroom", inpainter=inpainter,
+                             depth_estimator=depth, progress=False)
+    assert res.n_frames >= 10
+    mesh = res.mesh
+    c0 = depth.frame.anchor
+    g = geometry_metrics(mesh, room.mesh, n_points=20_000, center=c0)
+    assert g["scale"] == pytest.approx(1.0 / depth.first_frame_scale, rel=0.005)
+    assert g["precision@0.05_scaled"] > 0.99 and g["accuracy_scaled"] < 0.01
