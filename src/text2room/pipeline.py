@@ -205,10 +205,8 @@ class Text2RoomPipeline:
         return E if d >= tc.adaptive_min_depth else None
 
     def run_generation(self, frames: list, checkpoint=None) -> None:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=len(frames), initial=self.state.next_frame, desc="stage 1: trajectories", unit="frame",
-                   disable=not self.progress)
+        bar = _progress_bar(total=len(frames), initial=self.state.next_frame, desc="stage 1: trajectories",
+                            unit="frame", disable=not self.progress)
         for k in range(self.state.next_frame, len(frames)):
             frame = frames[k]
             t0 = time.perf_counter()
@@ -227,7 +225,7 @@ class Text2RoomPipeline:
                           frame.surface_normal_threshold)
             self.state.next_frame = k + 1
             bar.update(1)
-            bar.set_postfix(faces=self.state.mesh.n_faces)
+            bar.set_postfix(faces=self.state.mesh.n_faces, refresh=False)
             last_of_trajectory = k + 1 == len(frames) or frames[k + 1].trajectory_index != frame.trajectory_index
             if checkpoint is not None and last_of_trajectory:
                 checkpoint(self.state)
@@ -235,8 +233,6 @@ class Text2RoomPipeline:
 
     # ------------------------------------------------------------------ stage 2
     def run_completion(self, prompt: str, negative_prompt: str, seed: int) -> int:
-        from tqdm.auto import tqdm
-
         cc = self.config.completion
         done = 0
         if not cc.enabled or self.state.mesh.n_faces == 0:
@@ -248,7 +244,7 @@ class Text2RoomPipeline:
             self.state.timings["completion_select"].append(time.perf_counter() - t0)
             if not candidates:
                 break
-            for cand in tqdm(candidates, desc=f"stage 2: completion {round_index + 1}/{cc.rounds}", unit="pose",
+            for cand in _progress_bar(candidates, desc=f"stage 2: completion {round_index + 1}/{cc.rounds}", unit="pose",
                              disable=not self.progress):
                 renderer = self.renderer_for(cand.view)
                 holes = renderer.render(View(self.intrinsics.scaled(cc.score_resolution, cc.score_resolution), cand.view.world_to_camera)).mask
@@ -268,6 +264,17 @@ class Text2RoomPipeline:
 
     def config_json(self) -> dict:
         return to_dict(self.config)
+
+
+def _progress_bar(iterable=None, **kwargs):
+    """tqdm, redrawn at most every 30 s when stderr is not a terminal (a log file gets a line now and then,
+    not one per frame)."""
+    import sys
+
+    from tqdm.auto import tqdm
+
+    interactive = hasattr(sys.stderr, "isatty") and sys.stderr.isatty()
+    return tqdm(iterable, mininterval=0.1 if interactive else 30.0, **kwargs)
 
 
 def records_json(records: list[FrameRecord]) -> list[dict]:
