@@ -1,7 +1,7 @@
 """The paper's ablations (Table 1) and our alignment against the paper's, on synthetic rooms with ground truth.
 
-'Ours' is the paper's method (least-squares alignment); the ablations edit it; 'harmonic' is our alignment
-(the package default).
+'Ours' is the paper's method (least-squares alignment); the ablations edit it; 'harmonic' adds our correction
+field, 'harmonic + shift prior' also the ridge prior on the disparity shift (the package default).
 
 For each room x seed it runs the full method, 'w/o alignment' (depth used as predicted), 'w/o stretch
 removal' (no edge / grazing-angle filter) and the 'harmonic' alignment; 'w/o completion' is the full run's
@@ -36,11 +36,12 @@ from text2room.postprocess import finalize_mesh
 
 ROOMS = ["a bedroom with a bed and a wardrobe", "a living room with a sofa, a table and a lamp",
          "an office with a desk, a chair and a bookshelf"]
-PAPER = {"alignment": {"method": "least_squares"}}  # the paper's method; the ablations are edits of it
+PAPER = {"alignment": {"method": "least_squares", "shift_prior": 0.0}}  # the paper's; the ablations edit it
 VARIANTS = {
     "Ours w/o alignment": {"alignment": {"method": "none"}},
     "Ours w/o stretch removal": {**PAPER, "fusion": {"stretch_removal": False}},
-    "Ours (harmonic alignment)": {"alignment": {"method": "harmonic"}},
+    "Ours (harmonic alignment)": {"alignment": {"method": "harmonic", "shift_prior": 0.0}},
+    "Ours (harmonic + shift prior)": {"alignment": {"method": "harmonic"}},  # the package default
     "Ours": PAPER,
 }
 
@@ -70,7 +71,7 @@ def main():
     args = ap.parse_args()
     base = update(default_config(), {"output": {"save_frames": False, "transforms_views": 1}})
     rows: dict[str, list[dict]] = {k: [] for k in ["Ours w/o alignment", "Ours w/o stretch removal",
-                                                   "Ours w/o completion", "Ours (harmonic alignment)", "Ours"]}
+                                                   "Ours w/o completion", *VARIANTS]}
     t_start = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         for prompt in ROOMS:
@@ -99,9 +100,10 @@ def main():
     for name in ["Ours w/o alignment", "Ours w/o stretch removal", "Ours w/o completion", "Ours"]:
         vals = {c: np.mean([r[c] for r in rows[name]]) for c in cols}
         print(f"{name:<28}" + "".join(f"{vals[c]:>13.4f}" for c in cols))
-    print("\nAlignment: the paper's least squares vs. least squares + harmonic correction (same scenes, same run)")
+    print("\nAlignment: the paper's least squares vs. ours, harmonic correction and shift prior (same scenes, same run)")
     print(f"{'alignment':<28}{'seam error':>13}{'F@5cm':>13}{'chamfer':>13}")
-    for name, label in [("Ours", "least squares (paper)"), ("Ours (harmonic alignment)", "harmonic (ours)")]:
+    for name, label in [("Ours", "least squares (paper)"), ("Ours (harmonic alignment)", "+ harmonic"),
+                        ("Ours (harmonic + shift prior)", "+ harmonic + shift prior")]:
         rs = rows[name]
         print(f"{label:<28}{np.nanmean([r['seam'] for r in rs]):>13.4f}{np.mean([r['F@5cm'] for r in rs]):>13.4f}"
               f"{np.mean([r['chamfer'] for r in rs]):>13.4f}")

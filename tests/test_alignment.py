@@ -85,3 +85,24 @@ def test_seam_error_measures_the_jump_at_the_border():
     depth = np.where(new, 2.2, 2.0)
     assert seam_error(depth, rendered, new) == pytest.approx(0.1)
     assert seam_error(np.full((20, 20), 2.0), rendered, new) == 0.0
+
+
+def test_shift_prior_keeps_a_well_spread_fit_and_rescues_a_narrow_one():
+    true = scene_depth()  # 1.5-4 m: observed disparities spread widely
+    gamma, beta = 1.3, 0.04
+    predicted = 1.0 / ((1.0 / true - beta) / gamma)
+    obs = np.ones(true.shape, bool)
+    g, b = fit_scale_shift(predicted, true, obs, shift_prior=0.003)
+    assert g == pytest.approx(gamma, rel=0.01) and b == pytest.approx(beta, abs=0.005)
+    # one wall at about 3 m seen through a 1 % smooth warp of the prediction; the new content is at 1.5 m
+    jj, ii = np.meshgrid(np.linspace(0, 1, 80), np.linspace(0, 1, 64))
+    wall = 3.0 + 0.05 * jj
+    warped = 1.0 / ((1.0 / wall - beta) / gamma) * (1.0 + 0.01 * np.cos(2.5 * jj + 1.0))
+    near_true = 1.5
+    near_pred = 1.0 / ((1.0 / near_true - beta) / gamma)
+    errors = {}
+    for kappa in (0.0, 0.003):
+        g, b = fit_scale_shift(warped, wall, np.ones(wall.shape, bool), shift_prior=kappa)
+        errors[kappa] = abs(1.0 / (g / near_pred + b) / near_true - 1.0)
+    assert errors[0.0] > 0.05  # the plain fit turns the warp into a wrong scale/shift pair
+    assert errors[0.003] < 0.5 * errors[0.0]

@@ -38,13 +38,20 @@ class Alignment:
 
 
 def fit_scale_shift(
-    predicted: np.ndarray, rendered: np.ndarray, observed: np.ndarray, robust_iterations: int = 2
+    predicted: np.ndarray, rendered: np.ndarray, observed: np.ndarray, robust_iterations: int = 2,
+    shift_prior: float = 0.0,
 ) -> tuple[float, float]:
     """Least-squares γ, β with ``γ / predicted + β ≈ 1 / rendered`` over ``observed`` pixels (Eq. 4).
 
     With ``robust_iterations > 0`` the fit is repeated that many times without the pixels whose residual
     exceeds 3 robust standard deviations (1.4826 · MAD) — rendered depth that belongs to another surface
     (a stretched face at an occlusion edge, a pinhole) then does not bend the fit.
+
+    ``shift_prior`` κ > 0 then refines the fit with a ridge prior on the shift, in units of the mean: it
+    minimises ``Σ (γ' x' + β' − y')² + N κ β'²`` with ``x' = x / mean(x)``, ``y' = y / mean(y)``. When
+    the observed disparities span less than about ``sqrt(κ)`` of their mean (one wall at one distance),
+    scale and shift are not separable and a plain fit extrapolates any warp of the prediction into a
+    wrong scale; the prior then prefers a scale-only fit. With a wide span it barely changes the fit.
     """
     x = 1.0 / predicted[observed].astype(np.float64)
     y = 1.0 / rendered[observed].astype(np.float64)
@@ -60,6 +67,18 @@ def fit_scale_shift(
         if new_keep.sum() < max(10, 0.5 * len(x)) or (new_keep == keep).all():
             break
         keep = new_keep
+    if shift_prior > 0:
+        for _ in range(2):
+            r = y - (gamma * x + beta)
+            mad = 1.4826 * np.median(np.abs(r - np.median(r)))
+            k = np.abs(r) <= max(3.0 * mad, 1e-9)
+            if k.sum() < 10:
+                break
+            xm, ym = x[k].mean(), y[k].mean()
+            xs, ys = x[k] / xm, y[k] / ym
+            M = np.array([[xs @ xs, xs.sum()], [xs.sum(), k.sum() * (1.0 + shift_prior)]])
+            g, b = np.linalg.solve(M, [xs @ ys, ys.sum()])
+            gamma, beta = g * ym / xm, b * ym
     return float(gamma), float(beta)
 
 
@@ -124,11 +143,13 @@ def align_depth(
     smooth_kernel: int = 5,
     smooth_band: int = 2,
     min_observed_pixels: int = 100,
+    shift_prior: float = 0.0,
 ) -> Alignment:
     """Align a predicted depth map to the rendered one (the paper's predict-and-align, Eq. 3-4).
 
     ``predicted``: (H, W) > 0; ``rendered``: (H, W), 0 = unknown; ``new_region``: (H, W) bool, pixels whose
     depth comes from the prediction. Elsewhere, where ``rendered > 0``, the rendered depth is kept.
+    ``shift_prior``: see :func:`fit_scale_shift` (0: the paper's plain fit).
     """
     predicted = np.asarray(predicted, np.float64)
     rendered = np.asarray(rendered, np.float64)
@@ -137,7 +158,7 @@ def align_depth(
         raise ValueError(f"unknown alignment method '{method}' (least_squares, harmonic, none)")
     observed = (rendered > 0) & ~new_region
     fitted = method != "none" and int(observed.sum()) >= min_observed_pixels
-    gamma, beta = fit_scale_shift(predicted, rendered, observed) if fitted else (1.0, 0.0)
+    gamma, beta = fit_scale_shift(predicted, rendered, observed, shift_prior=shift_prior) if fitted else (1.0, 0.0)
     if fitted and gamma <= 0:  # a degenerate fit: fall back to scale only
         gamma, beta = float(np.median(predicted[observed] / rendered[observed])), 0.0
     disparity = gamma / predicted + beta

@@ -53,6 +53,11 @@ class AlignmentConfig:
     """Half-width in pixels of the band around the mask edge that is smoothed."""
     min_observed_pixels: int = 100
     """Below this many observed pixels, no fit is made (first frame: depth is used as predicted)."""
+    shift_prior: float = 0.003
+    """κ of a ridge prior on the disparity shift, relative to the mean disparity (see
+    ``alignment.fit_scale_shift``): when the observed pixels span little depth, scale and shift cannot be
+    told apart and the fit prefers scale only. 0 is the paper's plain least squares. Chosen in
+    ``bench/ablation.py`` (8 seeds, see the README)."""
 
 
 @dataclass

@@ -125,7 +125,8 @@ class Text2RoomPipeline:
         # 5. align
         t0 = time.perf_counter()
         a = cfg.alignment
-        aligned = align_depth(predicted, rendered.depth, fusion_mask, a.method, a.smooth_kernel, a.smooth_band, a.min_observed_pixels)
+        aligned = align_depth(predicted, rendered.depth, fusion_mask, a.method, a.smooth_kernel, a.smooth_band,
+                              a.min_observed_pixels, a.shift_prior)
         t["align"].append(time.perf_counter() - t0)
         if aligned.fitted:
             self.state.stats["seam_error"].append(seam_error(aligned.depth, rendered.depth, fusion_mask))
