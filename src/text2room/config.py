@@ -56,8 +56,8 @@ class AlignmentConfig:
     shift_prior: float = 0.003
     """κ of a ridge prior on the disparity shift, relative to the mean disparity (see
     ``alignment.fit_scale_shift``): when the observed pixels span little depth, scale and shift cannot be
-    told apart and the fit prefers scale only. 0 is the paper's plain least squares. Chosen in
-    ``bench/ablation.py`` (8 seeds, see the README)."""
+    told apart and the fit prefers scale only. 0 is the paper's plain least squares; ``bench/ablation.py``
+    compares the two."""
 
 
 @dataclass
