@@ -10,7 +10,9 @@ All depths are (H, W) float z-depth in metres; masks (H, W) bool.
   seam, and the correction fades smoothly into the region.
 
 Both then blur the result with a 5x5 Gaussian in a band around the mask edge, and keep the rendered depth
-where it was observed.
+where it was observed. Either fit can carry a ridge prior on the shift (``shift_prior``, see
+:func:`fit_scale_shift`; the package default), which keeps a frame that sees only one distance from
+turning the prediction's warp into a wrong scale.
 """
 
 from __future__ import annotations
