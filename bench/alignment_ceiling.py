@@ -5,7 +5,7 @@ measured on the fused mesh after the best scale about the first camera. What the
 the depth model's warp, smearing and noise where a surface is first seen, and the surfaces no camera sees.
 Prints figures; asserts nothing.
 
-    python bench/alignment_ceiling.py            # default settings (slow: two stage-1 runs, ~12 min)
+    python bench/alignment_ceiling.py            # default settings (slow: three stage-1 runs, ~18 min)
     python bench/alignment_ceiling.py --fast     # 128 px, 4 frames per trajectory
 """
 
@@ -27,7 +27,7 @@ class OracleFit:
     def __init__(self, depth):
         self.depth = depth
 
-    def __call__(self, predicted, rendered, observed, robust_iterations=2):
+    def __call__(self, predicted, rendered, observed, robust_iterations=2, shift_prior=0.0):
         p = self.depth.last_params
         gamma = 1.0 / (self.depth.frame.scale * p.get("disparity_scale", 1.0))
         return gamma, -p.get("disparity_shift", 0.0) * gamma
@@ -46,8 +46,10 @@ def main():
     print(f"alignment ceiling — {args.prompt!r}, bedroom preset, seed {args.seed}, "
           f"{cfg.camera.width}x{cfg.camera.height} px, stage 1 only")
     print(f"{'alignment':<34}{'within 5 cm':>12}{'F@5cm':>8}{'chamfer':>9}{'scale':>7}{'time s':>8}")
-    for name, oracle in (("ours (default)", False), ("oracle scale and shift", True)):
-        mesh, room, center, seconds = stage1(args.prompt, cfg, oracle)
+    plain = update(cfg, {"alignment": {"shift_prior": 0.0}})
+    for name, c, oracle in (("ours without the shift prior", plain, False), ("ours (default)", cfg, False),
+                            ("oracle scale and shift", cfg, True)):
+        mesh, room, center, seconds = stage1(args.prompt, c, oracle)
         g = geometry_metrics(mesh, room.mesh, n_points=200_000, center=center)
         print(f"{name:<34}{g['recall@0.05_scaled']:>12.4f}{g['fscore@0.05_scaled']:>8.4f}"
               f"{g['chamfer_l1_scaled']:>9.4f}{g['scale']:>7.3f}{seconds:>8.0f}")
