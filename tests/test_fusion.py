@@ -129,13 +129,19 @@ def test_triangulate_grid_counts():
     assert f.shape == (2 * 2 * 3, 3)
 
 
-def test_completion_replaces_faces_in_dilated_region():
+def wall_and_square():
+    """(view, depth, mesh, region): a head-on wall at 2 m fused from one 32x32 frame, and the central 16x16
+    square of the image (a dilated completion mask over observed pixels)."""
     view = wall_view(32, 32)
     depth = np.full((32, 32), 2.0, np.float32)
-    m0 = first_frame(view, depth)
-    r = MeshRenderer(m0).render(view)
     region = np.zeros((32, 32), bool)
     region[8:24, 8:24] = True
+    return view, depth, first_frame(view, depth), region
+
+
+def test_completion_replaces_faces_in_dilated_region():
+    view, depth, m0, region = wall_and_square()
+    r = MeshRenderer(m0).render(view)
     res = fuse(m0, r, view, np.ones((32, 32, 3), np.float32), depth, region)
     assert res.n_removed_faces >= 2 * 15 * 15
     # no double cover: the face count is what one layer needs
@@ -146,12 +152,8 @@ def test_completion_replaces_faces_in_dilated_region():
 
 
 def test_old_faces_stay_where_the_new_content_is_filtered_out():
-    view = wall_view(32, 32)
-    depth = np.full((32, 32), 2.0, np.float32)
-    m0 = first_frame(view, depth)
+    view, depth, m0, region = wall_and_square()
     r = MeshRenderer(m0).render(view)
-    region = np.zeros((32, 32), bool)
-    region[8:24, 8:24] = True
     jagged = depth.copy()
     jagged[::2] = 3.0  # every other row 1 m further: every new face has a long edge and is dropped
     res = fuse(m0, r, view, np.ones((32, 32, 3), np.float32), jagged, region)
@@ -167,9 +169,7 @@ def test_frustum_candidates_replace_the_same_faces():
     a search over every face removes, also with geometry beside and behind the view."""
     from text2room.render import frustum_faces
 
-    view = wall_view(32, 32)
-    depth = np.full((32, 32), 2.0, np.float32)
-    m0 = first_frame(view, depth)
+    view, depth, m0, region = wall_and_square()
     side = View(view.intrinsics, look_at([0, 0, 0], [1, 0, 0]))
     back = View(view.intrinsics, look_at([0, 0, 0], [0, 0, -1]))
     for v in (side, back):
@@ -178,8 +178,6 @@ def test_frustum_candidates_replace_the_same_faces():
     view = nudged(view)  # rays through the wall's vertices would make the hit face a tie
     keep = frustum_faces(m0, view, margin=0.11)
     assert 0 < keep.sum() < 0.7 * m0.n_faces
-    region = np.zeros((32, 32), bool)
-    region[8:24, 8:24] = True
     args = (np.ones((32, 32, 3), np.float32), depth, region)
     whole = fuse(m0, MeshRenderer(m0).render(view), view, *args)
     culled = fuse(m0, MeshRenderer(m0, keep).render(view), view, *args, candidate_faces=np.flatnonzero(keep))

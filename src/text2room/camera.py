@@ -180,11 +180,15 @@ def unproject(depth: np.ndarray, view: View) -> np.ndarray:
     return pts_cam @ c2w[:3, :3].T + c2w[:3, 3]
 
 
+def to_camera(points: np.ndarray, view: View) -> np.ndarray:
+    """World points (..., 3) -> the same points (..., 3) float64 in the view's camera frame (OpenCV)."""
+    E = view.world_to_camera
+    return np.asarray(points, dtype=np.float64) @ E[:3, :3].T + E[:3, 3]
+
+
 def project(points: np.ndarray, view: View) -> tuple[np.ndarray, np.ndarray]:
     """Project world points (..., 3) to image coordinates (..., 2) ``(u, v)`` and z-depth (...)."""
-    points = np.asarray(points, dtype=np.float64)
-    E = view.world_to_camera
-    cam = points @ E[:3, :3].T + E[:3, 3]
+    cam = to_camera(points, view)
     z = cam[..., 2]
     with np.errstate(divide="ignore", invalid="ignore"):
         u = view.intrinsics.fx * cam[..., 0] / z + view.intrinsics.cx

@@ -94,15 +94,26 @@ def is_watertight(mesh: Mesh) -> bool:
     return mesh.n_faces > 0 and bool(component_watertightness(mesh)[1].all())
 
 
+def _half_edges(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The (3M, 2) half-edges of ``faces`` — every face's (v0, v1), then every (v1, v2), then every (v2, v0),
+    so half-edge ``j * M + i`` belongs to face ``i`` — and, per half-edge, how many half-edges lie on its
+    undirected edge and how many of those run it from the lower to the higher vertex index (a well-oriented
+    interior edge: 2 and 1)."""
+    half = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    a, b = half[:, 0], half[:, 1]
+    n = np.int64(n_vertices)
+    _, inverse, counts = np.unique(np.minimum(a, b) * n + np.maximum(a, b), return_inverse=True, return_counts=True)
+    forward = np.bincount(inverse, weights=(a < b), minlength=len(counts))
+    return half, counts[inverse], forward[inverse]
+
+
 def fill_small_holes(mesh: Mesh, max_edges: int = 64) -> Mesh:
     """Close boundary loops of at most ``max_edges`` edges, oriented like their faces: a triangle for a
     3-loop, else a fan around a new vertex at the loop's centroid (which can never duplicate an edge)."""
     f = mesh.faces
-    half = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
     n = mesh.n_vertices
-    undirected = np.minimum(half[:, 0], half[:, 1]) * n + np.maximum(half[:, 0], half[:, 1])
-    _, inverse, counts = np.unique(undirected, return_inverse=True, return_counts=True)
-    boundary = half[counts[inverse] == 1]  # edges of exactly one face
+    half, shared, _ = _half_edges(f, n)
+    boundary = half[shared == 1]  # edges of exactly one face
     if not len(boundary):
         return mesh
     out_edges: dict[int, list[int]] = {}
@@ -164,12 +175,8 @@ def repair_non_manifold(mesh: Mesh) -> Mesh:
     o.remove_unreferenced_vertices()
     m = Mesh.from_open3d(o)
     # an edge whose two faces run it the same way (orientation flips where the pinch was): drop both faces
-    f = m.faces
-    a, b = f.ravel(), f[:, [1, 2, 0]].ravel()
-    n = np.int64(m.n_vertices)
-    _, inverse, counts = np.unique(np.minimum(a, b) * n + np.maximum(a, b), return_inverse=True, return_counts=True)
-    forward = np.bincount(inverse, weights=(a < b), minlength=len(counts))
-    flipped = ((counts == 2) & (forward != 1))[inverse].reshape(-1, 3).any(1)
+    _, shared, forward = _half_edges(m.faces, m.n_vertices)
+    flipped = ((shared == 2) & (forward != 1)).reshape(3, -1).any(0)
     if flipped.any():
         m = m.remove_faces(flipped).compact()
     return fill_small_holes(m)
@@ -179,18 +186,8 @@ def component_watertightness(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
     """(M,) component label per face and (K,) bool per label: is that component watertight (every edge in
     exactly two faces, traversed in opposite directions)? Vectorised over all components at once."""
     labels = face_components(mesh)
-    f = mesh.faces
-    a = np.concatenate([f[:, 0], f[:, 1], f[:, 2]])
-    b = np.concatenate([f[:, 1], f[:, 2], f[:, 0]])
-    face_of = np.tile(np.arange(len(f)), 3)
-    n = np.int64(mesh.n_vertices)
-    key = np.minimum(a, b) * n + np.maximum(a, b)
-    forward = (a < b).astype(np.int64)
-    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
-    n_forward = np.bincount(inverse, weights=forward, minlength=len(counts))
-    good_edge = (counts == 2) & (n_forward == 1)
-    bad_face = np.zeros(len(f), bool)
-    np.logical_or.at(bad_face, face_of, ~good_edge[inverse])
+    _, shared, forward = _half_edges(mesh.faces, mesh.n_vertices)
+    bad_face = ~((shared == 2) & (forward == 1)).reshape(3, -1).all(0)
     k = labels.max() + 1 if len(labels) else 0
     watertight = np.bincount(labels, weights=bad_face, minlength=k) == 0
     return labels, watertight

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .camera import View, camera_rays
+from .camera import View, camera_rays, to_camera
 from .mesh import Mesh
 
 
@@ -37,8 +37,7 @@ def frustum_faces(mesh: Mesh, view: View, margin: float) -> np.ndarray:
     can hit no other face, so a renderer of these faces renders ``view`` exactly as one of the whole mesh."""
     if mesh.n_faces == 0:
         return np.zeros(0, bool)
-    E = np.asarray(view.world_to_camera, np.float64)
-    p = mesh.vertices.astype(np.float64) @ E[:3, :3].T + E[:3, 3]
+    p = to_camera(mesh.vertices, view)
     x, y, z = p[:, 0], p[:, 1], p[:, 2]
     k = view.intrinsics
     near = z > -margin
