@@ -183,6 +183,51 @@ def test_furniture_is_closed_seen_from_outside(bedroom, gt):
     assert ((normals * dirs).sum(1) < 0).all()
 
 
+@pytest.mark.parametrize("prompt,seed", [(BEDROOM, 0), ("an L-shaped living room with a sofa and a tv", 1)])
+def test_no_face_faces_the_shell_from_touching_distance(prompt, seed):
+    # the ground truth is the union of the solids' surface: a part's face resting on the floor or flush
+    # against a wall (a wardrobe's back, a plinth's bottom) is hidden, so every face looks into the room
+    from text2room.synthetic.room import HIDDEN_TOLERANCE
+
+    room = build_room(prompt, seed)
+    m = room.mesh
+    ahead = (m.vertices[m.faces] + HIDDEN_TOLERANCE * m.face_normals()[:, None]).reshape(-1, 3)
+    inside = room.inside_footprint(ahead[:, [0, 2]]) & (ahead[:, 1] > room.floor_y) & (ahead[:, 1] < room.ceiling_y)
+    v = m.vertices[m.faces].reshape(-1, 3)
+    on_shell = (np.isclose(v[:, 1], room.floor_y) | np.isclose(v[:, 1], room.ceiling_y)
+                | (room.wall_distance(v[:, [0, 2]]) < 1e-6)).reshape(-1, 3).all(1)
+    assert 0.5 < on_shell.mean() < 0.95
+    facing_shell = ~on_shell & ~inside.reshape(-1, 3).any(1)  # a part's face whose corners, a tolerance ahead, are out
+    assert not facing_shell.any(), f"{facing_shell.sum()} faces face the shell at touching distance"
+
+
+def test_hidden_faces_against_the_shell_are_culled_analytically():
+    # a 0.5 x 0.5 x 0.3 m box standing on the floor 5 mm off a wall: its back and bottom go (and the wall
+    # and floor behind it), its front, top and two sides stay
+    from text2room.synthetic.room import _cull_hidden_faces, _Geometry
+
+    geo = _Geometry(cell=0.05, seed=0)
+    geo.grid([0, 0, 0], [0, 0, 1], [1, 0, 0], np.linspace(0, 2, 41), np.linspace(-1, 1, 41), "paint", (1, 1, 1), None, pid=1)
+    geo.grid([-1, 0, 0], [1, 0, 0], [0, 1, 0], np.linspace(0, 2, 41), np.linspace(0, 2, 41), "paint", (1, 1, 1), None, pid=3)
+    lo, hi = np.array([-0.25, 0.0, 0.005]), np.array([0.25, 0.5, 0.305])
+    geo.box(lo, hi, "wood", (0.5, 0.4, 0.3), pid=10)
+    mesh = geo.build()
+    footprint = np.array([[-1.0, 0.0], [1.0, 0.0], [1.0, 2.0], [-1.0, 2.0]])
+    out = _cull_hidden_faces(mesh, geo.face_pid, [np.stack([lo, hi])], [10], shell=(footprint, 0.0, 2.0))
+    tri = out.vertices[out.faces]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    c, n = tri.mean(1), out.face_normals()
+
+    def face_area(axis, sign, at):  # area of the faces in the plane x[axis] = at with normal sign * e_axis
+        return area[np.isclose(n[:, axis], sign) & np.isclose(c[:, axis], at)].sum()
+
+    assert face_area(2, -1, lo[2]) == 0 and face_area(1, -1, lo[1]) == 0  # back, bottom
+    assert face_area(2, 1, hi[2]) == pytest.approx(0.25) and face_area(1, 1, hi[1]) == pytest.approx(0.15)
+    assert face_area(0, 1, hi[0]) == pytest.approx(0.15) and face_area(0, -1, lo[0]) == pytest.approx(0.15)
+    # what is left of floor and wall: all but their 5 cm cells wholly behind the box (floor z in [0.05, 0.3])
+    assert area.sum() == pytest.approx(4.0 - 0.5 * 0.25 + 4.0 - 0.5 * 0.5 + 0.25 + 3 * 0.15)
+
+
 def test_colour_words_colour_the_walls():
     room = build_room("a bedroom with blue walls and a bed", 0)
     v = room.mesh.vertices

@@ -1088,17 +1088,7 @@ class SyntheticRoom:
         return best
 
     def inside_footprint(self, xz: np.ndarray) -> np.ndarray:
-        xz = np.asarray(xz, float).reshape(-1, 2)
-        x, z = xz[:, 0], xz[:, 1]
-        inside = np.zeros(len(xz), bool)
-        poly = self.footprint
-        for (x1, z1), (x2, z2) in zip(poly, np.roll(poly, -1, axis=0)):
-            if z1 == z2:
-                continue
-            cross = (z1 > z) != (z2 > z)
-            xint = x1 + (z - z1) * (x2 - x1) / (z2 - z1)
-            inside ^= cross & (x < xint)
-        return inside
+        return inside_polygon(xz, self.footprint)
 
     def contains(self, points: np.ndarray, margin: float = 0.1) -> np.ndarray:
         """(n,) True where points (n, 3) lie in the free space: inside the walls by ``margin``, between floor
@@ -1134,14 +1124,32 @@ class SyntheticRoom:
         return pts[:n]
 
 
+def inside_polygon(xz: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """(n,) True where points (n, 2) in (x, z) lie inside the polygon (K, 2) (even-odd rule)."""
+    xz = np.asarray(xz, float).reshape(-1, 2)
+    x, z = xz[:, 0], xz[:, 1]
+    inside = np.zeros(len(xz), bool)
+    for (x1, z1), (x2, z2) in zip(poly, np.roll(poly, -1, axis=0)):
+        if z1 == z2:
+            continue
+        cross = (z1 > z) != (z2 > z)
+        xint = x1 + (z - z1) * (x2 - x1) / (z2 - z1)
+        inside ^= cross & (x < xint)
+    return inside
+
+
 HIDDEN_TOLERANCE = 0.008
 """Metres: a face whose corners all lie within this of the inside of another box is hidden (touching parts)."""
 
 
-def _cull_hidden_faces(mesh: Mesh, face_pid: np.ndarray, boxes: list, box_pids: list) -> Mesh:
+def _cull_hidden_faces(mesh: Mesh, face_pid: np.ndarray, boxes: list, box_pids: list,
+                       shell: tuple[np.ndarray, float, float] | None = None) -> Mesh:
     """Drop the faces no camera can see because another closed part covers them: the floor under a box,
-    the wall behind a box flush with it, the faces where two parts of a piece touch. The ground truth is
-    then the surface of the union of the solids, which is what a reconstruction can be held to."""
+    the wall behind a box flush with it, the faces where two parts of a piece touch, and — with ``shell``
+    = (footprint (K, 2), floor_y, ceiling_y) — a part's own faces that rest on the floor or stand flush
+    against a wall (the back of a wardrobe, the bottom of a plinth). The ground truth is then the surface
+    of the union of the solids (the shell counted as solid outside the room), which is what a
+    reconstruction can be held to."""
     if not boxes:
         return mesh
     B = np.stack(boxes)
@@ -1161,6 +1169,12 @@ def _cull_hidden_faces(mesh: Mesh, face_pid: np.ndarray, boxes: list, box_pids: 
         inside = ((t > B[None, None, :, 0] - e - 1e-6) & (t < B[None, None, :, 1] + e + 1e-6)).all(-1).all(1)
         inside &= face_pid[start:start + 10000, None] != pids[None, :]
         hidden[start:start + 10000] = inside.any(1)
+    if shell is not None:  # a part's face whose corners, moved the tolerance along its normal, leave the room
+        footprint, floor_y, ceiling_y = shell
+        part = np.flatnonzero(face_pid > 3)
+        moved = (tri[part] + HIDDEN_TOLERANCE * mesh.face_normals()[part, None, :]).reshape(-1, 3)
+        out = ~inside_polygon(moved[:, [0, 2]], footprint) | (moved[:, 1] < floor_y) | (moved[:, 1] > ceiling_y)
+        hidden[part[out.reshape(-1, 3).all(1)]] = True
     return Mesh(mesh.vertices, mesh.colors, mesh.faces[~hidden]).compact()
 
 
@@ -1620,7 +1634,7 @@ def build_room(prompt: str, seed: int = 0) -> SyntheticRoom:
             box_pids.append(pid)
             pid += 1
     mesh = geo.build()
-    mesh = _cull_hidden_faces(mesh, geo.face_pid, boxes, box_pids)
+    mesh = _cull_hidden_faces(mesh, geo.face_pid, boxes, box_pids, shell=(poly, floor_y, ceiling_y))
     return SyntheticRoom(
         mesh=mesh, prompt=prompt, room_type=room_type, furniture=placed_kinds, floor_y=floor_y, ceiling_y=ceiling_y,
         footprint=poly, boxes=np.stack(boxes) if boxes else np.zeros((0, 2, 3)), box_kinds=box_kinds,
