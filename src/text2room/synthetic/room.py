@@ -4,7 +4,8 @@ A room is a box or L-shaped shell (floor, walls and ceiling facing into the room
 closed boxes (outward normals), chosen from the prompt's words. Every surface is subdivided into cells of
 about 4 cm and coloured per vertex with procedural patterns (planks, tiles, wallpaper, fabric, ...), so a
 room has on the order of 100k-300k triangles. World frame as in :mod:`text2room.camera` (+y up); the first
-camera stands at the origin, ``camera_height`` above the floor.
+camera stands at the origin, ``camera_height`` above the floor. Faces that touch another solid (the wall
+behind a wardrobe, the wardrobe's back) are culled: the mesh is the surface of the union of the solids.
 """
 
 from __future__ import annotations
@@ -1139,7 +1140,9 @@ def inside_polygon(xz: np.ndarray, poly: np.ndarray) -> np.ndarray:
 
 
 HIDDEN_TOLERANCE = 0.008
-"""Metres: a face whose corners all lie within this of the inside of another box is hidden (touching parts)."""
+"""Metres: a face whose corners all lie within this of the inside of another box is hidden (touching parts),
+and so is a part's face whose corners, moved this far along its normal, all leave the room (it touches the
+floor, a wall or the ceiling)."""
 
 
 def _cull_hidden_faces(mesh: Mesh, face_pid: np.ndarray, boxes: list, box_pids: list,
@@ -1161,7 +1164,8 @@ def _cull_hidden_faces(mesh: Mesh, face_pid: np.ndarray, boxes: list, box_pids: 
     # along the face's normal only, and only for the shell (floor, ceiling, walls: pid 1-3) behind parts
     # standing a few millimetres off it; parts hide each other only where they touch or overlap, so no gap
     # between two parts is ever opened into their insides
-    normal_axis = np.abs(mesh.face_normals()).argmax(1)
+    normals = mesh.face_normals()
+    normal_axis = np.abs(normals).argmax(1)
     tol = np.where(face_pid <= 3, HIDDEN_TOLERANCE, 0.0)[:, None] * np.eye(3)[normal_axis]  # (M, 3)
     for start in range(0, len(tri), 10000):
         t = tri[start:start + 10000, :, None, :]  # (n, 3, 1, 3)
@@ -1172,7 +1176,7 @@ def _cull_hidden_faces(mesh: Mesh, face_pid: np.ndarray, boxes: list, box_pids: 
     if shell is not None:  # a part's face whose corners, moved the tolerance along its normal, leave the room
         footprint, floor_y, ceiling_y = shell
         part = np.flatnonzero(face_pid > 3)
-        moved = (tri[part] + HIDDEN_TOLERANCE * mesh.face_normals()[part, None, :]).reshape(-1, 3)
+        moved = (tri[part] + HIDDEN_TOLERANCE * normals[part, None, :]).reshape(-1, 3)
         out = ~inside_polygon(moved[:, [0, 2]], footprint) | (moved[:, 1] < floor_y) | (moved[:, 1] > ceiling_y)
         hidden[part[out.reshape(-1, 3).all(1)]] = True
     return Mesh(mesh.vertices, mesh.colors, mesh.faces[~hidden]).compact()
