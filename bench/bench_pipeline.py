@@ -21,6 +21,7 @@ import text2room
 from text2room.camera import Intrinsics, View
 from text2room.config import default_config
 from text2room.evaluate import load_mesh
+from text2room.pipeline import frustum_margin
 from text2room.render import MeshRenderer, frustum_faces
 
 
@@ -62,7 +63,7 @@ def main():
         poses = json.load(open(f"{out}/poses.json"))
         views = [View(Intrinsics(**p["intrinsics"]), np.array(p["world_to_camera"])) for p in poses]
         views = views[:: max(1, len(views) // 20)][:20]
-        full, culled, kept = scene_build_comparison(mesh, views, 1.01 * cfg.fusion.edge_threshold + 1e-3)
+        full, culled, kept = scene_build_comparison(mesh, views, frustum_margin(cfg.fusion))
     print(f"text2room pipeline benchmark — prompt {args.prompt!r}, trajectory {args.trajectory}, "
           f"{'fast' if args.fast else 'default'} settings, {run['resolution'][0]}x{run['resolution'][1]} px, "
           f"{res.n_frames} frames")

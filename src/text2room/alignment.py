@@ -39,6 +39,12 @@ class Alignment:
     """False when too few pixels were observed to fit (the prediction was used as is)."""
 
 
+def _inliers(residuals: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """Residuals within 3 robust standard deviations (1.4826 · MAD of ``reference``) of zero."""
+    mad = 1.4826 * np.median(np.abs(reference - np.median(reference)))
+    return np.abs(residuals) <= max(3.0 * mad, 1e-9)
+
+
 def fit_scale_shift(
     predicted: np.ndarray, rendered: np.ndarray, observed: np.ndarray, robust_iterations: int = 2,
     shift_prior: float = 0.0,
@@ -64,16 +70,14 @@ def fit_scale_shift(
         if it == robust_iterations:
             break
         r = y - (gamma * x + beta)
-        mad = 1.4826 * np.median(np.abs(r[keep] - np.median(r[keep])))
-        new_keep = np.abs(r) <= max(3.0 * mad, 1e-9)
+        new_keep = _inliers(r, r[keep])
         if new_keep.sum() < max(10, 0.5 * len(x)) or (new_keep == keep).all():
             break
         keep = new_keep
     if shift_prior > 0:
         for _ in range(2):
             r = y - (gamma * x + beta)
-            mad = 1.4826 * np.median(np.abs(r - np.median(r)))
-            k = np.abs(r) <= max(3.0 * mad, 1e-9)
+            k = _inliers(r, r)
             if k.sum() < 10:
                 break
             xm, ym = x[k].mean(), y[k].mean()

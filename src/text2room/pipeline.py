@@ -158,7 +158,7 @@ class Text2RoomPipeline:
         mesh, f = self.state.mesh, self.config.fusion
         if not f.stretch_removal or mesh.n_faces == 0:
             return MeshRenderer(mesh)
-        return MeshRenderer(mesh, frustum_faces(mesh, view, 1.01 * f.edge_threshold + 1e-3))
+        return MeshRenderer(mesh, frustum_faces(mesh, view, frustum_margin(f)))
 
     # ------------------------------------------------------------------ stage 1
     def _mean_depth(self, renderer: MeshRenderer, E: np.ndarray) -> float:
@@ -265,6 +265,12 @@ class Text2RoomPipeline:
 
     def config_json(self) -> dict:
         return to_dict(self.config)
+
+
+def frustum_margin(fusion) -> float:
+    """Metres around a view's frustum whose faces go into its ray-casting scene: just over δ_edge
+    (``fusion``: a :class:`~text2room.config.FusionConfig`), the longest edge a fused face can have."""
+    return 1.01 * fusion.edge_threshold + 1e-3
 
 
 def _progress_bar(iterable=None, **kwargs):
