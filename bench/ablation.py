@@ -1,7 +1,9 @@
 """The paper's ablations (Table 1) and our alignment against the paper's, on synthetic rooms with ground truth.
 
-'Ours' is the paper's method (least-squares alignment); the ablations edit it; 'harmonic' adds our correction
-field, 'harmonic + shift prior' also the ridge prior on the disparity shift (the package default).
+'Ours' is the paper's method (least-squares alignment, first-come mesh fusion); the ablations edit it;
+'harmonic' adds our correction field, 'harmonic + shift prior' also the ridge prior on the disparity shift,
+'consensus fusion' also our fusion (the package default). ``--profile mild|realistic`` picks the synthetic
+depth error (default realistic).
 
 For each room x seed it runs the full method, 'w/o alignment' (depth used as predicted), 'w/o stretch
 removal' (no edge / grazing-angle filter) and the 'harmonic' alignment; 'w/o completion' is the full run's
@@ -36,12 +38,14 @@ from text2room.postprocess import finalize_mesh
 
 ROOMS = ["a bedroom with a bed and a wardrobe", "a living room with a sofa, a table and a lamp",
          "an office with a desk, a chair and a bookshelf"]
-PAPER = {"alignment": {"method": "least_squares", "shift_prior": 0.0}}  # the paper's; the ablations edit it
+# the paper's alignment and fusion; the ablations edit it
+PAPER = {"alignment": {"method": "least_squares", "shift_prior": 0.0}, "fusion": {"method": "mesh"}}
 VARIANTS = {
-    "Ours w/o alignment": {"alignment": {"method": "none"}},
-    "Ours w/o stretch removal": {**PAPER, "fusion": {"stretch_removal": False}},
-    "Ours (harmonic alignment)": {"alignment": {"method": "harmonic", "shift_prior": 0.0}},
-    "Ours (harmonic + shift prior)": {"alignment": {"method": "harmonic"}},  # the package default
+    "Ours w/o alignment": {"alignment": {"method": "none"}, "fusion": {"method": "mesh"}},
+    "Ours w/o stretch removal": {**PAPER, "fusion": {"stretch_removal": False, "method": "mesh"}},
+    "Ours (harmonic alignment)": {"alignment": {"method": "harmonic", "shift_prior": 0.0}, "fusion": {"method": "mesh"}},
+    "Ours (harmonic + shift prior)": {"alignment": {"method": "harmonic"}, "fusion": {"method": "mesh"}},
+    "Ours (consensus fusion)": {},  # the package default: harmonic + shift prior, consensus fusion
     "Ours": PAPER,
 }
 
@@ -68,8 +72,11 @@ def main():
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     ap.add_argument("--views", type=int, default=60)
     ap.add_argument("--json", default=None, help="also write the per-run figures here")
+    ap.add_argument("--profile", default="realistic", choices=["realistic", "mild"],
+                    help="synthetic depth error profile (default: realistic)")
     args = ap.parse_args()
-    base = update(default_config(), {"output": {"save_frames": False, "transforms_views": 1}})
+    base = update(default_config(), {"output": {"save_frames": False, "transforms_views": 1},
+                                     "synthetic": {"profile": args.profile}})
     rows: dict[str, list[dict]] = {k: [] for k in ["Ours w/o alignment", "Ours w/o stretch removal",
                                                    "Ours w/o completion", *VARIANTS]}
     t_start = time.perf_counter()
@@ -91,7 +98,7 @@ def main():
                             measure(out / "mesh_no_completion.ply", out / "mesh_stage1.ply", run, gt, args.views, seed))
                     print(f"  {prompt[:28]:<28} seed {seed} {name:<26} F@5cm {rows[name][-1]['F@5cm']:.3f}", flush=True)
     n = len(ROOMS) * len(args.seeds)
-    print(f"\nAblation (paper Table 1 layout) — {len(ROOMS)} synthetic rooms x {len(args.seeds)} seeds = {n} scenes, "
+    print(f"\nAblation (paper Table 1 layout), {args.profile} depth profile — {len(ROOMS)} synthetic rooms x {len(args.seeds)} seeds = {n} scenes, "
           f"{'default' if args.full else '--fast'} settings, mean over scenes; geometry after the best scale about "
           f"the first camera; holes of the fused mesh before Poisson from {args.views} novel views; "
           f"{time.perf_counter() - t_start:.0f} s")
@@ -103,7 +110,8 @@ def main():
     print("\nAlignment: the paper's least squares vs. ours, harmonic correction and shift prior (same scenes, same run)")
     print(f"{'alignment':<28}{'seam error':>13}{'F@5cm':>13}{'chamfer':>13}")
     for name, label in [("Ours", "least squares (paper)"), ("Ours (harmonic alignment)", "+ harmonic"),
-                        ("Ours (harmonic + shift prior)", "+ harmonic + shift prior")]:
+                        ("Ours (harmonic + shift prior)", "+ harmonic + shift prior"),
+                        ("Ours (consensus fusion)", "+ consensus fusion (default)")]:
         rs = rows[name]
         print(f"{label:<28}{np.nanmean([r['seam'] for r in rs]):>13.4f}{np.mean([r['F@5cm'] for r in rs]):>13.4f}"
               f"{np.mean([r['chamfer'] for r in rs]):>13.4f}")

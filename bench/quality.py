@@ -5,7 +5,7 @@ mesh, the fused mesh before Poisson, and the same pipeline without completion (i
 same postprocess): the hole ratio from 60 random poses inside the ground-truth room (the mesh brought to the
 ground truth's scale about the first camera centre first), and the fraction of the
 ground-truth surface within 5 cm of the mesh (recall@5cm), raw and after the best single scale about the
-first camera centre, with F-score and Chamfer. Prints figures; asserts nothing.
+first camera centre, with F-score at 5 and 10 cm and Chamfer. Prints figures; asserts nothing.
 
     python bench/quality.py                      # runs the default bedroom preset (slow: ~15-25 min on 2 cores)
     python bench/quality.py --run outputs/room   # measures a run folder written by `text2room generate`
@@ -58,14 +58,14 @@ def main():
             ("w/o completion: final", out / "mesh_no_completion.ply"), ("w/o completion: fused", out / "mesh_stage1.ply")]
     print(f"run: {out}  frames {run['frames']} (completion {run['completion_frames']}), faces {run['faces']}, "
           f"resolution {run.get('resolution')}, time {run['timings_s']['total']:.0f} s")
-    print(f"{'mesh':<24}{'holes':>8}{'recall@5cm':>12}{'raw':>8}{'F@5cm':>8}{'chamfer':>9}{'scale':>7}")
+    print(f"{'mesh':<24}{'holes':>8}{'recall@5cm':>12}{'raw':>8}{'F@5cm':>8}{'F@10cm':>8}{'chamfer':>9}{'scale':>7}")
     for name, path in rows:
         m = load_mesh(path)
-        g = geometry_metrics(m, gt, n_points=200_000, center=run["first_camera_center"])
+        g = geometry_metrics(m, gt, n_points=200_000, thresholds=(0.05, 0.1), center=run["first_camera_center"])
         # the views live in the ground truth's frame: bring the mesh there (the first frame fixed its scale)
         holes = hole_ratio(scale_mesh_about(m, run["first_camera_center"], g["scale"]), views)
         print(f"{name:<24}{holes:>8.4f}{g['recall@0.05_scaled']:>12.4f}{g['recall@0.05']:>8.4f}"
-              f"{g['fscore@0.05_scaled']:>8.4f}{g['chamfer_l1_scaled']:>9.4f}{g['scale']:>7.3f}")
+              f"{g['fscore@0.05_scaled']:>8.4f}{g['fscore@0.1_scaled']:>8.4f}{g['chamfer_l1_scaled']:>9.4f}{g['scale']:>7.3f}")
     if tmp is not None:
         tmp.cleanup()
 

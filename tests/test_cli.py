@@ -163,5 +163,12 @@ def test_eval_command(fast_run, capsys):
     code, out, _ = run_cli(["eval", str(fast_run), "--views", "8", "--clip-model", str(fast_run / "no-clip")], capsys)
     assert code == 0 and "fscore" in out
     m = json.loads((fast_run / "metrics.json").read_text())
+    flat = json.dumps(m)
+    assert "fscore@0.05" in flat and "fscore@0.1" in flat  # F@5cm and F@10cm by default
     assert "skipped" in json.dumps(m["clip_score"])
     assert 0.0 <= m["hole_ratio"] <= 1.0
+
+
+def test_eval_rejects_a_bad_tau(fast_run, capsys):
+    code, _, err = run_cli(["eval", str(fast_run), "--tau", "0.05", "-1"], capsys)
+    assert code == 2 and err.strip().splitlines() == ["text2room: error: --tau must be positive distances in metres, got -1"]

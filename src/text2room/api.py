@@ -69,7 +69,9 @@ def synthetic_backend(prompt: str, config: Text2RoomConfig, first_camera_center=
             "floor_y": float(room.floor_y),
             "ceiling_y": float(room.ceiling_y),
             "footprint": np.asarray(room.footprint).tolist(),
-        }
+        },
+        # the first frame's absolute scale error: the mesh is the GT room scaled by it about the first camera
+        "first_frame_scale": float(depth.first_frame_scale),
     }
     return Backend(inpainter, depth, {"ground_truth": room.mesh}, info)
 
@@ -112,7 +114,8 @@ def _save_checkpoint(out_dir: Path, state: PipelineState, fingerprint: str) -> N
     ck.mkdir(exist_ok=True)
     with atomic_path(ck / "mesh.npz") as tmp:
         with open(tmp, "wb") as fh:
-            np.savez(fh, vertices=state.mesh.vertices, colors=state.mesh.colors, faces=state.mesh.faces)
+            np.savez(fh, vertices=state.mesh.vertices, colors=state.mesh.colors, faces=state.mesh.faces,
+                     weights=state.weights)
     write_json({"fingerprint": fingerprint, "next_frame": state.next_frame, "records": records_json(state.records),
                 "timings": {k: list(v) for k, v in state.timings.items()},
                 "stats": {k: list(v) for k, v in state.stats.items()}}, ck / "state.json")
@@ -127,7 +130,8 @@ def _load_checkpoint(out_dir: Path, fingerprint: str) -> PipelineState | None:
         raise Text2RoomError(
             f"cannot resume in '{out_dir}': it holds a run with another prompt or settings (use a new --out)")
     arrays = np.load(ck / "mesh.npz")
-    state = PipelineState(mesh=Mesh(arrays["vertices"], arrays["colors"], arrays["faces"]), next_frame=data["next_frame"])
+    state = PipelineState(mesh=Mesh(arrays["vertices"], arrays["colors"], arrays["faces"]), next_frame=data["next_frame"],
+                          weights=arrays["weights"] if "weights" in arrays else np.zeros(len(arrays["vertices"])))
     for r in data["records"]:
         K = Intrinsics(**r["intrinsics"])
         state.records.append(FrameRecord(r["index"], r["stage"], View(K, np.array(r["world_to_camera"])), r["prompt"],

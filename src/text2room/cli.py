@@ -48,6 +48,8 @@ def _eval_parser(sub):
     p.add_argument("--views", type=int, default=60, help="novel views for hole ratio / PSNR / CLIP (default 60)")
     p.add_argument("--clip-model", default="openai/clip-vit-base-patch16", help="CLIP model id or folder")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--tau", type=float, nargs="+", default=[0.05, 0.1], metavar="M",
+                   help="distance thresholds in metres for precision / recall / F-score (default 0.05 0.1)")
     return p
 
 
@@ -95,8 +97,11 @@ def summary(result) -> str:
 def cmd_eval(args) -> int:
     from .evaluate import evaluate_run, format_table
 
+    bad = [t for t in args.tau if not (t > 0 and t < float("inf"))]
+    if bad:
+        raise ValueError(f"--tau must be positive distances in metres, got {bad[0]:g}")
     metrics = evaluate_run(args.run_dir, reference=args.reference, n_views=args.views, seed=args.seed,
-                           clip_model=args.clip_model)
+                           clip_model=args.clip_model, thresholds=tuple(args.tau))
     print(format_table(metrics))
     print(f"  metrics written to {Path(args.run_dir) / 'metrics.json'}")
     return 0

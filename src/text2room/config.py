@@ -70,6 +70,16 @@ class FusionConfig:
     """δ_sn: faces with n·v <= δ_sn are dropped (v: unit direction from the face to the camera)."""
     stretch_removal: bool = True
     """Apply the two filters at all (off only for the ablation 'w/o stretch removal')."""
+    method: str = "consensus"
+    """'consensus' (default): new content is fused as in the paper, and every later frame that sees a vertex
+    again moves it towards its own prediction, in a running mean weighted by how reliable that prediction is
+    (``text2room.consensus``); 'mesh': the paper's fusion, where the first frame that sees a surface fixes it."""
+    max_weight: float = 50.0
+    """Consensus: a vertex's accumulated weight is capped here (in units of one head-on observation at 1 m
+    far from depth edges), so late frames still move it a little."""
+    edge_radius: float = 0.02
+    """Consensus: a prediction's weight falls linearly to 0 towards its depth edges over this fraction of the
+    image width (depth bleeds across them)."""
 
 
 @dataclass
@@ -148,24 +158,67 @@ class OutputConfig:
     """Renders of the final mesh written with transforms.json (nerfstudio)."""
 
 
+SYNTHETIC_PROFILES: dict[str, dict[str, float]] = {
+    # session-1 liar: AbsRel about 1.1 % after the best per-frame affine fit in disparity
+    "mild": dict(first_frame_scale_error=0.1, scale_range=0.5, shift_range=0.05, warp_amplitude=0.015,
+                 warp_multiscale=0.0, object_offset=0.0, smear_pixels=2.0, smear_fraction=0.0, noise=0.003,
+                 same_surface_tolerance=0.0),
+    # the size of published monocular depth error: AbsRel 4.5 % after the best per-frame affine fit (Depth
+    # Anything on NYUv2: 4.3 % relative, 5.6 % metric indoor; Marigold ~5.5 %); see README 'The synthetic
+    # depth model'. Calibrated once by bench/calibrate_depth.py (one multiplier), then frozen.
+    "realistic": dict(first_frame_scale_error=0.1, scale_range=0.5, shift_range=0.05, warp_amplitude=0.0,
+                      warp_multiscale=0.0739, object_offset=0.1108, smear_pixels=0.0, smear_fraction=0.015,
+                      noise=0.0074, same_surface_tolerance=0.2),
+}
+"""Error sizes of the synthetic depth model per ``synthetic.profile``: every field of
+:class:`SyntheticConfig` that is left ``None`` takes its profile's value."""
+
+
 @dataclass
 class SyntheticConfig:
-    """The synthetic world backend (no weights)."""
+    """The synthetic world backend (no weights). Fields left ``None`` take the value of ``profile``
+    (:data:`SYNTHETIC_PROFILES`); :meth:`resolved` fills them in."""
 
-    first_frame_scale_error: float = 0.1
-    """The first frame's absolute scale is off by this fraction (like a metric depth model)."""
+    profile: str = "realistic"
+    """'realistic' (default: AbsRel 4.5 % after the best per-frame affine fit, the size of published monocular
+    depth error) or 'mild' (AbsRel about 1.1 %, the synthetic model before it was calibrated)."""
     severity: float = 1.0
     """Multiplies every depth corruption (0 = perfect depth)."""
-    scale_range: float = 0.5
+    first_frame_scale_error: float | None = None
+    """The first frame's absolute scale is off by this fraction (like a metric depth model)."""
+    scale_range: float | None = None
     """Per-frame disparity scale is drawn log-uniformly from [1/(1+r), 1+r]."""
-    shift_range: float = 0.05
+    shift_range: float | None = None
     """Per-frame disparity shift (1/m) is drawn from [-r, r]."""
-    warp_amplitude: float = 0.015
-    """Relative amplitude of the smooth low-frequency depth warp."""
-    smear_pixels: float = 2.0
+    warp_amplitude: float | None = None
+    """Relative peak amplitude of a smooth warp made of a few cosines (the mild profile's)."""
+    warp_multiscale: float | None = None
+    """Standard deviation of a smooth log-depth distortion summed over several scales (the realistic
+    profile's): octaves of 2, 3, 5 and 9 grid nodes across the image, amplitudes falling as 1/f."""
+    object_offset: float | None = None
+    """Standard deviation of a per-object relative depth error, drawn anew each frame: a piece of furniture
+    (or a fixture) is predicted nearer or farther than the room shell around it by this fraction."""
+    smear_pixels: float | None = None
     """Blur radius (pixels) of depth across discontinuities."""
-    noise: float = 0.003
+    smear_fraction: float | None = None
+    """Blur radius across discontinuities as a fraction of the image width (added to ``smear_pixels``)."""
+    noise: float | None = None
     """Relative per-pixel Gaussian noise."""
+    same_surface_tolerance: float | None = None
+    """What the model predicts where the image shows existing geometry (known depth): the depth of the
+    content the picture shows. A render of the mesh from a camera near the one that painted it looks like the
+    true room (for a pure rotation it is the same picture, whatever depth the mesh has), so the model predicts
+    the true surface where the known depth is within this relative tolerance of it (the same surface), and the
+    mesh's surface elsewhere (the mesh shows something the truth does not have there). 0: always the mesh's
+    surface (the mild profile: a model that could see the mesh's depth errors in the picture)."""
+
+    def resolved(self) -> "SyntheticConfig":
+        """This config with every ``None`` field set from its profile."""
+        if self.profile not in SYNTHETIC_PROFILES:
+            raise ValueError(f"config: synthetic.profile = {self.profile!r}, must be one of "
+                             f"{', '.join(sorted(SYNTHETIC_PROFILES))}")
+        base = SYNTHETIC_PROFILES[self.profile]
+        return dataclasses.replace(self, **{k: float(v) for k, v in base.items() if getattr(self, k) is None})
 
 
 @dataclass
@@ -221,6 +274,11 @@ def update(cfg, overrides: dict[str, Any], _path: str = ""):
         if dataclasses.is_dataclass(current):
             changes[key] = update(current, value, where)
         else:
+            declared = str(fields[key].type)
+            if current is None and value is not None and declared.split(" ")[0] in ("float", "int"):
+                if isinstance(value, bool) or not isinstance(value, (int, float)):
+                    raise ValueError(f"config: '{where}' must be {declared}, got {value!r}")
+                value = float(value) if declared.startswith("float") else value
             if current is not None and value is not None and not isinstance(value, type(current)):
                 if isinstance(current, float) and isinstance(value, int) and not isinstance(value, bool):
                     value = float(value)

@@ -716,7 +716,7 @@ def _save_png(path: Path, rgb: np.ndarray):
 
 def evaluate_run(run_dir: str | Path, reference: str | Path | Mesh | None = None, n_views: int = 60,
                  seed: int = 0, clip_model: str | None = DEFAULT_CLIP_MODEL,
-                 thresholds: Sequence[float] = (0.05,), n_points: int = 200_000, resolution: int = 256,
+                 thresholds: Sequence[float] = (0.05, 0.1), n_points: int = 200_000, resolution: int = 256,
                  fov_deg: float = 55.0, inception_model: str | None = None, device: str = "cpu",
                  save_views: bool = True) -> dict:
     """Evaluate ``run_dir/mesh.ply`` and write ``run_dir/metrics.json``; returns the same dict.

@@ -22,6 +22,10 @@ from .mesh import Mesh
 from .render import Render
 
 
+#: ``fusion.method`` values: the paper's first-come mesh fusion, and ours (:mod:`text2room.consensus`)
+FUSION_METHODS = ("consensus", "mesh")
+
+
 @dataclass
 class FusionResult:
     mesh: Mesh
@@ -30,6 +34,8 @@ class FusionResult:
     n_removed_faces: int
     n_filtered_faces: int
     """Candidate faces dropped by the two stretch filters."""
+    new_vertex_pixels: np.ndarray | None = None
+    """(n_new_vertices,) flat pixel index (i * W + j) each new vertex was back-projected from, in order."""
 
 
 def triangulate_grid(index: np.ndarray) -> np.ndarray:
@@ -151,4 +157,5 @@ def fuse(
         np.concatenate([mesh.colors, colors[used]]),
         np.concatenate([mesh.faces, faces]),
     )
-    return FusionResult(out, len(faces), int(used.sum()), n_removed, n_candidates - len(faces))
+    return FusionResult(out, len(faces), int(used.sum()), n_removed, n_candidates - len(faces),
+                        np.flatnonzero(new_px)[used])

@@ -20,12 +20,13 @@ from pathlib import Path
 import numpy as np
 
 from . import trajectories as traj
-from .alignment import align_depth, seam_error
+from .alignment import MIN_DISPARITY, align_depth, seam_error
 from .camera import Intrinsics, View
 from .completion import sample_candidates
 from .config import Text2RoomConfig, to_dict
 from .export import pose_record, transforms_json, write_depth, write_json, write_mask, write_rgb
-from .fusion import fuse
+from .consensus import observation_weights, refine_vertices
+from .fusion import FUSION_METHODS, fuse
 from .masks import clean_mask
 from .mesh import Mesh
 from .ports import DepthEstimator, Inpainter, check_depth, check_inpainted
@@ -56,6 +57,9 @@ class PipelineState:
     timings: dict = field(default_factory=lambda: defaultdict(list))
     stats: dict = field(default_factory=lambda: defaultdict(list))
     """Per-frame quality figures (e.g. the seam error of the alignment)."""
+    weights: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """(N,) float64 consensus weight of each vertex of ``mesh`` (``fusion.method = 'consensus'``; zeros
+    otherwise), see :mod:`text2room.consensus`."""
 
 
 class Text2RoomPipeline:
@@ -133,6 +137,24 @@ class Text2RoomPipeline:
         # 6. fuse
         t0 = time.perf_counter()
         f = cfg.fusion
+        if f.method not in FUSION_METHODS:
+            raise ValueError(f"unknown fusion method '{f.method}' ({', '.join(FUSION_METHODS)})")
+        weights = self.state.weights
+        if len(weights) != mesh.n_vertices:
+            weights = np.resize(weights, mesh.n_vertices) if len(weights) else np.zeros(mesh.n_vertices)
+        consensus = f.method == "consensus"
+        if consensus:  # 6a. the observed pixels' prediction, with its own error, refines what they see
+            pixel_w = observation_weights(aligned.depth, view, f.edge_radius)
+            if aligned.fitted:
+                stiff = 1.0 / np.maximum(aligned.scale / predicted.astype(np.float64) + aligned.shift, MIN_DISPARITY)
+                observed = ~fusion_mask & ~rendered.mask
+                # the fit is least squares in disparity, biased in depth for a multiplicative error: centre it
+                # in log-depth (a bias repeated over hundreds of updates would shrink the scene)
+                stiff = stiff * np.exp(np.median(np.log(rendered.depth[observed] / stiff[observed])))
+                mesh, weights, moved = refine_vertices(mesh, weights, rendered, view, stiff,
+                                                       observation_weights(stiff, view, f.edge_radius), observed,
+                                                       f.max_weight, renderer.face_index)
+                self.state.stats["refined_vertices"].append(moved)
         result = fuse(
             mesh, rendered, view, image, aligned.depth, fusion_mask,
             edge_threshold=f.edge_threshold,
@@ -143,6 +165,8 @@ class Text2RoomPipeline:
         )
         t["fuse"].append(time.perf_counter() - t0)
         self.state.mesh = result.mesh
+        new_w = pixel_w.ravel()[result.new_vertex_pixels] if consensus else np.zeros(result.n_new_vertices)
+        self.state.weights = np.concatenate([weights, new_w])
         record = FrameRecord(len(self.state.records), stage, view, prompt, result.n_new_faces, result.n_removed_faces, n_holes)
         self.state.records.append(record)
         if self.out_dir is not None and cfg.output.save_frames:
@@ -270,6 +294,8 @@ class Text2RoomPipeline:
 def frustum_margin(fusion) -> float:
     """Metres around a view's frustum whose faces go into its ray-casting scene: just over δ_edge
     (``fusion``: a :class:`~text2room.config.FusionConfig`), the longest edge a fused face can have."""
+    if getattr(fusion, "method", "mesh") == "consensus":  # refined vertices may stretch an edge a little
+        return 2.0 * fusion.edge_threshold + 1e-3
     return 1.01 * fusion.edge_threshold + 1e-3
 
 

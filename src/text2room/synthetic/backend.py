@@ -5,8 +5,10 @@ whole pipeline runs offline without model weights, and its output can be compare
 
 * :class:`OracleInpainter` fills the masked pixels with the GT render (unmasked pixels come back unchanged).
 * :class:`SyntheticDepth` returns the GT z-depth corrupted the way monocular depth is wrong: an absolute
-  scale error on the first frame, a per-frame affine change in disparity, a smooth low-frequency warp,
-  smearing across depth discontinuities and per-pixel noise (see :class:`text2room.config.SyntheticConfig`).
+  scale error on the first frame, a per-frame affine change in disparity, smooth distortion (a few cosines
+  in the mild profile, several scales in the realistic one), objects misplaced against the room shell,
+  smearing across depth discontinuities and per-pixel noise (see :class:`text2room.config.SyntheticConfig`;
+  the realistic profile, the default, is calibrated to published error by ``bench/calibrate_depth.py``).
 
 The first frame's scale error ``s`` fixes the scale of the whole scene, as it does with a real model: the
 mesh becomes the GT room scaled by ``s`` about the first camera centre ``c0``. The synthetic world then *is*
@@ -136,8 +138,10 @@ class SyntheticDepth:
     """Depth-estimator port: the GT z-depth of ``view``, corrupted like a monocular depth model.
 
     Deterministic for (``seed``, call index). The depth it corrupts is that of the image it is given: the
-    ground truth where the image was generated (``known_depth == 0``), the existing mesh where the image shows
-    it (``known_depth`` divided by the first frame's scale, i.e. in the model's own units). The first frame
+    ground truth where the image was generated (``known_depth == 0``); where the image shows the existing
+    mesh, the true surface when the known depth is within ``same_surface_tolerance`` of it (the picture of the
+    mesh looks like the true room) and the mesh's surface otherwise (``known_depth`` divided by the first
+    frame's scale, i.e. in the model's own units; the mild profile always takes the mesh's). The first frame
     (no known depth anywhere) gets an absolute scale error; later frames a random affine change in disparity.
     Every frame also gets the smooth warp, the smearing across depth edges and the noise. With
     ``severity == 0`` the output is the exact GT depth.
@@ -147,7 +151,7 @@ class SyntheticDepth:
                  renderer: MeshRenderer | GroundTruthRenderer | None = None, anchor=None):
         self.gt = _as_gt(room, renderer)
         self.room = self.gt.room
-        self.config = config or SyntheticConfig()
+        self.config = (config or SyntheticConfig()).resolved()
         self.seed = int(seed)
         self.calls = 0
         self.last_params: dict = {}
@@ -172,22 +176,38 @@ class SyntheticDepth:
         first = known_depth is None or not np.any(np.asarray(known_depth) > 0)
         if first and self.frame.anchor is None:
             self.frame.anchor = np.asarray(view.center, np.float64)
-        depth = filled_depth(self.gt.render(self.frame.gt_view(view), H, W))  # GT metres
+        gt_render = self.gt.render(self.frame.gt_view(view), H, W)
+        depth = filled_depth(gt_render)  # GT metres
         if not first:
             # a monocular model predicts the depth of the image it is given: where the image shows the
             # existing mesh (known depth), that is the mesh's surface — in the model's own units, which the
             # first frame fixed — not whatever the ground truth holds there (e.g. an object the mesh lacks)
-            known = np.asarray(known_depth, np.float64)
-            depth = np.where(known > 0, known / self.first_frame_scale, depth)
+            known = np.asarray(known_depth, np.float64) / self.first_frame_scale
+            shows_mesh = known > 0
+            tol = float(self.config.same_surface_tolerance)
+            if tol > 0:  # ... unless the picture shows the true surface there (see SyntheticConfig)
+                shows_mesh &= np.abs(known - depth) > tol * depth
+            depth = np.where(shows_mesh, known, depth)
         cfg, sev = self.config, float(self.config.severity)
         params = {"call": call, "first": first}
 
-        sigma = float(cfg.smear_pixels) * sev
+        # the realistic profile's components draw from a stream of their own (the mild profile's is unchanged)
+        rng_r = np.random.default_rng([self.seed & 0xFFFFFFFF, call, 1])
+        obj = float(cfg.object_offset) * sev
+        if obj > 0 and self.room.face_object is not None:  # each object nearer / farther than the shell
+            ids = np.where(gt_render.face_ids >= 0, self.room.face_object[np.maximum(gt_render.face_ids, 0)], 0)
+            offset = np.exp(obj * rng_r.standard_normal(int(self.room.face_object.max()) + 1))
+            offset[0] = 1.0
+            depth = depth * offset[ids]
+        sigma = (float(cfg.smear_pixels) + float(cfg.smear_fraction) * W) * sev
         if sigma > 0:
             depth = smear_depth_edges(depth, sigma)
         amp = float(cfg.warp_amplitude) * sev
         if amp > 0:
             depth = depth * (1.0 + amp * low_frequency_field(H, W, rng))
+        ms = float(cfg.warp_multiscale) * sev
+        if ms > 0:
+            depth = depth * np.exp(ms * multiscale_field(H, W, rng_r))
         if first:
             if self.first_frame_scale != 1.0:
                 depth = depth * self.first_frame_scale
@@ -221,6 +241,23 @@ def low_frequency_field(H: int, W: int, rng: np.random.Generator, n_waves: int =
         field += rng.standard_normal() * np.cos(2 * np.pi * freq * (np.cos(theta) * x + np.sin(theta) * y) + phase)
     peak = float(np.abs(field).max())
     return field / peak if peak > 1e-12 else field
+
+
+#: grid nodes across the image of each octave of :func:`multiscale_field`, and the octaves' amplitudes (1/f)
+MULTISCALE_NODES = (2, 3, 5, 9)
+MULTISCALE_WEIGHTS = (1.0, 0.5, 0.25, 0.125)
+
+
+def multiscale_field(H: int, W: int, rng: np.random.Generator) -> np.ndarray:
+    """(H, W) smooth random field with unit standard deviation over random draws: the sum of octaves of
+    Gaussian values on 2x2, 3x3, 5x5 and 9x9 grids across the image, each upsampled bicubically, with
+    amplitudes falling as 1/f (:data:`MULTISCALE_WEIGHTS`). Not normalised per image, so its size varies
+    from frame to frame like a real model's distortion."""
+    field = np.zeros((H, W))
+    for n, w in zip(MULTISCALE_NODES, MULTISCALE_WEIGHTS):
+        grid = rng.standard_normal((n, n))
+        field += w * cv2.resize(grid, (W, H), interpolation=cv2.INTER_CUBIC)
+    return field / math.sqrt(sum(w * w for w in MULTISCALE_WEIGHTS))
 
 
 def depth_edges(depth: np.ndarray, threshold: float = 0.05) -> np.ndarray:

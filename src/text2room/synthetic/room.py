@@ -1062,6 +1062,9 @@ class SyntheticRoom:
     """Kinds asked for (from the prompt, else the room type's defaults) before placement."""
     seed: int = 0
     clear_radius: float = CLEAR_RADIUS
+    face_object: np.ndarray | None = None
+    """(M,) int per face of ``mesh``: 0 for the room's shell (floor, ceiling, walls, baseboards), k >= 1 for
+    the k-th piece of furniture or fixture (all its parts). ``None`` for a room built by hand."""
 
     @property
     def camera_height(self) -> float:
@@ -1146,15 +1149,15 @@ floor, a wall or the ceiling)."""
 
 
 def _cull_hidden_faces(mesh: Mesh, face_pid: np.ndarray, boxes: list, box_pids: list,
-                       shell: tuple[np.ndarray, float, float] | None = None) -> Mesh:
+                       shell: tuple[np.ndarray, float, float] | None = None, return_kept: bool = False):
     """Drop the faces no camera can see because another closed part covers them: the floor under a box,
     the wall behind a box flush with it, the faces where two parts of a piece touch, and — with ``shell``
     = (footprint (K, 2), floor_y, ceiling_y) — a part's own faces that rest on the floor or stand flush
     against a wall (the back of a wardrobe, the bottom of a plinth). The ground truth is then the surface
     of the union of the solids (the shell counted as solid outside the room), which is what a
-    reconstruction can be held to."""
+    reconstruction can be held to. With ``return_kept``: (mesh, (M,) bool of the input faces kept)."""
     if not boxes:
-        return mesh
+        return (mesh, np.ones(mesh.n_faces, bool)) if return_kept else mesh
     B = np.stack(boxes)
     pids = np.asarray(box_pids)
     tri = mesh.vertices[mesh.faces]
@@ -1179,7 +1182,8 @@ def _cull_hidden_faces(mesh: Mesh, face_pid: np.ndarray, boxes: list, box_pids: 
         moved = (tri[part] + HIDDEN_TOLERANCE * normals[part, None, :]).reshape(-1, 3)
         out = ~inside_polygon(moved[:, [0, 2]], footprint) | (moved[:, 1] < floor_y) | (moved[:, 1] > ceiling_y)
         hidden[part[out.reshape(-1, 3).all(1)]] = True
-    return Mesh(mesh.vertices, mesh.colors, mesh.faces[~hidden]).compact()
+    out = Mesh(mesh.vertices, mesh.colors, mesh.faces[~hidden]).compact()
+    return (out, ~hidden) if return_kept else out
 
 
 def _rect_overlap(a: np.ndarray, b: np.ndarray, gap: float) -> np.ndarray:
@@ -1627,8 +1631,10 @@ def build_room(prompt: str, seed: int = 0) -> SyntheticRoom:
         box_pids.append(4)
     # furniture and fixtures
     pid = 10
-    for kind, parts, world in pieces:
+    pid_object = {}  # part id -> piece number (1, 2, ...); the shell's ids (1-4) are object 0
+    for piece, (kind, parts, world) in enumerate(pieces, start=1):
         for part, wb in zip(parts, world):
+            pid_object[pid] = piece
             mat = "plain" if part.mat == "dark_plain" else part.mat
             if mat == "wood" and float(np.mean(part.c1)) > 0.8:  # white-painted wood: no grain
                 mat = "paint"
@@ -1638,8 +1644,13 @@ def build_room(prompt: str, seed: int = 0) -> SyntheticRoom:
             box_pids.append(pid)
             pid += 1
     mesh = geo.build()
-    mesh = _cull_hidden_faces(mesh, geo.face_pid, boxes, box_pids, shell=(poly, floor_y, ceiling_y))
+    mesh, kept = _cull_hidden_faces(mesh, geo.face_pid, boxes, box_pids, shell=(poly, floor_y, ceiling_y),
+                                    return_kept=True)
+    lookup = np.zeros(pid + 1, np.int64)
+    for part_id, piece in pid_object.items():
+        lookup[part_id] = piece
     return SyntheticRoom(
+        face_object=lookup[geo.face_pid[kept]],
         mesh=mesh, prompt=prompt, room_type=room_type, furniture=placed_kinds, floor_y=floor_y, ceiling_y=ceiling_y,
         footprint=poly, boxes=np.stack(boxes) if boxes else np.zeros((0, 2, 3)), box_kinds=box_kinds,
         fixtures=fixtures, requested=list(requested), seed=int(seed),

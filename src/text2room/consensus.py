@@ -1,0 +1,117 @@
+"""Consensus fusion: every frame that sees a surface again moves it towards its own prediction.
+
+The paper's fusion (§3.3) keeps the depth of the first frame that saw a surface: later frames are aligned
+*to* it, and its error (a monocular model's smooth distortion, a piece of furniture put too near) stays in
+the mesh for good. Here new content enters the mesh exactly as in the paper (same masks, same stitching,
+same stretch filters), and in addition each frame's prediction over the *observed* part of the image —
+aligned to the current mesh by the paper's two-number fit only, so that it keeps its own, independent error
+rather than copying the mesh's — is a new observation of the vertices it sees. A vertex's position is the
+running weighted mean of all its observations, each moved along its own camera ray::
+
+    x_v <- (W_v x_v + w p) / (W_v + w),    W_v <- min(W_v + w, W_max)
+
+with ``p = c + (x_v - c) d / z_v`` the point of the frame's ray through ``x_v`` at the predicted z-depth ``d``
+(``c`` the camera centre, ``z_v`` the vertex's z-depth in the frame), and the weight
+
+    w = cos(θ) / z² · min(1, e / e0)
+
+for a prediction of z-depth ``z`` (monocular error grows with depth), seen at angle ``θ`` to the surface
+normal, ``e`` pixels from the nearest depth edge of the prediction (depth bleeds across edges;
+``e0 = edge_radius · W``). A surface seen by n frames ends near the mean of n independent predictions, and
+since every frame is aligned to that consensus rather than to the last frame, scale errors do not random-walk.
+
+All depths are z-depth in metres along the camera's +z (OpenCV frame); images (H, W).
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from .camera import View, project, unproject
+from .mesh import Mesh
+from .render import Render
+
+#: a vertex counts as seen in a frame when its z-depth is within this fraction (plus 1 cm) of the render's
+VISIBILITY_TOLERANCE = 0.03
+
+
+def depth_edge_distance(depth: np.ndarray, threshold: float = 0.05) -> np.ndarray:
+    """(H, W) float32 distance in pixels to the nearest jump in log-depth larger than ``threshold``."""
+    logd = np.log(np.maximum(depth.astype(np.float64), 1e-6))
+    edges = np.zeros(depth.shape, bool)
+    dx = np.abs(np.diff(logd, axis=1)) > threshold
+    dy = np.abs(np.diff(logd, axis=0)) > threshold
+    edges[:, 1:] |= dx
+    edges[:, :-1] |= dx
+    edges[1:, :] |= dy
+    edges[:-1, :] |= dy
+    if not edges.any():
+        return np.full(depth.shape, np.float32(max(depth.shape)))
+    return cv2.distanceTransform((~edges).astype(np.uint8), cv2.DIST_L2, 3)
+
+
+def observation_weights(depth: np.ndarray, view: View, edge_radius: float = 0.02) -> np.ndarray:
+    """(H, W) float64 reliability of a depth map's pixels: ``cos θ / z² · min(1, e / e0)`` (module docstring).
+
+    ``depth``: (H, W) z-depth > 0 in metres; ``edge_radius``: ``e0`` as a fraction of the image width."""
+    depth = np.asarray(depth, np.float64)
+    points = unproject(depth, view).astype(np.float64)
+    du = np.gradient(points, axis=1)
+    dv = np.gradient(points, axis=0)
+    normal = np.cross(du, dv)
+    ray = points - view.center[None, None]
+    denom = np.linalg.norm(normal, axis=-1) * np.linalg.norm(ray, axis=-1)
+    cos = np.abs(np.divide((normal * ray).sum(-1), denom, out=np.zeros(depth.shape), where=denom > 0))
+    e0 = max(1.0, edge_radius * depth.shape[1])
+    edge = np.minimum(1.0, depth_edge_distance(depth) / e0)
+    return cos * edge / np.maximum(depth, 1e-3) ** 2
+
+
+def refine_vertices(
+    mesh: Mesh,
+    weights: np.ndarray,
+    render: Render,
+    view: View,
+    depth: np.ndarray,
+    pixel_weights: np.ndarray,
+    observed: np.ndarray,
+    max_weight: float = 50.0,
+    candidate_faces: np.ndarray | None = None,
+) -> tuple[Mesh, np.ndarray, int]:
+    """Move the vertices ``view`` sees towards the frame's prediction (the running mean of the module docstring).
+
+    ``weights``: (N,) accumulated weight per vertex of ``mesh``; ``render``: what ``view`` saw of ``mesh``;
+    ``depth``: (H, W) the frame's prediction aligned to the mesh (z-depth, metres); ``pixel_weights``: (H, W)
+    from :func:`observation_weights`; ``observed``: (H, W) bool pixels whose prediction may be used (the
+    frame's observed region). ``candidate_faces``: the faces that can lie in the frustum (None: all).
+    Returns (mesh, weights, number of vertices moved); the inputs are not modified.
+    """
+    if mesh.n_vertices == 0:
+        return mesh, weights, 0
+    faces = mesh.faces if candidate_faces is None else mesh.faces[np.asarray(candidate_faces, np.int64)]
+    cand = np.unique(faces)
+    cand = cand[cand < len(weights)]
+    x = mesh.vertices[cand].astype(np.float64)
+    uv, z = project(x, view)
+    H, W = depth.shape
+    j, i = np.floor(uv[:, 0]).astype(np.int64), np.floor(uv[:, 1]).astype(np.int64)
+    ok = (z > 1e-3) & (i >= 0) & (i < H) & (j >= 0) & (j < W)
+    cand, x, z, i, j = cand[ok], x[ok], z[ok], i[ok], j[ok]
+    rd = render.depth[i, j]
+    seen = observed[i, j] & (rd > 0) & (np.abs(z - rd) <= VISIBILITY_TOLERANCE * rd + 0.01)
+    cand, x, z, i, j = cand[seen], x[seen], z[seen], i[seen], j[seen]
+    w = pixel_weights[i, j]
+    keep = w > 0
+    cand, x, z, i, j, w = cand[keep], x[keep], z[keep], i[keep], j[keep], w[keep]
+    if len(cand) == 0:
+        return mesh, weights, 0
+    c = view.center[None].astype(np.float64)
+    p = c + (x - c) * (depth[i, j].astype(np.float64) / z)[:, None]
+    W_v = weights[cand]
+    x_new = (W_v[:, None] * x + w[:, None] * p) / (W_v + w)[:, None]
+    vertices = mesh.vertices.copy()
+    vertices[cand] = x_new.astype(vertices.dtype)
+    weights = weights.copy()
+    weights[cand] = np.minimum(W_v + w, max_weight)
+    return Mesh(vertices, mesh.colors, mesh.faces), weights, len(cand)

@@ -1,0 +1,95 @@
+"""Consensus fusion: vertices seen again move to the weighted mean of their observations along the rays."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from text2room.camera import Intrinsics, View, look_at, unproject
+from text2room.consensus import depth_edge_distance, observation_weights, refine_vertices
+from text2room.fusion import fuse
+from text2room.mesh import Mesh
+from text2room.render import MeshRenderer
+
+K = Intrinsics.from_fov(60.0, 48, 48)
+VIEW = View(K, look_at(np.zeros(3), np.array([0.0, 0.0, 1.0])))  # OpenCV frame = world frame here
+
+
+def _wall(z=2.0):
+    """The first frame: a wall at z-depth ``z`` fused from ``VIEW`` (weights: one head-on observation)."""
+    render = MeshRenderer(Mesh()).render(VIEW)
+    depth = np.full((48, 48), z, np.float32)
+    res = fuse(Mesh(), render, VIEW, np.full((48, 48, 3), 0.5, np.float32), depth, np.ones((48, 48), bool))
+    w = observation_weights(depth, VIEW).ravel()[res.new_vertex_pixels]
+    return res.mesh, w
+
+
+def test_weights_follow_distance_angle_and_depth_edges():
+    w = observation_weights(np.full((48, 48), 2.0), VIEW)
+    centre = w[24, 24]
+    assert centre == pytest.approx(np.cos(np.arctan(0.5 / K.fx)) / 4.0, rel=0.02)  # head-on at 2 m: 1 / z²
+    far = observation_weights(np.full((48, 48), 4.0), VIEW)[24, 24]
+    assert far == pytest.approx(centre / 4.0, rel=1e-3)
+    step = np.full((48, 48), 2.0)
+    step[:, 24:] = 3.0  # a depth edge between columns 23 and 24
+    ws = observation_weights(step, VIEW, edge_radius=0.1)
+    assert ws[24, 23] == 0.0 and ws[24, 24] == 0.0 and ws[24, 10] > 0.9 * centre
+    d = depth_edge_distance(step)
+    assert d[5, 23] == 0 and d[5, 20] == pytest.approx(3.0, rel=0.05)  # (a 3x3-mask distance transform)
+
+
+def test_an_equal_weight_observation_moves_a_vertex_halfway_along_its_ray():
+    mesh, w = _wall(2.0)
+    render = MeshRenderer(mesh).render(VIEW)
+    pred = np.full((48, 48), 2.2)
+    pw = observation_weights(np.full((48, 48), 2.0), VIEW)  # the same weight each vertex was created with
+    out, w2, moved = refine_vertices(mesh, w, render, VIEW, pred, pw, np.ones((48, 48), bool))
+    assert moved >= 0.95 * mesh.n_vertices  # (the outermost ring projects where the render has no surface)
+    centre = np.argmin(np.linalg.norm(mesh.vertices[:, :2], axis=1))
+    assert out.vertices[centre, 2] == pytest.approx(2.1, abs=2e-3)
+    # along the ray: the direction from the camera is unchanged
+    a, b = mesh.vertices / np.linalg.norm(mesh.vertices, axis=1, keepdims=True), out.vertices / np.linalg.norm(out.vertices, axis=1, keepdims=True)
+    np.testing.assert_allclose(a, b, atol=1e-5)
+    assert (w2 >= w).all() and (w2 > w).mean() > 0.95
+    np.testing.assert_array_equal(mesh.vertices[centre], _wall(2.0)[0].vertices[centre])  # inputs untouched
+
+
+def test_unseen_and_unobserved_vertices_stay():
+    mesh, w = _wall(2.0)
+    render = MeshRenderer(mesh).render(VIEW)
+    observed = np.zeros((48, 48), bool)
+    observed[:, :24] = True  # only the left half of the picture is observed
+    out, _, moved = refine_vertices(mesh, w, render, VIEW, np.full((48, 48), 2.2), np.ones((48, 48)), observed)
+    from text2room.camera import project
+
+    right = project(mesh.vertices, VIEW)[0][:, 0] >= 24
+    np.testing.assert_array_equal(out.vertices[right], mesh.vertices[right])
+    assert 0 < moved < mesh.n_vertices
+    # a frame whose render sees another surface in front (occluded vertices) moves nothing
+    front = Mesh(unproject(np.full((48, 48), 1.0), VIEW).reshape(-1, 3).astype(np.float32), np.zeros((48 * 48, 3), np.float32),
+                 mesh.faces)
+    both = Mesh.concatenate([mesh, front])
+    r = MeshRenderer(both).render(VIEW)
+    out, _, moved = refine_vertices(both, np.concatenate([w, w]), r, VIEW, np.full((48, 48), 1.1), np.ones((48, 48)),
+                                    np.ones((48, 48), bool))
+    np.testing.assert_array_equal(out.vertices[: mesh.n_vertices], mesh.vertices)
+
+
+def test_independent_predictions_average_out():
+    """n frames with independent errors: the wall's error shrinks like 1 / sqrt(n + 1)."""
+    rng = np.random.default_rng(0)
+    mesh, w = _wall(2.0)
+    first_err = []
+    errs = []
+    noisy = mesh
+    # the first frame's own error
+    noisy = Mesh(mesh.vertices * (1 + 0.02 * rng.standard_normal((mesh.n_vertices, 1))).astype(np.float32), mesh.colors, mesh.faces)
+    first_err = np.std(noisy.vertices[:, 2] - 2.0)
+    weights = w.copy()
+    for _ in range(15):
+        render = MeshRenderer(noisy).render(VIEW)
+        pred = 2.0 * (1 + 0.02 * rng.standard_normal((48, 48)))
+        noisy, weights, _ = refine_vertices(noisy, weights, render, VIEW, pred, observation_weights(np.full((48, 48), 2.0), VIEW),
+                                            np.ones((48, 48), bool), max_weight=1e9)
+    errs = np.std(noisy.vertices[:, 2] - 2.0)
+    assert errs < 0.4 * first_err  # 1 / sqrt(16) = 0.25, with some slack for the visibility test
