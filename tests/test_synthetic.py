@@ -314,8 +314,9 @@ def test_depth_with_severity_zero_is_the_gt(bedroom, gt):
 
 
 def test_depth_follows_what_the_image_shows(bedroom, gt):
-    # where the image shows the existing mesh (known depth), the model sees that surface, not the truth
-    cfg = SyntheticConfig(severity=0.0)
+    # mild profile: where the image shows the existing mesh (known depth), the model sees that surface, not
+    # the truth (the realistic profile's rule is tested in test_depth_profiles.py)
+    cfg = SyntheticConfig(profile="mild", severity=0.0)
     depth = SyntheticDepth(bedroom, cfg, seed=0, renderer=gt)
     image = np.zeros((64, 64, 3), np.float32)
     depth.predict(image, _view(0.0), np.zeros((64, 64)))
@@ -327,7 +328,7 @@ def test_depth_follows_what_the_image_shows(bedroom, gt):
 
 
 def test_first_frame_has_an_absolute_scale_error(bedroom, gt):
-    cfg = SyntheticConfig()
+    cfg = SyntheticConfig(profile="mild").resolved()
     image = np.zeros((64, 64, 3), np.float32)
     view = _view(45.0)
     ref = _gt_depth(bedroom, view).astype(np.float64)
@@ -349,7 +350,7 @@ def _disparity_fit_error(pred, ref):
 
 
 def test_later_frames_need_a_disparity_alignment(bedroom, gt):
-    depth = SyntheticDepth(bedroom, SyntheticConfig(), seed=0, renderer=gt)
+    depth = SyntheticDepth(bedroom, SyntheticConfig(profile="mild"), seed=0, renderer=gt)
     image = np.zeros((64, 64, 3), np.float32)
     depth.predict(image, _view(0.0), np.zeros((64, 64)))
     raw, fitted = [], []
@@ -405,7 +406,7 @@ def test_the_world_takes_the_first_frames_scale(bedroom, gt):
     the first frame's scale about the first camera: the scene the first frame committed to."""
     from text2room.mesh import Mesh
 
-    depth = SyntheticDepth(bedroom, SyntheticConfig(), seed=0, renderer=gt)
+    depth = SyntheticDepth(bedroom, SyntheticConfig(profile="mild"), seed=0, renderer=gt)
     s = depth.first_frame_scale
     assert abs(s - 1.0) > 0.05
     c0 = np.array([0.1, 0.0, -0.2])
@@ -456,7 +457,7 @@ def test_a_run_with_only_the_first_frames_scale_error_is_exact_up_to_that_scale(
         "trajectory": {"n_images": 3, "max_trajectories": 4},
         "completion": {"enabled": False}, "postprocess": {"poisson": False}, "output": {"save_frames": False},
         "synthetic": {"smear_pixels": 0.0, "noise": 0.0, "warp_amplitude": 0.0, "scale_range": 0.0,
-                      "shift_range": 0.0},
+                      "shift_range": 0.0, "warp_multiscale": 0.0, "object_offset": 0.0, "smear_fraction": 0.0},
     })
     room, inpainter, depth = synthetic_backend(BEDROOM, cfg.synthetic, seed=0)
     assert abs(depth.first_frame_scale - 1.0) > 0.05
