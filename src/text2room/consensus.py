@@ -36,18 +36,24 @@ from .render import Render
 VISIBILITY_TOLERANCE = 0.03
 
 
-def depth_edge_distance(depth: np.ndarray, threshold: float = 0.05) -> np.ndarray:
-    """(H, W) float32 distance in pixels to the nearest jump in log-depth larger than ``threshold``."""
-    logd = np.log(np.maximum(depth.astype(np.float64), 1e-6))
-    edges = np.zeros(depth.shape, bool)
+def depth_edges(depth: np.ndarray, threshold: float = 0.05) -> np.ndarray:
+    """(H, W) bool: pixels next to a jump in log-depth larger than ``threshold`` (a depth discontinuity)."""
+    logd = np.log(np.maximum(np.asarray(depth, np.float64), 1e-6))
+    edges = np.zeros(logd.shape, bool)
     dx = np.abs(np.diff(logd, axis=1)) > threshold
     dy = np.abs(np.diff(logd, axis=0)) > threshold
     edges[:, 1:] |= dx
     edges[:, :-1] |= dx
     edges[1:, :] |= dy
     edges[:-1, :] |= dy
+    return edges
+
+
+def depth_edge_distance(depth: np.ndarray, threshold: float = 0.05) -> np.ndarray:
+    """(H, W) float32 distance in pixels to the nearest jump in log-depth larger than ``threshold``."""
+    edges = depth_edges(depth, threshold)
     if not edges.any():
-        return np.full(depth.shape, np.float32(max(depth.shape)))
+        return np.full(edges.shape, np.float32(max(edges.shape)))
     return cv2.distanceTransform((~edges).astype(np.uint8), cv2.DIST_L2, 3)
 
 

@@ -28,6 +28,7 @@ import cv2
 import numpy as np
 
 from ..camera import View
+from ..consensus import depth_edges
 from ..config import SyntheticConfig
 from ..render import MeshRenderer, Render
 from .room import SyntheticRoom, build_room
@@ -258,19 +259,6 @@ def multiscale_field(H: int, W: int, rng: np.random.Generator) -> np.ndarray:
         grid = rng.standard_normal((n, n))
         field += w * cv2.resize(grid, (W, H), interpolation=cv2.INTER_CUBIC)
     return field / math.sqrt(sum(w * w for w in MULTISCALE_WEIGHTS))
-
-
-def depth_edges(depth: np.ndarray, threshold: float = 0.05) -> np.ndarray:
-    """(H, W) bool: pixels next to a jump in log-depth larger than ``threshold`` (a depth discontinuity)."""
-    logd = np.log(np.maximum(depth, 1e-6))
-    edges = np.zeros(depth.shape, bool)
-    dx = np.abs(np.diff(logd, axis=1)) > threshold
-    dy = np.abs(np.diff(logd, axis=0)) > threshold
-    edges[:, 1:] |= dx
-    edges[:, :-1] |= dx
-    edges[1:, :] |= dy
-    edges[:-1, :] |= dy
-    return edges
 
 
 def smear_depth_edges(depth: np.ndarray, sigma: float) -> np.ndarray:
