@@ -79,9 +79,6 @@ def test_independent_predictions_average_out():
     """n frames with independent errors: the wall's error shrinks like 1 / sqrt(n + 1)."""
     rng = np.random.default_rng(0)
     mesh, w = _wall(2.0)
-    first_err = []
-    errs = []
-    noisy = mesh
     # the first frame's own error
     noisy = Mesh(mesh.vertices * (1 + 0.02 * rng.standard_normal((mesh.n_vertices, 1))).astype(np.float32), mesh.colors, mesh.faces)
     first_err = np.std(noisy.vertices[:, 2] - 2.0)
@@ -91,5 +88,20 @@ def test_independent_predictions_average_out():
         pred = 2.0 * (1 + 0.02 * rng.standard_normal((48, 48)))
         noisy, weights, _ = refine_vertices(noisy, weights, render, VIEW, pred, observation_weights(np.full((48, 48), 2.0), VIEW),
                                             np.ones((48, 48), bool), max_weight=1e9)
-    errs = np.std(noisy.vertices[:, 2] - 2.0)
-    assert errs < 0.4 * first_err  # 1 / sqrt(16) = 0.25, with some slack for the visibility test
+    err = np.std(noisy.vertices[:, 2] - 2.0)
+    assert err < 0.4 * first_err  # 1 / sqrt(16) = 0.25, with some slack for the visibility test
+
+
+def test_an_unknown_fusion_method_is_refused_before_any_work():
+    from text2room.config import default_config, update
+    from text2room.pipeline import Text2RoomPipeline
+
+    class Never:
+        def inpaint(self, *a):
+            raise AssertionError("no work may start")
+
+        predict = inpaint
+
+    cfg = update(default_config(), {"fusion": {"method": "tsdf"}})
+    with pytest.raises(ValueError, match="fusion.method = 'tsdf', must be one of consensus, mesh"):
+        Text2RoomPipeline(cfg, Never(), Never())

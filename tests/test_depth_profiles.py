@@ -7,7 +7,6 @@ import pytest
 
 from text2room.camera import Intrinsics, View, pose_from_yaw_pitch
 from text2room.config import SYNTHETIC_PROFILES, SyntheticConfig, default_config, update
-from text2room.render import MeshRenderer
 from text2room.synthetic import GroundTruthRenderer, SyntheticDepth, build_room
 from text2room.synthetic.calibration import ROOM_TYPE_PROMPTS, affine_absrel, measure_absrel
 
@@ -66,10 +65,13 @@ def test_objects_are_misplaced_against_the_shell_differently_in_each_frame(bedro
     room, gt = bedroom
     cfg = SyntheticConfig(profile="realistic", **{**ZERO, "object_offset": 0.1})
     liar = SyntheticDepth(room, cfg, seed=0, renderer=gt)
-    view = next(v for v in (_view(y) for y in range(0, 360, 20))
-                if (room.face_object[MeshRenderer(room.mesh).render(v).face_ids[MeshRenderer(room.mesh).render(v).face_ids >= 0]] > 0).mean() > 0.2)
+
+    def objects(render):  # object id per pixel, -1 where the ray misses
+        return np.where(render.face_ids >= 0, room.face_object[np.maximum(render.face_ids, 0)], -1)
+
+    view = next(v for v in (_view(y) for y in range(0, 360, 20)) if (objects(gt.render(v)) > 0).mean() > 0.2)
     ref = gt.render(view)
-    obj = np.where(ref.face_ids >= 0, room.face_object[np.maximum(ref.face_ids, 0)], -1)
+    obj = objects(ref)
     image = np.zeros((96, 96, 3), np.float32)
     ratios = []
     for _ in range(2):

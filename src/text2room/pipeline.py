@@ -75,6 +75,9 @@ class Text2RoomPipeline:
             raise TypeError("inpainter must have an inpaint(image, mask, prompt, negative_prompt, view) method")
         if not callable(getattr(depth_estimator, "predict", None)):
             raise TypeError("depth_estimator must have a predict(image, view, known_depth) method")
+        if config.fusion.method not in FUSION_METHODS:
+            raise ValueError(f"config: fusion.method = {config.fusion.method!r}, must be one of "
+                             f"{', '.join(FUSION_METHODS)}")
         self.config = config
         self.inpainter = inpainter
         self.depth_estimator = depth_estimator
@@ -137,11 +140,9 @@ class Text2RoomPipeline:
         # 6. fuse
         t0 = time.perf_counter()
         f = cfg.fusion
-        if f.method not in FUSION_METHODS:
-            raise ValueError(f"unknown fusion method '{f.method}' ({', '.join(FUSION_METHODS)})")
         weights = self.state.weights
-        if len(weights) != mesh.n_vertices:
-            weights = np.resize(weights, mesh.n_vertices) if len(weights) else np.zeros(mesh.n_vertices)
+        if len(weights) < mesh.n_vertices:  # a state made by hand, without weights: no observations yet
+            weights = np.concatenate([weights, np.zeros(mesh.n_vertices - len(weights))])
         consensus = f.method == "consensus"
         if consensus:  # 6a. the observed pixels' prediction, with its own error, refines what they see
             pixel_w = observation_weights(aligned.depth, view, f.edge_radius)
@@ -294,7 +295,7 @@ class Text2RoomPipeline:
 def frustum_margin(fusion) -> float:
     """Metres around a view's frustum whose faces go into its ray-casting scene: just over δ_edge
     (``fusion``: a :class:`~text2room.config.FusionConfig`), the longest edge a fused face can have."""
-    if getattr(fusion, "method", "mesh") == "consensus":  # refined vertices may stretch an edge a little
+    if fusion.method == "consensus":  # refined vertices may stretch an edge a little
         return 2.0 * fusion.edge_threshold + 1e-3
     return 1.01 * fusion.edge_threshold + 1e-3
 
