@@ -172,3 +172,13 @@ def test_eval_command(fast_run, capsys):
 def test_eval_rejects_a_bad_tau(fast_run, capsys):
     code, _, err = run_cli(["eval", str(fast_run), "--tau", "0.05", "-1"], capsys)
     assert code == 2 and err.strip().splitlines() == ["text2room: error: --tau must be positive distances in metres, got -1"]
+
+
+@pytest.mark.parametrize("bad,needle", [({"fusion": {"method": "tsdf"}}, "fusion.method = 'tsdf'"),
+                                        ({"synthetic": {"profile": "harsh"}}, "synthetic.profile = 'harsh'")])
+def test_a_bad_choice_setting_is_refused_before_the_output_folder_exists(tmp_path, capsys, bad, needle):
+    cfg = tmp_path / "bad.json"
+    cfg.write_text(json.dumps(bad))
+    code, _, err = run_cli(["generate", "a bedroom", "--fast", "--config", str(cfg), "--out", str(tmp_path / "o")], capsys)
+    assert code == 2 and len(err.strip().splitlines()) == 1 and needle in err
+    assert not (tmp_path / "o").exists()

@@ -19,7 +19,7 @@ import numpy as np
 
 from . import trajectories as traj
 from .camera import Intrinsics, View
-from .config import Text2RoomConfig, default_config, fast_config, to_dict
+from .config import Text2RoomConfig, check_config, default_config, fast_config, to_dict
 from .export import atomic_path, write_json, write_ply
 from .mesh import Mesh
 from .pipeline import FrameRecord, PipelineState, Text2RoomPipeline, records_json, write_transforms
@@ -175,6 +175,7 @@ def generate(
     if fast:
         config = fast_config(config)
     config = dataclasses.replace(config, backend=backend if inpainter is None else "custom")
+    check_config(config)
     spec = trajectory if trajectory is not None else config.trajectory.trajectory
     entries = spec if isinstance(spec, list) else traj.resolve_trajectory(spec, prompt)
     entries = traj.load_trajectory(entries) if isinstance(entries, list) and entries and isinstance(entries[0], dict) else entries

@@ -60,6 +60,10 @@ class AlignmentConfig:
     compares the two."""
 
 
+#: ``fusion.method`` values: ours (:mod:`text2room.consensus`) and the paper's first-come mesh fusion
+FUSION_METHODS = ("consensus", "mesh")
+
+
 @dataclass
 class FusionConfig:
     """Mesh fusion (§3.3, §4 'Implementation Details')."""
@@ -236,6 +240,14 @@ class Text2RoomConfig:
     synthetic: SyntheticConfig = field(default_factory=SyntheticConfig)
     negative_prompt: str = "blurry, bad art, blurred, text, watermark, plant, nature"
     """Default negative prompt for trajectory entries that give none (reference implementation)."""
+
+
+def check_config(cfg: Text2RoomConfig) -> None:
+    """Raise ValueError, naming the dotted key, for a choice setting that is not one of its values (before
+    any work starts, so a bad run leaves nothing behind)."""
+    if cfg.fusion.method not in FUSION_METHODS:
+        raise ValueError(f"config: fusion.method = {cfg.fusion.method!r}, must be one of {', '.join(FUSION_METHODS)}")
+    cfg.synthetic.resolved()  # synthetic.profile
 
 
 def default_config() -> Text2RoomConfig:

@@ -22,10 +22,6 @@ from .mesh import Mesh
 from .render import Render
 
 
-#: ``fusion.method`` values: the paper's first-come mesh fusion, and ours (:mod:`text2room.consensus`)
-FUSION_METHODS = ("consensus", "mesh")
-
-
 @dataclass
 class FusionResult:
     mesh: Mesh

@@ -23,10 +23,10 @@ from . import trajectories as traj
 from .alignment import MIN_DISPARITY, align_depth, seam_error
 from .camera import Intrinsics, View
 from .completion import sample_candidates
-from .config import Text2RoomConfig, to_dict
+from .config import Text2RoomConfig, check_config, to_dict
 from .export import pose_record, transforms_json, write_depth, write_json, write_mask, write_rgb
 from .consensus import observation_weights, refine_vertices
-from .fusion import FUSION_METHODS, fuse
+from .fusion import fuse
 from .masks import clean_mask
 from .mesh import Mesh
 from .ports import DepthEstimator, Inpainter, check_depth, check_inpainted
@@ -75,9 +75,7 @@ class Text2RoomPipeline:
             raise TypeError("inpainter must have an inpaint(image, mask, prompt, negative_prompt, view) method")
         if not callable(getattr(depth_estimator, "predict", None)):
             raise TypeError("depth_estimator must have a predict(image, view, known_depth) method")
-        if config.fusion.method not in FUSION_METHODS:
-            raise ValueError(f"config: fusion.method = {config.fusion.method!r}, must be one of "
-                             f"{', '.join(FUSION_METHODS)}")
+        check_config(config)
         self.config = config
         self.inpainter = inpainter
         self.depth_estimator = depth_estimator
