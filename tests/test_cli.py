@@ -59,7 +59,7 @@ def test_fast_run_writes_a_watertight_mesh_and_all_outputs(fast_run):
         assert (fast_run / name).exists(), name
     frames = sorted((fast_run / "frames").glob("*_rgb.png"))
     assert frames and len(list((fast_run / "frames").glob("*_depth.png"))) == len(frames)
-    assert not (fast_run / "checkpoint").exists()
+    assert not (fast_run / ".text2room-partial").exists()
     poses = json.loads((fast_run / "poses.json").read_text())
     E = np.array(poses[0]["world_to_camera"])
     assert np.allclose(E[:3, :3] @ E[:3, :3].T, np.eye(3), atol=1e-9)
@@ -80,34 +80,6 @@ def test_summary_is_printed(tmp_path, short_config, capsys):
     assert code == 0
     assert "faces" in out and "mesh.ply" in out and "time per stage" in out
     assert not (tmp_path / "o" / "frames").exists()
-
-
-def test_resume_after_a_crash_gives_the_same_mesh(tmp_path, short_config, short_run, monkeypatch, capsys):
-    from text2room import pipeline
-
-    out = tmp_path / "crash"
-    real_step = pipeline.Text2RoomPipeline.step
-    calls = {"n": 0}
-
-    def dying_step(self, *a, **k):
-        calls["n"] += 1
-        if calls["n"] == 7:  # dies in the second trajectory, after the first checkpoint
-            raise KeyboardInterrupt
-        return real_step(self, *a, **k)
-
-    monkeypatch.setattr(pipeline.Text2RoomPipeline, "step", dying_step)
-    args = ["generate", "a bedroom with a bed and a wardrobe", "--fast", "--out", str(out), "--config",
-            short_config, "--quiet"]
-    code, _, err = run_cli(args, capsys)
-    assert code == 130 and "--resume" in err
-    assert (out / "checkpoint" / "state.json").exists() and not (out / "mesh.ply").exists()
-    monkeypatch.setattr(pipeline.Text2RoomPipeline, "step", real_step)
-    code, _, _ = run_cli(args + ["--resume"], capsys)
-    assert code == 0
-    a = trimesh.load(out / "mesh_stage2.ply", process=False)
-    b = trimesh.load(short_run / "mesh_stage2.ply", process=False)
-    assert len(a.faces) == len(b.faces)
-    np.testing.assert_allclose(a.vertices, b.vertices, atol=1e-6)
 
 
 @pytest.mark.parametrize(
@@ -182,3 +154,33 @@ def test_a_bad_choice_setting_is_refused_before_the_output_folder_exists(tmp_pat
     code, _, err = run_cli(["generate", "a bedroom", "--fast", "--config", str(cfg), "--out", str(tmp_path / "o")], capsys)
     assert code == 2 and len(err.strip().splitlines()) == 1 and needle in err
     assert not (tmp_path / "o").exists()
+
+
+def test_fast_and_flags_say_what_they_replace_from_the_config(tmp_path, caplog):
+    import logging
+
+    cfg = tmp_path / "cfg.json"
+    cfg.write_text(json.dumps({**SHORT, "camera": {"width": 96, "height": 96}, "seed": 3,
+                               "postprocess": {"poisson": False}}))
+    with caplog.at_level(logging.INFO, logger="text2room"):
+        code = main(["generate", "a bedroom", "--fast", "--config", str(cfg), "--seed", "4", "--no-frames",
+                     "--no-completion", "--out", str(tmp_path / "o"), "--quiet"])
+    assert code == 0
+    text = caplog.text
+    assert "--fast replaces camera.width = 96 from --config with 128" in text
+    assert "--seed replaces seed = 3 from --config with 4" in text
+    assert "poisson" not in text  # --fast leaves it alone
+
+
+def test_config_json_replays_the_run_exactly(tmp_path, short_config):
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert main(["generate", "an office with a desk", "--fast", "--trajectory", "living_room", "--config",
+                 short_config, "--out", str(a), "--quiet", "--no-frames"]) == 0
+    cfg = json.loads((a / "config.json").read_text())
+    assert isinstance(cfg["trajectory"]["trajectory"], list)  # the resolved trajectory, not 'auto'
+    assert "models" in cfg and cfg["models"]["steps"] == 50
+    # no --trajectory, no --fast: config.json holds it all
+    assert main(["generate", "an office with a desk", "--config", str(a / "config.json"), "--out", str(b),
+                 "--quiet"]) == 0
+    for name in ("mesh_stage1.ply", "mesh_stage2.ply", "mesh.ply"):
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name

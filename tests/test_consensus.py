@@ -102,6 +102,11 @@ def test_an_unknown_fusion_method_is_refused_before_any_work():
 
         predict = inpaint
 
-    cfg = update(default_config(), {"fusion": {"method": "tsdf"}})
+    import dataclasses
+
+    with pytest.raises(ValueError, match="fusion.method = 'tsdf', must be one of consensus, mesh"):
+        update(default_config(), {"fusion": {"method": "tsdf"}})
+    cfg = default_config()
+    cfg = dataclasses.replace(cfg, fusion=dataclasses.replace(cfg.fusion, method="tsdf"))  # past update()
     with pytest.raises(ValueError, match="fusion.method = 'tsdf', must be one of consensus, mesh"):
         Text2RoomPipeline(cfg, Never(), Never())

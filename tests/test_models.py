@@ -379,7 +379,8 @@ def test_generate_end_to_end_with_tiny_models_is_repeatable(tiny_dirs, tmp_path)
     assert len(ma.faces) == len(mb.faces)
     np.testing.assert_array_equal(ma.vertices, mb.vertices)  # same seed, same mesh
     np.testing.assert_array_equal(ma.visual.vertex_colors, mb.visual.vertex_colors)
-    assert (a / "mesh.ply").exists()
+    for name in ("mesh_stage1.ply", "mesh_stage2.ply", "mesh.ply"):  # byte-identical, the final mesh included
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
     run = json.loads((a / "run.json").read_text())
     assert run["backend"] == "diffusers" and run["models"]["inpaint_model"] == str(tiny_dirs["inpaint"])
     for f in sorted((a / "frames").glob("*_depth.png")):

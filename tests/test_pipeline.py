@@ -80,7 +80,7 @@ def test_bad_depth_from_a_port_is_a_clear_error():
 def test_config_rejects_unknown_and_mistyped_settings():
     with pytest.raises(ValueError, match="unknown setting 'fusion.edge'"):
         update(default_config(), {"fusion": {"edge": 1}})
-    with pytest.raises(ValueError, match="must be int"):
+    with pytest.raises(ValueError, match="camera.width = 'wide', must be an integer"):
         update(default_config(), {"camera": {"width": "wide"}})
     cfg = update(default_config(), {"fusion": {"edge_threshold": 1}})
     assert cfg.fusion.edge_threshold == 1.0 and isinstance(cfg.fusion.edge_threshold, float)

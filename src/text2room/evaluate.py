@@ -41,6 +41,7 @@ import numpy as np
 
 from .camera import Intrinsics, View, pose_from_yaw_pitch
 from .config import FusionConfig
+from .errors import Text2RoomError
 from .mesh import Mesh
 from .render import MeshRenderer, Render
 
@@ -677,19 +678,37 @@ class InceptionScorer:
 # --------------------------------------------------------------------------------------------------------
 
 
+def check_run_id(run_dir: Path, info: dict) -> None:
+    """Raise Text2RoomError if a mesh of ``run_dir`` was written by another run than its ``run.json``."""
+    from .export import ply_run_id
+
+    run_id = info.get("run_id")
+    if run_id is None:  # a folder written before run ids
+        return
+    for name in ("mesh.ply", "mesh_stage1.ply", "mesh_stage2.ply", "ground_truth.ply"):
+        path = run_dir / name
+        if path.is_file() and ply_run_id(path) != run_id:
+            raise Text2RoomError(f"{path} is not from the run in {run_dir / 'run.json'} (the folder mixes two runs): "
+                                 f"regenerate it with --overwrite")
+
+
 def load_mesh(path: str | Path) -> Mesh:
     """Read a triangle mesh (PLY, OBJ, GLB, ...) with trimesh, keeping vertex colours (grey without)."""
     import trimesh
 
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"mesh file not found: {path}")
+        raise Text2RoomError(f"mesh file not found: {path}")
     try:
         tm = trimesh.load(str(path), process=False, force="mesh")
     except Exception as err:  # noqa: BLE001
-        raise ValueError(f"cannot read mesh {path}: {_first_line(err)}") from None
+        raise Text2RoomError(f"cannot read mesh {path}: {_first_line(err)}") from None
+    vertices = np.asarray(getattr(tm, "vertices", np.zeros((0, 3))))
+    if len(vertices) and not np.isfinite(vertices).all():
+        bad = int((~np.isfinite(vertices).all(axis=1)).sum())
+        raise Text2RoomError(f"{path} has {bad:,} vertices that are NaN or inf")
     if not hasattr(tm, "faces") or not len(tm.faces):
-        raise ValueError(f"{path} holds no triangles")
+        raise Text2RoomError(f"{path} holds no triangles")
     return Mesh.from_trimesh(tm)
 
 
@@ -711,7 +730,8 @@ def _save_png(path: Path, rgb: np.ndarray):
     import cv2
 
     im = (np.clip(rgb, 0, 1) * 255).round().astype(np.uint8)
-    cv2.imwrite(str(path), cv2.cvtColor(im, cv2.COLOR_RGB2BGR))
+    if not cv2.imwrite(str(path), cv2.cvtColor(im, cv2.COLOR_RGB2BGR)):
+        raise Text2RoomError(f"cannot write image {path} (is the disk full?)")
 
 
 def evaluate_run(run_dir: str | Path, reference: str | Path | Mesh | None = None, n_views: int = 60,
@@ -732,14 +752,19 @@ def evaluate_run(run_dir: str | Path, reference: str | Path | Mesh | None = None
     * ``clip_model=None`` skips the CLIP score; a model that cannot be loaded is recorded as skipped.
     """
     run_dir = Path(run_dir)
+    if isinstance(n_views, bool) or not isinstance(n_views, int) or n_views < 1:
+        raise Text2RoomError(f"the number of views must be a positive integer, got {n_views!r}")
+    if not run_dir.is_dir():
+        raise Text2RoomError(f"run folder not found: {run_dir}")
     # 1. inputs
     pred = load_mesh(run_dir / "mesh.ply")
     info = {}
     if (run_dir / "run.json").is_file():
         try:
-            info = json.loads((run_dir / "run.json").read_text())
-        except json.JSONDecodeError as err:
-            raise ValueError(f"{run_dir / 'run.json'} is not valid JSON: {err.msg} at line {err.lineno}") from None
+            info = json.loads((run_dir / "run.json").read_bytes().decode("utf-8"))
+        except (json.JSONDecodeError, UnicodeDecodeError) as err:
+            raise Text2RoomError(f"{run_dir / 'run.json'} is not valid JSON: {getattr(err, 'msg', err)}") from None
+        check_run_id(run_dir, info)
     ref, ref_path = None, None
     if isinstance(reference, Mesh):
         ref, ref_path = reference, "<mesh>"

@@ -16,7 +16,18 @@ import cv2
 import numpy as np
 
 from .camera import View, opencv_to_opengl
+from .errors import Text2RoomError
 from .mesh import Mesh
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+#: mode of the files a run writes: what ``open()`` would give under the process's umask (mkstemp gives 0600)
+FILE_MODE = 0o666 & ~_umask()
 
 
 @contextmanager
@@ -28,6 +39,7 @@ def atomic_path(path: str | Path):
     os.close(fd)
     try:
         yield Path(tmp)
+        os.chmod(tmp, FILE_MODE)
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
@@ -40,11 +52,31 @@ def write_json(data, path: str | Path) -> Path:
     return Path(path)
 
 
-def write_ply(mesh: Mesh, path: str | Path) -> Path:
-    """Binary PLY with per-vertex uint8 RGB colours (readable by trimesh, open3d, Blender, MeshLab)."""
+def write_ply(mesh: Mesh, path: str | Path, run_id: str | None = None) -> Path:
+    """Binary PLY with per-vertex uint8 RGB colours (readable by trimesh, open3d, Blender, MeshLab).
+    ``run_id``: written as a header comment ``text2room run_id <id>`` (see :func:`ply_run_id`)."""
+    data = mesh.to_trimesh().export(file_type="ply")
+    if run_id is not None:  # after the format line; the body stays as it is
+        cut = data.index(b"\n", data.index(b"format")) + 1
+        data = data[:cut] + f"comment text2room run_id {run_id}\n".encode() + data[cut:]
     with atomic_path(path) as tmp:
-        mesh.to_trimesh().export(tmp, file_type="ply")
+        tmp.write_bytes(data)
     return Path(path)
+
+
+def ply_run_id(path: str | Path) -> str | None:
+    """The run id in a PLY header written by :func:`write_ply` (None if it has none)."""
+    with open(path, "rb") as fh:
+        head = fh.read(4096)
+    for line in head.split(b"end_header")[0].splitlines():
+        if line.startswith(b"comment text2room run_id "):
+            return line.split()[-1].decode("ascii", "replace")
+    return None
+
+
+def _imwrite(path: Path, image: np.ndarray) -> None:
+    if not cv2.imwrite(str(path), image):  # cv2 reports failure (full disk, bad folder) only by its return value
+        raise Text2RoomError(f"cannot write image {path} (is the disk full?)")
 
 
 def read_ply(path: str | Path) -> Mesh:
@@ -58,14 +90,14 @@ def write_rgb(image: np.ndarray, path: str | Path) -> Path:
     """(H, W, 3) float RGB in [0, 1] -> 8-bit PNG."""
     img8 = (np.clip(image, 0, 1) * 255).round().astype(np.uint8)
     with atomic_path(path) as tmp:
-        cv2.imwrite(str(tmp), cv2.cvtColor(img8, cv2.COLOR_RGB2BGR))
+        _imwrite(tmp, cv2.cvtColor(img8, cv2.COLOR_RGB2BGR))
     return Path(path)
 
 
 def write_mask(mask: np.ndarray, path: str | Path) -> Path:
     """(H, W) bool -> 8-bit PNG, 255 = unobserved."""
     with atomic_path(path) as tmp:
-        cv2.imwrite(str(tmp), np.asarray(mask, np.uint8) * 255)
+        _imwrite(tmp, np.asarray(mask, np.uint8) * 255)
     return Path(path)
 
 
@@ -73,7 +105,7 @@ def write_depth(depth: np.ndarray, path: str | Path) -> Path:
     """(H, W) z-depth in metres -> 16-bit PNG in millimetres (0 = unknown)."""
     mm = np.clip(np.nan_to_num(depth) * 1000.0, 0, 65535).round().astype(np.uint16)
     with atomic_path(path) as tmp:
-        cv2.imwrite(str(tmp), mm)
+        _imwrite(tmp, mm)
     return Path(path)
 
 

@@ -19,6 +19,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from .camera import View
+from .errors import PortContractError
 
 
 @runtime_checkable
@@ -44,20 +45,33 @@ class DepthEstimator(Protocol):
 
 
 def check_inpainted(out, like: np.ndarray) -> np.ndarray:
-    """Validate an inpainter's output against the input image; return it as float32 in [0, 1]."""
+    """Validate an inpainter's output against the input image; return it as float32 in [0, 1].
+
+    Floats are taken as RGB in [0, 1] (clipped); uint8 as 0..255. Anything else breaks the contract."""
     out = np.asarray(out)
     if out.shape != like.shape:
-        raise ValueError(f"inpainter returned shape {out.shape}, expected {like.shape}")
+        raise PortContractError(f"inpainter returned shape {out.shape}, expected {like.shape} (H, W, 3)")
+    if out.dtype == np.uint8:
+        return out.astype(np.float32) / 255.0
+    if out.dtype == bool or not np.issubdtype(out.dtype, np.floating):
+        raise PortContractError(f"inpainter returned {out.dtype} pixels: return float RGB in [0, 1] or uint8 0..255")
     if not np.isfinite(out).all():
-        raise ValueError("inpainter returned NaN or inf pixels")
+        raise PortContractError("inpainter returned NaN or inf pixels")
     return np.clip(out.astype(np.float32), 0.0, 1.0)
 
 
 def check_depth(depth, shape: tuple[int, int]) -> np.ndarray:
-    """Validate a depth estimator's output; return it as float32."""
+    """Validate a depth estimator's output: (H, W) positive, finite z-depth (floats or integers, never bool);
+    return it as float32."""
     depth = np.asarray(depth)
     if depth.shape != tuple(shape):
-        raise ValueError(f"depth estimator returned shape {depth.shape}, expected {tuple(shape)}")
+        raise PortContractError(f"depth estimator returned shape {depth.shape}, expected {tuple(shape)}")
+    if depth.dtype == bool or not (np.issubdtype(depth.dtype, np.floating) or np.issubdtype(depth.dtype, np.integer)):
+        raise PortContractError(f"depth estimator returned {depth.dtype} values: return float depth in metres")
     if not (np.isfinite(depth).all() and (depth > 0).all()):
-        raise ValueError("depth estimator returned values that are <= 0, NaN or inf")
-    return depth.astype(np.float32)
+        raise PortContractError("depth estimator returned values that are <= 0, NaN or inf")
+    depth = depth.astype(np.float32)
+    if not np.isfinite(depth).all() or depth.max() > 1e4:
+        raise PortContractError(f"depth estimator returned depths up to {float(depth.max()):.3g}: return z-depth "
+                                f"in metres (at most 10 km)")
+    return depth

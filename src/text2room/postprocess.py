@@ -59,7 +59,10 @@ def vertex_normals(mesh: Mesh) -> np.ndarray:
 def poisson_reconstruct(
     mesh: Mesh, depth: int = 10, density_quantile: float = 0.0, max_points: int = 2_000_000, seed: int = 0
 ) -> Mesh:
-    """Screened Poisson surface reconstruction of the mesh's coloured, oriented vertices."""
+    """Screened Poisson surface reconstruction of the mesh's coloured, oriented vertices.
+
+    Single-threaded: open3d's multi-threaded solver gives a slightly different mesh on every call (a few
+    faces more or less), and a run must repeat byte for byte."""
     from ._o3d import o3d
 
     if mesh.n_faces == 0:
@@ -74,7 +77,7 @@ def poisson_reconstruct(
     pcd.normals = o3d.utility.Vector3dVector(nrm)
     pcd.colors = o3d.utility.Vector3dVector(np.clip(cols, 0, 1).astype(np.float64))
     with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
-        out, densities = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(pcd, depth=depth, linear_fit=False)
+        out, densities = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(pcd, depth=depth, linear_fit=False, n_threads=1)
     if density_quantile > 0:
         d = np.asarray(densities)
         out.remove_vertices_by_mask(d < np.quantile(d, density_quantile))

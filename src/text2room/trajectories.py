@@ -51,6 +51,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .camera import camera_center, pose_from_yaw_pitch, yaw_pitch_of
+from .errors import Text2RoomError
 
 DEFAULT_N_IMAGES = 10
 FLOOR_PROMPT = "the floor of {prompt}, plain floor, no furniture"
@@ -58,7 +59,7 @@ CEILING_PROMPT = "the ceiling of {prompt}, plain ceiling, no furniture"
 FLOOR_CEILING_NEGATIVE_PROMPT = "furniture, objects, text, blurry"
 
 
-class TrajectoryError(ValueError):
+class TrajectoryError(Text2RoomError):
     """A trajectory file, entry or preset is invalid. The message is one line naming the entry and field."""
 
 
@@ -455,9 +456,11 @@ def load_trajectory(path_or_list: str | Path | list) -> list[TrajectoryEntry]:
         path = Path(path_or_list)
         where = f"{path}: "
         try:
-            text = path.read_text()
+            text = path.read_bytes().decode("utf-8")
         except FileNotFoundError:
             raise TrajectoryError(f"trajectory file not found: {path}") from None
+        except UnicodeDecodeError:
+            raise TrajectoryError(f"trajectory file {path} is not UTF-8 text") from None
         except OSError as e:
             raise TrajectoryError(f"cannot read trajectory file {path}: {e.strerror or e}") from None
         try:

@@ -14,6 +14,8 @@ import warnings
 from pathlib import Path
 from typing import Any, Callable
 
+from ..errors import Text2RoomError
+
 logger = logging.getLogger("text2room")
 
 EXTRA_HINT = 'pip install "text2room[models]"'
@@ -41,7 +43,7 @@ class DeviceNotAvailableError(RuntimeError):
     exit_code = 2
 
 
-class StartImageError(ValueError):
+class StartImageError(Text2RoomError):
     """A user-supplied start image could not be read (one-line message)."""
 
     exit_code = 2
