@@ -26,6 +26,7 @@ from .export import atomic_path, write_json, write_ply
 from .mesh import Mesh
 from .pipeline import FrameRecord, PipelineState, Text2RoomPipeline, records_json, write_transforms
 from .postprocess import is_watertight
+from .preview import plot_poses, record_groups
 
 log = logging.getLogger("text2room")
 
@@ -184,7 +185,8 @@ def _load_checkpoint(staging: Path, fingerprint: str) -> PipelineState | None:
             mesh = Mesh(arrays["vertices"], arrays["colors"], arrays["faces"])
             weights = arrays["weights"]
         records = [FrameRecord(r["index"], r["stage"], View(Intrinsics(**r["intrinsics"]), np.array(r["world_to_camera"])),
-                               r["prompt"], r["new_faces"], r["removed_faces"], r["unobserved_pixels"])
+                               r["prompt"], r["new_faces"], r["removed_faces"], r["unobserved_pixels"],
+                               r.get("trajectory", -1))
                    for r in data["records"]]
         next_frame = int(data["next_frame"])
     except Exception as err:  # noqa: BLE001 - any damage: truncated zip, missing key, bad JSON
@@ -338,6 +340,8 @@ def generate(
         for name, m in be.extra_meshes.items():
             paths[name] = write_ply(m, staging / f"{name}.ply", fingerprint)
         paths["poses"] = write_json(pipe.records_json(), staging / "poses.json")
+        paths["trajectory_plot"] = plot_poses(record_groups(pipe.state.records), staging / "trajectory.png",
+                                              pipe.intrinsics, f"{len(pipe.state.records)} poses used — {prompt}")
         paths["config"] = write_json(pipe.config_json(), staging / "config.json")
         views = [r.view for r in pipe.state.records]
         stride = max(1, len(views) // max(1, config.output.transforms_views))

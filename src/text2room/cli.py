@@ -134,6 +134,30 @@ def cmd_eval(args) -> int:
     return 0
 
 
+def _preview_parser(sub):
+    p = sub.add_parser("preview", help="plot a trajectory's cameras from above, before anything runs")
+    p.add_argument("--trajectory", default="auto", help="preset name, trajectory JSON file, or 'auto' (from --prompt)")
+    p.add_argument("--prompt", default="a room", help="the room prompt (picks the 'auto' preset; fills the legend)")
+    p.add_argument("--n-images", type=int, default=None, help="frames per trajectory (default: the trajectory's)")
+    p.add_argument("--out", default="trajectory.png", help="PNG to write (default trajectory.png)")
+    return p
+
+
+def cmd_preview(args) -> int:
+    from .errors import Text2RoomError
+    from .preview import cameras_path, preview
+
+    if args.n_images is not None and not 1 <= args.n_images <= 1000:
+        raise Text2RoomError(f"--n-images must be in 1..1000, got {args.n_images}")
+    if not args.prompt.strip():
+        raise Text2RoomError("--prompt is empty")
+    if not args.out.lower().endswith(".png"):
+        raise Text2RoomError(f"--out must name a .png file, got '{args.out}'")
+    path = preview(args.trajectory, args.prompt.strip(), args.out, n_images=args.n_images)
+    print(f"text2room: wrote {path} (camera centres in {cameras_path(path)})")
+    return 0
+
+
 def cmd_presets(args) -> int:
     from .trajectories import list_presets
 
@@ -148,10 +172,11 @@ def main(argv=None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     _generate_parser(sub)
     _eval_parser(sub)
+    _preview_parser(sub)
     sub.add_parser("presets", help="list the trajectory presets")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, format="text2room: %(message)s")
-    commands = {"generate": cmd_generate, "eval": cmd_eval, "presets": cmd_presets}
+    commands = {"generate": cmd_generate, "eval": cmd_eval, "preview": cmd_preview, "presets": cmd_presets}
     try:
         return commands[args.command](args)
     except KeyboardInterrupt:

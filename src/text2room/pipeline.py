@@ -45,6 +45,8 @@ class FrameRecord:
     new_faces: int
     removed_faces: int
     unobserved_pixels: int
+    trajectory: int = -1
+    """Index of the trajectory the frame came from (-1: completion)."""
 
 
 @dataclass
@@ -245,8 +247,10 @@ class Text2RoomPipeline:
             if E is None:  # still too close to the geometry after the last step back (§3.4): discarded
                 self.state.stats["discarded_frames"].append(k)
             else:
-                self.step(renderer, View(self.intrinsics, E), frame.prompt, frame.negative_prompt,
-                          frame.surface_normal_threshold)
+                record = self.step(renderer, View(self.intrinsics, E), frame.prompt, frame.negative_prompt,
+                                   frame.surface_normal_threshold)
+                if record is not None:
+                    record.trajectory = frame.trajectory_index
             self.state.next_frame = k + 1
             bar.update(1)
             bar.set_postfix(faces=self.state.mesh.n_faces, refresh=False)
@@ -311,8 +315,9 @@ def _progress_bar(iterable=None, **kwargs):
 
 def records_json(records: list[FrameRecord]) -> list[dict]:
     """JSON-ready poses of the frames (see :func:`text2room.export.pose_record`)."""
-    return [pose_record(r.view, index=r.index, stage=r.stage, prompt=r.prompt, new_faces=r.new_faces,
-                        removed_faces=r.removed_faces, unobserved_pixels=r.unobserved_pixels) for r in records]
+    return [pose_record(r.view, index=r.index, stage=r.stage, trajectory=r.trajectory, prompt=r.prompt,
+                        new_faces=r.new_faces, removed_faces=r.removed_faces, unobserved_pixels=r.unobserved_pixels)
+            for r in records]
 
 
 def write_transforms(mesh: Mesh, views: list[View], out_dir: Path) -> Path:
