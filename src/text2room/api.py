@@ -348,6 +348,10 @@ def generate(
         paths["transforms"] = write_transforms(final, views[::stride][: config.output.transforms_views], staging)
         if config.output.save_frames:
             paths["frames"] = staging / "frames"
+        if config.output.video:
+            from .video import make_flythrough
+
+            paths["video"] = make_flythrough(staging, progress=progress)
         timings["total"] = time.perf_counter() - started
         first = pipe.state.records[0].view.center.tolist() if pipe.state.records else [0.0, 0.0, 0.0]
         run = {

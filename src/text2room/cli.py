@@ -29,6 +29,7 @@ def _generate_parser(sub):
     p.add_argument("--fast", action="store_true", help="fewer and smaller frames, for a quick try")
     p.add_argument("--no-frames", action="store_true", help="do not write the per-frame rgb/mask/depth images")
     p.add_argument("--no-completion", action="store_true", help="skip the completion stage (ablation)")
+    p.add_argument("--video", action="store_true", help="also write flythrough.mp4 (see `text2room video`)")
     p.add_argument("--resume", action="store_true", help="continue an unfinished run in the same --out")
     p.add_argument("--overwrite", action="store_true", help="clear --out first if it holds a text2room run")
     p.add_argument("--force", action="store_true", help="run even if the estimate says it will not fit in memory")
@@ -75,6 +76,8 @@ def cmd_generate(args) -> int:
         flags["output.save_frames"] = (False, "--no-frames")
     if args.no_completion:
         flags["completion.enabled"] = (False, "--no-completion")
+    if args.video:
+        flags["output.video"] = (True, "--video")
     if args.seed is not None:
         flags["seed"] = (args.seed, "--seed")
     if args.resolution is not None:
@@ -158,6 +161,34 @@ def cmd_preview(args) -> int:
     return 0
 
 
+def _video_parser(sub):
+    p = sub.add_parser("video", help="render flythrough.mp4 of a run: a path through its poses, then a 360° turn")
+    p.add_argument("run_dir", help="a folder written by `text2room generate`")
+    p.add_argument("--out", default=None, help="MP4 to write (default RUN_DIR/flythrough.mp4)")
+    p.add_argument("--fps", type=int, default=24)
+    p.add_argument("--path-seconds", type=float, default=8.0, help="length of the path through the poses")
+    p.add_argument("--turn-seconds", type=float, default=6.0, help="length of the 360° turn from the room centre")
+    p.add_argument("--size", default="640x360", help="WIDTHxHEIGHT, both even (default 640x360)")
+    p.add_argument("--fov", type=float, default=70.0, help="horizontal field of view in degrees")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    return p
+
+
+def cmd_video(args) -> int:
+    from .errors import Text2RoomError
+    from .video import make_flythrough
+
+    try:
+        w, h = (int(x) for x in args.size.lower().split("x"))
+    except ValueError:
+        raise Text2RoomError(f"--size must be WIDTHxHEIGHT, e.g. 640x360, got '{args.size}'") from None
+    path = make_flythrough(args.run_dir, args.out, fps=args.fps, path_seconds=args.path_seconds,
+                           turn_seconds=args.turn_seconds, width=w, height=h, fov_deg=args.fov,
+                           progress=not args.quiet)
+    print(f"text2room: wrote {path}")
+    return 0
+
+
 def cmd_presets(args) -> int:
     from .trajectories import list_presets
 
@@ -173,10 +204,11 @@ def main(argv=None) -> int:
     _generate_parser(sub)
     _eval_parser(sub)
     _preview_parser(sub)
+    _video_parser(sub)
     sub.add_parser("presets", help="list the trajectory presets")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, format="text2room: %(message)s")
-    commands = {"generate": cmd_generate, "eval": cmd_eval, "preview": cmd_preview, "presets": cmd_presets}
+    commands = {"generate": cmd_generate, "eval": cmd_eval, "preview": cmd_preview, "video": cmd_video, "presets": cmd_presets}
     try:
         return commands[args.command](args)
     except KeyboardInterrupt:

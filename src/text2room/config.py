@@ -177,6 +177,8 @@ class OutputConfig:
     """Write per-frame rgb / mask / depth images under frames/."""
     transforms_views: int = setting(30, 0, 10_000)
     """Renders of the final mesh written with transforms.json (nerfstudio)."""
+    video: bool = False
+    """Write ``flythrough.mp4`` at the end of the run (``text2room video`` makes one later)."""
 
 
 SYNTHETIC_PROFILES: dict[str, dict[str, float]] = {

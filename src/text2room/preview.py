@@ -1,7 +1,7 @@
 """Top-down pictures of camera poses: a trajectory before anything runs, and the poses a run actually used.
 
 World frame: metres, +y up, so the plot shows the x-z plane seen from above (x to the right, z downwards on
-the page, as a floor plan seen from above with the cameras looking along +z at yaw 0). Each camera is a dot at
+the page: a floor plan, with yaw 0 looking up the page, along -z). Each camera is a dot at
 its centre and a small frustum: the horizontal extent of its field of view, 0.35 m long. matplotlib (Agg)
 draws it; the PNG is the same bytes for the same poses.
 """
