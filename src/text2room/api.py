@@ -337,6 +337,14 @@ def generate(
     if staging is not None:
         # 4. outputs, into the staging folder, then moved into place as one set
         paths = {"mesh": write_ply(final, staging / "mesh.ply", fingerprint), **paths}
+        if config.output.glb:
+            t0 = time.perf_counter()
+            from .texture import textured_mesh, write_glb
+
+            o = config.output
+            paths["glb"] = write_glb(textured_mesh(final, o.glb_faces, o.texture_size), staging / "mesh.glb",
+                                     o.texture_format)
+            timings["glb"] = time.perf_counter() - t0
         for name, m in be.extra_meshes.items():
             paths[name] = write_ply(m, staging / f"{name}.ply", fingerprint)
         paths["poses"] = write_json(pipe.records_json(), staging / "poses.json")

@@ -189,6 +189,44 @@ def cmd_video(args) -> int:
     return 0
 
 
+def _export_parser(sub):
+    p = sub.add_parser("export", help="write a run's final mesh as GLB, OBJ (+ MTL + texture) or PLY")
+    p.add_argument("run_dir", help="a folder written by `text2room generate`")
+    p.add_argument("--format", default="glb", choices=["glb", "obj", "ply"])
+    p.add_argument("--out", default=None, help="file to write (default RUN_DIR/mesh_export.<format>)")
+    p.add_argument("--faces", type=int, default=300_000, help="face budget (decimation; default 300000)")
+    p.add_argument("--texture-size", type=int, default=4096, help="texture width and height (glb, obj)")
+    p.add_argument("--texture-format", default=None, choices=["jpeg", "png"],
+                   help="texture image format (default: jpeg in GLB, png beside an OBJ)")
+    return p
+
+
+def cmd_export(args) -> int:
+    from .errors import Text2RoomError
+    from .evaluate import load_mesh
+    from .export import write_ply
+    from .postprocess import decimate
+    from .texture import textured_mesh, write_glb, write_obj
+
+    run = Path(args.run_dir)
+    if not 100 <= args.faces <= 100_000_000:
+        raise Text2RoomError(f"--faces must be in 100..100000000, got {args.faces}")
+    if not 64 <= args.texture_size <= 16384:
+        raise Text2RoomError(f"--texture-size must be in 64..16384, got {args.texture_size}")
+    out = Path(args.out) if args.out else run / f"mesh_export.{args.format}"
+    if out.suffix.lower() != f".{args.format}":
+        raise Text2RoomError(f"--out must end in .{args.format} for --format {args.format}, got '{out}'")
+    mesh = load_mesh(run / "mesh.ply")
+    if args.format == "ply":
+        path = write_ply(decimate(mesh, args.faces), out)
+    else:
+        tm = textured_mesh(mesh, args.faces, args.texture_size)
+        fmt = args.texture_format or ("jpeg" if args.format == "glb" else "png")
+        path = write_glb(tm, out, fmt) if args.format == "glb" else write_obj(tm, out, fmt)
+    print(f"text2room: wrote {path}")
+    return 0
+
+
 def cmd_presets(args) -> int:
     from .trajectories import list_presets
 
@@ -205,10 +243,11 @@ def main(argv=None) -> int:
     _eval_parser(sub)
     _preview_parser(sub)
     _video_parser(sub)
+    _export_parser(sub)
     sub.add_parser("presets", help="list the trajectory presets")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, format="text2room: %(message)s")
-    commands = {"generate": cmd_generate, "eval": cmd_eval, "preview": cmd_preview, "video": cmd_video, "presets": cmd_presets}
+    commands = {"generate": cmd_generate, "eval": cmd_eval, "preview": cmd_preview, "video": cmd_video, "export": cmd_export, "presets": cmd_presets}
     try:
         return commands[args.command](args)
     except KeyboardInterrupt:

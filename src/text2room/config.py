@@ -177,6 +177,15 @@ class OutputConfig:
     """Write per-frame rgb / mask / depth images under frames/."""
     transforms_views: int = setting(30, 0, 10_000)
     """Renders of the final mesh written with transforms.json (nerfstudio)."""
+    glb: bool = True
+    """Write ``mesh.glb``: the final mesh decimated to ``glb_faces``, UV-unwrapped (xatlas), with a colour
+    texture baked from the full-resolution mesh (``text2room.texture``)."""
+    glb_faces: int = setting(300_000, 100, 100_000_000)
+    """Face budget of ``mesh.glb``."""
+    texture_size: int = setting(4096, 64, 16384)
+    """Width and height in pixels of its texture."""
+    texture_format: str = setting("jpeg", choices=("jpeg", "png"))
+    """How the texture is stored inside the GLB."""
     video: bool = False
     """Write ``flythrough.mp4`` at the end of the run (``text2room video`` makes one later)."""
 
@@ -379,7 +388,8 @@ def fast_config(cfg: Text2RoomConfig | None = None) -> Text2RoomConfig:
         completion=dataclasses.replace(cfg.completion, samples_per_cell=6, max_poses=20, score_resolution=64,
                                        min_unobserved_pixels=20),
         postprocess=dataclasses.replace(cfg.postprocess, poisson_depth=8),
-        output=dataclasses.replace(cfg.output, transforms_views=8),
+        output=dataclasses.replace(cfg.output, transforms_views=8, glb_faces=min(cfg.output.glb_faces, 20_000),
+                                   texture_size=min(cfg.output.texture_size, 512)),
     )
 
 

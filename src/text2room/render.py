@@ -1,7 +1,7 @@
 """Rendering r(M, E) of the paper's Eq. (1): mesh -> RGB, z-depth, hole mask and face ids, by Embree ray casting.
 
 Uses open3d's ``RaycastingScene``. One ray per pixel centre; colours are the barycentric interpolation of
-vertex colours (no shading), depth is z-depth in metres (0 at holes). See :mod:`text2room.camera` for the
+vertex colours, or bilinear samples of a texture at the interpolated UVs (no shading), depth is z-depth in metres (0 at holes). See :mod:`text2room.camera` for the
 conventions.
 """
 
@@ -60,10 +60,14 @@ class MeshRenderer:
     results always index ``mesh.faces``.
     """
 
-    def __init__(self, mesh: Mesh, faces: np.ndarray | None = None):
+    def __init__(self, mesh: Mesh, faces: np.ndarray | None = None, uvs: np.ndarray | None = None,
+                 texture: np.ndarray | None = None):
         from ._o3d import o3d
 
         self.mesh = mesh
+        self.uvs, self.texture = uvs, texture
+        """Optional (N, 2) per-vertex UVs (origin bottom left) and (R, R, 3) texture: colours are then sampled
+        from the texture (bilinear) instead of interpolated from the vertex colours."""
         self.face_index = None if faces is None else np.flatnonzero(np.asarray(faces, bool))
         tri = mesh.faces if self.face_index is None else mesh.faces[self.face_index]
         self.n_scene_faces = len(tri)
@@ -109,7 +113,12 @@ class MeshRenderer:
             f = self.mesh.faces[ids[valid]]
             uv = hit["primitive_uvs"][valid]
             bary = np.stack([1 - uv[:, 0] - uv[:, 1], uv[:, 0], uv[:, 1]], -1).astype(np.float32)
-            rgb[valid] = np.einsum("nk,nkc->nc", bary, self.mesh.colors[f])
+            if self.texture is not None:
+                from .texture import sample_texture
+
+                rgb[valid] = sample_texture(self.texture, np.einsum("nk,nkc->nc", bary, self.uvs[f].astype(np.float32)))
+            else:
+                rgb[valid] = np.einsum("nk,nkc->nc", bary, self.mesh.colors[f])
             nearest[valid] = f[np.arange(len(f)), bary.argmax(1)]
         return Render(
             rgb=np.clip(rgb, 0, 1).reshape(H, W, 3),

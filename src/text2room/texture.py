@@ -1,0 +1,187 @@
+"""A textured, lighter copy of the final mesh: decimate, UV-unwrap (xatlas), bake a colour texture from the
+full-resolution mesh, write GLB (or OBJ + MTL + texture).
+
+Conventions: UVs in [0, 1] with the origin at the bottom left of the image (OpenGL / trimesh; glTF's
+top-left origin is trimesh's business when it writes the file), texture (R, R, 3) float RGB in [0, 1] with row
+0 at the top. Metres, +y up, as glTF expects.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import Text2RoomError
+from .mesh import Mesh
+
+
+@dataclass
+class TexturedMesh:
+    vertices: np.ndarray
+    """(N, 3) float32 metres."""
+    faces: np.ndarray
+    """(M, 3) int64."""
+    uvs: np.ndarray
+    """(N, 2) float32 in [0, 1], origin bottom left."""
+    texture: np.ndarray
+    """(R, R, 3) float32 RGB in [0, 1], row 0 at the top."""
+
+    @property
+    def n_faces(self) -> int:
+        return len(self.faces)
+
+
+def unwrap(mesh: Mesh, resolution: int = 4096, padding: int = 2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """xatlas charts packed into a ``resolution``² atlas. Returns (vertices (N', 3), faces (M, 3), uvs (N', 2))
+    with vertices split along the chart seams; uvs with the origin at the bottom left."""
+    import xatlas
+
+    atlas = xatlas.Atlas()
+    atlas.add_mesh(np.ascontiguousarray(mesh.vertices, np.float32), np.ascontiguousarray(mesh.faces, np.uint32))
+    charts = xatlas.ChartOptions()
+    charts.max_iterations = 1  # one pass of chart growing: 1.6x faster, same seams to the eye
+    charts.max_cost = 8.0  # larger charts: fewer seams, faster packing
+    pack = xatlas.PackOptions()
+    pack.resolution = int(resolution)
+    pack.padding = int(padding)
+    pack.blockAlign = True
+    pack.rotate_charts = False
+    atlas.generate(charts, pack)
+    vmap, faces, uvs = atlas[0]
+    return mesh.vertices[vmap].astype(np.float32), faces.astype(np.int64), uvs.astype(np.float32)
+
+
+def bake_texture(vertices: np.ndarray, faces: np.ndarray, uvs: np.ndarray, source: Mesh, resolution: int) -> np.ndarray:
+    """Colour every texel of a UV-mapped mesh from the nearest point of ``source`` (the full-resolution,
+    vertex-coloured mesh); texels outside every chart take the colour of the nearest texel inside one (so
+    bilinear filtering and mipmaps do not bleed black into the seams). Returns (R, R, 3) float32."""
+    from scipy.ndimage import distance_transform_edt
+
+    from ._o3d import o3d
+
+    R = int(resolution)
+    # 1. which triangle covers each texel centre: cast rays at the UV layout laid flat at z = 0
+    flat = o3d.t.geometry.RaycastingScene()
+    flat.add_triangles(o3d.core.Tensor(np.c_[uvs * R, np.zeros(len(uvs))].astype(np.float32)),
+                       o3d.core.Tensor(np.ascontiguousarray(faces, np.uint32)))
+    cols, rows = np.meshgrid(np.arange(R, dtype=np.float32) + 0.5, np.arange(R, dtype=np.float32) + 0.5)
+    v_up = R - rows  # image row 0 is the top: v = 1 at the top
+    rays = np.stack([cols, v_up, np.ones_like(cols), np.zeros_like(cols), np.zeros_like(cols), -np.ones_like(cols)], -1)
+    hit = flat.cast_rays(o3d.core.Tensor(rays.reshape(-1, 6)))
+    ids = hit["primitive_ids"].numpy().astype(np.int64)
+    inside = ids != np.iinfo(np.uint32).max
+    texture = np.zeros((R * R, 3), np.float32)
+    if inside.any():
+        # 2. the texel's point on the mesh, by its barycentric coordinates
+        b = hit["primitive_uvs"].numpy()[inside]
+        bary = np.stack([1 - b[:, 0] - b[:, 1], b[:, 0], b[:, 1]], -1)
+        tri = faces[ids[inside]]
+        points = np.einsum("nk,nkc->nc", bary, vertices[tri].astype(np.float64))
+        # 3. its colour: the nearest point of the full-resolution mesh, colours interpolated there
+        scene = o3d.t.geometry.RaycastingScene()
+        scene.add_triangles(o3d.core.Tensor(np.ascontiguousarray(source.vertices, np.float32)),
+                            o3d.core.Tensor(np.ascontiguousarray(source.faces, np.uint32)))
+        near = scene.compute_closest_points(o3d.core.Tensor(points.astype(np.float32)))
+        sid = near["primitive_ids"].numpy().astype(np.int64)
+        su = near["primitive_uvs"].numpy()
+        sb = np.stack([1 - su[:, 0] - su[:, 1], su[:, 0], su[:, 1]], -1).astype(np.float32)
+        texture[inside] = np.einsum("nk,nkc->nc", sb, source.colors[source.faces[sid]].astype(np.float32))
+    texture = texture.reshape(R, R, 3)
+    inside = inside.reshape(R, R)
+    if inside.any() and not inside.all():
+        _, (ri, ci) = distance_transform_edt(~inside, return_indices=True)
+        texture = texture[ri, ci]
+    return np.clip(texture, 0, 1)
+
+
+def textured_mesh(mesh: Mesh, max_faces: int = 300_000, resolution: int = 4096) -> TexturedMesh:
+    """The final mesh decimated to ``max_faces`` (open3d quadric decimation), unwrapped, its texture baked
+    from ``mesh`` itself at full resolution."""
+    from .postprocess import decimate
+
+    if mesh.n_faces == 0:
+        raise Text2RoomError("cannot texture an empty mesh")
+    low = decimate(mesh, max_faces)
+    vertices, faces, uvs = unwrap(low, resolution)
+    return TexturedMesh(vertices, faces, uvs, bake_texture(vertices, faces, uvs, mesh, resolution))
+
+
+def _image(texture: np.ndarray):
+    from PIL import Image
+
+    return Image.fromarray((np.clip(texture, 0, 1) * 255).round().astype(np.uint8))
+
+
+def _trimesh(tm: TexturedMesh, image_format: str):
+    import trimesh
+    from trimesh.visual import TextureVisuals
+    from trimesh.visual.material import PBRMaterial
+
+    img = _image(tm.texture)
+    img.format = image_format.upper()  # trimesh embeds the image in this format
+    material = PBRMaterial(baseColorTexture=img, metallicFactor=0.0, roughnessFactor=1.0, doubleSided=False)
+    return trimesh.Trimesh(tm.vertices, tm.faces, visual=TextureVisuals(uv=tm.uvs, material=material), process=False)
+
+
+def write_glb(tm: TexturedMesh, path: str | Path, image_format: str = "jpeg") -> Path:
+    """Binary glTF 2.0: one mesh, one unlit-looking PBR material (metallic 0, roughness 1) with the colour
+    texture embedded as JPEG (default) or PNG."""
+    from .export import atomic_path
+
+    if image_format not in ("jpeg", "png"):
+        raise Text2RoomError(f"texture format must be jpeg or png, got {image_format!r}")
+    data = _trimesh(tm, image_format).export(file_type="glb", include_normals=False)
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
+    return Path(path)
+
+
+def write_obj(tm: TexturedMesh, path: str | Path, image_format: str = "png") -> Path:
+    """OBJ + MTL + texture image beside it (``<stem>.mtl``, ``<stem>_texture.png|jpg``)."""
+    from .export import atomic_path
+
+    path = Path(path)
+    ext = "jpg" if image_format == "jpeg" else "png"
+    tex_name = f"{path.stem}_texture.{ext}"
+    mtl_name = f"{path.stem}.mtl"
+    lines = [f"mtllib {mtl_name}", "usemtl room"]
+    v = "\n".join(f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in tm.vertices)
+    vt = "\n".join(f"vt {u:.6f} {w:.6f}" for u, w in tm.uvs)
+    f = "\n".join(f"f {a}/{a} {b}/{b} {c}/{c}" for a, b, c in (tm.faces + 1))
+    with atomic_path(path.parent / tex_name) as tmp:
+        _image(tm.texture).save(tmp, format=image_format.upper())
+    with atomic_path(path.parent / mtl_name) as tmp:
+        tmp.write_text(f"newmtl room\nKa 1 1 1\nKd 1 1 1\nKs 0 0 0\nillum 1\nmap_Kd {tex_name}\n")
+    with atomic_path(path) as tmp:
+        tmp.write_text("\n".join(lines + [v, vt, f]) + "\n")
+    return path
+
+
+def read_glb(path: str | Path) -> TexturedMesh:
+    """Read a GLB written by :func:`write_glb` back (trimesh), texture included."""
+    import trimesh
+
+    scene = trimesh.load(str(path), process=False)
+    geom = scene.dump(concatenate=True) if hasattr(scene, "dump") else scene
+    mat = geom.visual.material
+    img = getattr(mat, "baseColorTexture", None) or getattr(mat, "image", None)
+    if img is None:
+        raise Text2RoomError(f"{path} has no colour texture")
+    tex = np.asarray(img.convert("RGB"), np.float32) / 255.0
+    return TexturedMesh(np.asarray(geom.vertices, np.float32), np.asarray(geom.faces, np.int64),
+                        np.asarray(geom.visual.uv, np.float32), tex)
+
+
+def sample_texture(texture: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """Bilinear samples (n, 3) of ``texture`` at ``uv`` (n, 2), origin bottom left, clamped at the borders."""
+    H, W = texture.shape[:2]
+    x = np.clip(np.asarray(uv[:, 0], np.float64) * W - 0.5, 0, W - 1)
+    y = np.clip((1.0 - np.asarray(uv[:, 1], np.float64)) * H - 0.5, 0, H - 1)
+    x0, y0 = np.floor(x).astype(np.int64), np.floor(y).astype(np.int64)
+    x1, y1 = np.minimum(x0 + 1, W - 1), np.minimum(y0 + 1, H - 1)
+    fx, fy = (x - x0)[:, None], (y - y0)[:, None]
+    top = texture[y0, x0] * (1 - fx) + texture[y0, x1] * fx
+    bottom = texture[y1, x0] * (1 - fx) + texture[y1, x1] * fx
+    return (top * (1 - fy) + bottom * fy).astype(np.float32)

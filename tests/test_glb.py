@@ -1,0 +1,121 @@
+"""mesh.glb: decimated, UV-unwrapped (xatlas), texture baked from the full-resolution mesh; valid glTF 2.0
+(Khronos' glTF-Validator: 0 errors, 0 warnings), read back by trimesh and pygltflib, faithful to the
+full-resolution mesh in renders (PSNR), and OBJ + MTL + texture for tools that prefer it."""
+
+import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import text2room
+from text2room.cli import main
+from text2room.evaluate import load_mesh, psnr, random_views_inside, room_free_point_sampler
+from text2room.mesh import Mesh
+from text2room.render import MeshRenderer
+from text2room.texture import bake_texture, read_glb, sample_texture
+
+VALIDATOR_JS = Path(__file__).parent / "js" / "validate_gltf.mjs"
+
+
+@pytest.fixture(scope="module")
+def fast_run(tmp_path_factory):
+    """The README's main job (--fast): writes mesh.glb."""
+    out = tmp_path_factory.mktemp("glb") / "bedroom"
+    assert main(["generate", "a bedroom with a bed and a wardrobe", "--fast", "--out", str(out), "--quiet",
+                 "--no-frames"]) == 0
+    return out
+
+
+def _validator():
+    path = os.environ.get("TEXT2ROOM_GLTF_VALIDATOR")
+    node = shutil.which("node")
+    if node and path and (Path(path) / "gltf-validator").is_dir():
+        return node, path
+    if os.environ.get("TEXT2ROOM_REQUIRE_VALIDATOR"):
+        pytest.fail("glTF-Validator required but not found (TEXT2ROOM_GLTF_VALIDATOR, node)")
+    pytest.skip("glTF-Validator not installed: npm install --prefix .ci/validator gltf-validator, then set "
+                "TEXT2ROOM_GLTF_VALIDATOR=.ci/validator/node_modules")
+
+
+def test_glb_passes_the_khronos_validator(fast_run):
+    node, modules = _validator()
+    p = subprocess.run([node, str(VALIDATOR_JS), str(fast_run / "mesh.glb")], capture_output=True, text=True,
+                       env={**os.environ, "NODE_PATH": modules}, timeout=120)
+    assert p.returncode == 0, p.stderr
+    report = json.loads(p.stdout)
+    assert report["errors"] == 0 and report["warnings"] == 0, report["messages"]
+
+
+def test_glb_reads_back_with_its_texture_in_trimesh_and_pygltflib(fast_run):
+    import pygltflib
+    import trimesh
+
+    glb = fast_run / "mesh.glb"
+    scene = trimesh.load(str(glb))
+    geom = scene.dump(concatenate=True)
+    assert 0 < len(geom.faces) <= 20_000  # the --fast face budget
+    assert geom.visual.uv.shape == (len(geom.vertices), 2)
+    img = geom.visual.material.baseColorTexture
+    assert img.size == (512, 512)
+    g = pygltflib.GLTF2().load(str(glb))
+    assert g.asset.version == "2.0" and len(g.images) == 1 and g.images[0].mimeType == "image/jpeg"
+    prim = g.meshes[0].primitives[0]
+    assert prim.attributes.TEXCOORD_0 is not None and g.materials[prim.material].pbrMetallicRoughness.baseColorTexture
+    # metres, +y up: the same bounding box as the PLY (decimation moves it by millimetres)
+    ply = trimesh.load(fast_run / "mesh.ply", process=False)
+    np.testing.assert_allclose(geom.bounds, ply.bounds, atol=0.05)
+    run = json.loads((fast_run / "run.json").read_text())
+    assert "glb" in run["timings_s"]
+
+
+def test_texture_is_faithful_to_the_full_resolution_mesh(fast_run):
+    full = load_mesh(fast_run / "mesh.ply")
+    g = read_glb(fast_run / "mesh.glb")
+    room = json.loads((fast_run / "run.json").read_text())["room"]
+    views = random_views_inside(room_free_point_sampler(room["floor_y"], room["ceiling_y"], room["footprint"]),
+                                n=10, intrinsics=text2room.Intrinsics.from_fov(55, 128, 128), seed=0,
+                                avoid=load_mesh(fast_run / "ground_truth.ply"))
+    textured = MeshRenderer(Mesh(g.vertices, np.zeros_like(g.vertices), g.faces), uvs=g.uvs, texture=g.texture)
+    reference = MeshRenderer(full)
+    scores = []
+    for v in views:
+        a, b = reference.render(v), textured.render(v)
+        scores.append(psnr(a.rgb, b.rgb, mask=~a.mask & ~b.mask))
+    assert np.mean(scores) >= 30.0, np.round(scores, 1)
+
+
+def test_bake_and_sample_reproduce_a_colour_ramp_analytically():
+    # a unit square in the x-y plane coloured by x; its texture must carry the same ramp
+    v = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], np.float32)
+    f = np.array([[0, 1, 2], [0, 2, 3]])
+    src = Mesh(v, np.stack([v[:, 0], np.zeros(4), 1 - v[:, 0]], 1).astype(np.float32), f)
+    uvs = v[:, :2].copy()
+    tex = bake_texture(v, f, uvs, src, 64)
+    q = np.random.default_rng(0).uniform(0.05, 0.95, (200, 2))
+    got = sample_texture(tex, q)
+    np.testing.assert_allclose(got[:, 0], q[:, 0], atol=1.5 / 64)
+    np.testing.assert_allclose(got[:, 2], 1 - q[:, 0], atol=1.5 / 64)
+    # row 0 of the image is the top: v = 1
+    assert abs(tex[0, 32, 0] - 0.5) < 0.05 and tex[0, 0, 0] < 0.05
+
+
+def test_export_command_obj_and_ply(fast_run, tmp_path, capsys):
+    import trimesh
+
+    assert main(["export", str(fast_run), "--format", "obj", "--faces", "5000", "--texture-size", "256",
+                 "--out", str(tmp_path / "room.obj")]) == 0
+    assert (tmp_path / "room.mtl").read_text().strip().endswith("map_Kd room_texture.png")
+    tm = trimesh.load(tmp_path / "room.obj", process=False)
+    assert 0 < len(tm.faces) <= 5000 and tm.visual.uv is not None
+    assert tm.visual.material.image.size == (256, 256)
+    assert main(["export", str(fast_run), "--format", "ply", "--faces", "3000", "--out", str(tmp_path / "s.ply")]) == 0
+    assert 0 < len(trimesh.load(tmp_path / "s.ply", process=False).faces) <= 3000
+    capsys.readouterr()
+    assert main(["export", str(fast_run), "--format", "glb", "--out", str(tmp_path / "x.obj")]) == 2
+    assert "must end in .glb" in capsys.readouterr().err
+    assert main(["export", str(fast_run), "--faces", "0"]) == 2
+    assert main(["export", str(tmp_path / "nothing")]) == 2
