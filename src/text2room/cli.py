@@ -227,6 +227,29 @@ def cmd_export(args) -> int:
     return 0
 
 
+def _view_parser(sub):
+    p = sub.add_parser("view", help="write viewer.html beside a run's mesh.glb and open it in the browser")
+    p.add_argument("run_dir", help="a folder written by `text2room generate`")
+    p.add_argument("--no-open", action="store_true", help="only write the page and print its path")
+    p.add_argument("--serve", action="store_true", help="serve the folder on localhost (browsers that block file://)")
+    p.add_argument("--port", type=int, default=8000)
+    return p
+
+
+def cmd_view(args) -> int:
+    from .viewer import serve, write_viewer
+
+    path = write_viewer(args.run_dir)
+    print(f"text2room: wrote {path}")
+    if args.serve:
+        serve(path.parent, args.port)
+    elif not args.no_open:
+        import webbrowser
+
+        webbrowser.open(path.resolve().as_uri())
+    return 0
+
+
 def cmd_presets(args) -> int:
     from .trajectories import list_presets
 
@@ -244,10 +267,11 @@ def main(argv=None) -> int:
     _preview_parser(sub)
     _video_parser(sub)
     _export_parser(sub)
+    _view_parser(sub)
     sub.add_parser("presets", help="list the trajectory presets")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, format="text2room: %(message)s")
-    commands = {"generate": cmd_generate, "eval": cmd_eval, "preview": cmd_preview, "video": cmd_video, "export": cmd_export, "presets": cmd_presets}
+    commands = {"generate": cmd_generate, "eval": cmd_eval, "preview": cmd_preview, "video": cmd_video, "export": cmd_export, "view": cmd_view, "presets": cmd_presets}
     try:
         return commands[args.command](args)
     except KeyboardInterrupt:
