@@ -100,17 +100,20 @@ def test_a_config_built_by_hand_is_checked_before_work(tmp_path):
 
 
 @pytest.mark.parametrize(
-    "content,needle",
+    "flag,content,needle",
     [
-        (b"[1, 2]", "must hold a JSON object"),
-        (b"{not json", "is not valid JSON"),
-        (b'{"seed": "\xff\xfe"}', "is not UTF-8 text"),
+        ("--config", b"[1, 2]", "must hold a JSON object"),
+        ("--config", b"{not json", "is not valid JSON"),
+        ("--config", b'{"seed": "\xff\xfe"}', "is not UTF-8 text"),
+        ("--trajectory", b"\xff\xfe[not utf-8", "is not UTF-8 text"),
+        ("--trajectory", b'{"fn_name": "rot_left"}', "must be a JSON list"),
+        ("--trajectory", b"[]", "at least one entry"),
     ],
 )
-def test_bad_config_file(content, needle, tmp_path, capsys):
-    cfg = tmp_path / "cfg.json"
-    cfg.write_bytes(content)
-    code, err = cli(["generate", "a bedroom", "--config", str(cfg), "--out", str(tmp_path / "o")], capsys)
+def test_bad_config_or_trajectory_file(flag, content, needle, tmp_path, capsys):
+    path = tmp_path / "file.json"
+    path.write_bytes(content)
+    code, err = cli(["generate", "a bedroom", flag, str(path), "--out", str(tmp_path / "o")], capsys)
     assert_one_line(code, err, needle)
     assert not (tmp_path / "o").exists()
 
@@ -148,22 +151,6 @@ def test_empty_out_and_out_that_is_a_file(tmp_path, capsys, monkeypatch):
     (tmp_path / "f").write_text("x")
     code, err = cli(["generate", "a bedroom", "--fast", "--out", str(tmp_path / "f")], capsys)
     assert_one_line(code, err, "is a file")
-
-
-@pytest.mark.parametrize(
-    "content,needle",
-    [
-        (b"\xff\xfe[not utf-8", "is not UTF-8 text"),
-        (b'{"fn_name": "rot_left"}', "must be a JSON list"),
-        (b"[]", "at least one entry"),
-    ],
-)
-def test_bad_trajectory_file(content, needle, tmp_path, capsys):
-    t = tmp_path / "t.json"
-    t.write_bytes(content)
-    code, err = cli(["generate", "a bedroom", "--trajectory", str(t), "--out", str(tmp_path / "o")], capsys)
-    assert_one_line(code, err, needle)
-    assert not (tmp_path / "o").exists()
 
 
 def test_a_run_that_cannot_fit_is_refused_before_work(tmp_path, capsys):

@@ -27,25 +27,6 @@ def short_config(tmp_path_factory):
     return str(p)
 
 
-@pytest.fixture(scope="module")
-def fast_run(tmp_path_factory):
-    """The README's main job: the whole bedroom preset at the --fast settings."""
-    out = tmp_path_factory.mktemp("run") / "bedroom"
-    code = main(["generate", "a bedroom with a bed and a wardrobe", "--backend", "synthetic", "--fast",
-                 "--out", str(out), "--quiet"])
-    assert code == 0
-    return out
-
-
-@pytest.fixture(scope="module")
-def short_run(tmp_path_factory, short_config):
-    out = tmp_path_factory.mktemp("run") / "short"
-    code = main(["generate", "a bedroom with a bed and a wardrobe", "--fast", "--out", str(out), "--config",
-                 short_config, "--quiet"])
-    assert code == 0
-    return out
-
-
 def test_fast_run_writes_a_watertight_mesh_and_all_outputs(fast_run):
     tm = trimesh.load(fast_run / "mesh.ply", process=False)
     assert tm.is_watertight and len(tm.faces) > 1000

@@ -21,15 +21,6 @@ from text2room.texture import bake_texture, read_glb, sample_texture
 VALIDATOR_JS = Path(__file__).parent / "js" / "validate_gltf.mjs"
 
 
-@pytest.fixture(scope="module")
-def fast_run(tmp_path_factory):
-    """The README's main job (--fast): writes mesh.glb."""
-    out = tmp_path_factory.mktemp("glb") / "bedroom"
-    assert main(["generate", "a bedroom with a bed and a wardrobe", "--fast", "--out", str(out), "--quiet",
-                 "--no-frames"]) == 0
-    return out
-
-
 def _validator():
     path = os.environ.get("TEXT2ROOM_GLTF_VALIDATOR")
     node = shutil.which("node")

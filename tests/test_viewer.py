@@ -28,12 +28,9 @@ def _browser():
     return exe
 
 
-@pytest.fixture(scope="module")
-def run_dir(tmp_path_factory):
-    out = tmp_path_factory.mktemp("viewer") / "run"
-    assert main(["generate", "a bedroom with a bed and a wardrobe", "--fast", "--no-frames", "--out", str(out),
-                 "--quiet"]) == 0
-    return out
+@pytest.fixture
+def run_dir(fast_run):
+    return fast_run
 
 
 def _canvas_stats(png_bytes):
