@@ -33,24 +33,53 @@ class TexturedMesh:
         return len(self.faces)
 
 
-def unwrap(mesh: Mesh, resolution: int = 4096, padding: int = 2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """xatlas charts packed into a ``resolution``² atlas. Returns (vertices (N', 3), faces (M, 3), uvs (N', 2))
-    with vertices split along the chart seams; uvs with the origin at the bottom left."""
+def unwrap(mesh: Mesh, resolution: int = 4096, padding: int = 2, chunk_faces: int = 20_000
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """xatlas charts packed into one ``resolution``² atlas. Returns (vertices (N', 3), faces (M, 3), uvs (N', 2))
+    with vertices split along the chart seams; uvs with the origin at the bottom left.
+
+    The mesh goes to xatlas in spatial chunks of about ``chunk_faces`` faces (faces sorted along a Morton
+    curve of their centroids), one xatlas mesh each, packed into the same atlas: xatlas grows the charts of
+    one connected mesh on one thread in time that grows faster than the face count (a 300k-face room took
+    over 20 minutes), while chunks are charted in parallel, each quickly. A chunk border is one more seam."""
     import xatlas
 
+    order = _morton_order(mesh.vertices[mesh.faces].mean(axis=1))
+    n_chunks = max(1, int(np.ceil(mesh.n_faces / chunk_faces)))
     atlas = xatlas.Atlas()
-    atlas.add_mesh(np.ascontiguousarray(mesh.vertices, np.float32), np.ascontiguousarray(mesh.faces, np.uint32))
+    chunks = np.array_split(order, n_chunks)
+    for face_ids in chunks:
+        used, local = np.unique(mesh.faces[face_ids], return_inverse=True)
+        atlas.add_mesh(np.ascontiguousarray(mesh.vertices[used], np.float32),
+                       np.ascontiguousarray(local.reshape(-1, 3), np.uint32))
     charts = xatlas.ChartOptions()
-    charts.max_iterations = 1  # one pass of chart growing: 1.6x faster, same seams to the eye
-    charts.max_cost = 8.0  # larger charts: fewer seams, faster packing
+    charts.max_iterations = 1
     pack = xatlas.PackOptions()
     pack.resolution = int(resolution)
     pack.padding = int(padding)
     pack.blockAlign = True
     pack.rotate_charts = False
     atlas.generate(charts, pack)
-    vmap, faces, uvs = atlas[0]
-    return mesh.vertices[vmap].astype(np.float32), faces.astype(np.int64), uvs.astype(np.float32)
+    vertices, faces, uvs, offset = [], [], [], 0
+    for k, face_ids in enumerate(chunks):
+        used = np.unique(mesh.faces[face_ids])
+        vmap, f, uv = atlas[k]
+        vertices.append(mesh.vertices[used][vmap])
+        faces.append(f.astype(np.int64) + offset)
+        uvs.append(uv)
+        offset += len(vmap)
+    return (np.concatenate(vertices).astype(np.float32), np.concatenate(faces), np.concatenate(uvs).astype(np.float32))
+
+
+def _morton_order(points: np.ndarray, bits: int = 10) -> np.ndarray:
+    """Indices that sort ``points`` (n, 3) along a Z-order curve (nearby points, nearby indices)."""
+    lo, hi = points.min(0), points.max(0)
+    q = ((points - lo) / np.maximum(hi - lo, 1e-9) * (2**bits - 1)).astype(np.uint64)
+    code = np.zeros(len(points), np.uint64)
+    for b in range(bits):
+        for axis in range(3):
+            code |= ((q[:, axis] >> np.uint64(b)) & np.uint64(1)) << np.uint64(3 * b + axis)
+    return np.argsort(code, kind="stable")
 
 
 def bake_texture(vertices: np.ndarray, faces: np.ndarray, uvs: np.ndarray, source: Mesh, resolution: int) -> np.ndarray:
