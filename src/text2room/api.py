@@ -272,7 +272,7 @@ def generate(
         raise Text2RoomError(f"unknown backend '{backend}' (choose synthetic or diffusers)")
     config = config or default_config()
     if seed is not None:
-        config = update(config, {"seed": seed})
+        config = update(config, {"seed": int(seed) if isinstance(seed, np.integer) else seed})
     if fast:
         config = fast_config(config)
     if backend_options:

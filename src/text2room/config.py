@@ -273,7 +273,7 @@ class ModelsConfig:
     """Diffusion steps per frame."""
     guidance: float = setting(7.5, 0.0, 100.0)
     """Classifier-free guidance scale."""
-    resolution: int = setting(512, 64, 4096)
+    resolution: int = setting(512, 16, 4096)
     """Working size in pixels (longest side) of the inpainting model."""
     device: str = setting("auto", choices=DEVICES)
     offload: bool = False
