@@ -132,8 +132,7 @@ def prepare_out_dir(out: Path, *, resume: bool = False, overwrite: bool = False)
             if what.startswith("files"):
                 raise Text2RoomError(f"output folder '{out}' holds {what}: --overwrite clears only a text2room "
                                      f"output folder; choose another --out")
-            for e in entries:
-                shutil.rmtree(e) if e.is_dir() and not e.is_symlink() else e.unlink()
+            _clear(out)
         elif resume:
             if not staging.is_dir():
                 raise Text2RoomError(f"cannot resume in '{out}': it holds {what}, no unfinished run "
@@ -149,6 +148,12 @@ def prepare_out_dir(out: Path, *, resume: bool = False, overwrite: bool = False)
     except OSError as err:
         raise Text2RoomError(f"output folder '{out}' cannot be written: {err.strerror or err}") from None
     return staging
+
+
+def _clear(folder: Path) -> None:
+    """Remove everything inside ``folder`` (links themselves, never what they point to)."""
+    for e in folder.iterdir():
+        shutil.rmtree(e) if e.is_dir() and not e.is_symlink() else e.unlink()
 
 
 def publish(staging: Path, out: Path) -> None:
@@ -308,8 +313,7 @@ def generate(
         pipe.state = state
         log.info("resuming at frame %d of %d", state.next_frame, len(frames))
     elif staging is not None:  # an unfinished run that died before its first checkpoint: start it afresh
-        for old in staging.iterdir():
-            shutil.rmtree(old) if old.is_dir() else old.unlink()
+        _clear(staging)
     save = (lambda s: _save_checkpoint(staging, s, fingerprint)) if staging is not None else None
     t0 = time.perf_counter()
     pipe.run_generation(frames, checkpoint=save)

@@ -95,6 +95,12 @@ def _shorten(text: str, n: int = 70) -> str:
     return text if len(text) <= n else text[: n - 1] + "…"
 
 
+def _most_common(texts) -> str:
+    """The most frequent text (the first in sorted order on a tie, so a plot is the same every time)."""
+    texts = list(texts)
+    return max(sorted(set(texts)), key=texts.count)
+
+
 def trajectory_groups(frames) -> list[PoseGroup]:
     """One :class:`PoseGroup` per trajectory of ``frames`` (:func:`text2room.trajectories.frames_for`),
     labelled with its function and its most frequent prompt."""
@@ -103,9 +109,8 @@ def trajectory_groups(frames) -> list[PoseGroup]:
         groups.setdefault(f.trajectory_index, []).append(f)
     out = []
     for t, fs in groups.items():
-        prompts = [f.prompt for f in fs]
-        common = max(sorted(set(prompts)), key=prompts.count)
-        out.append(PoseGroup(f"{t}: {fs[0].fn_name} ({len(fs)}) — {common}", [f.world_to_camera for f in fs]))
+        out.append(PoseGroup(f"{t}: {fs[0].fn_name} ({len(fs)}) — {_most_common(f.prompt for f in fs)}",
+                             [f.world_to_camera for f in fs]))
     return out
 
 
@@ -121,8 +126,7 @@ def record_groups(records) -> list[PoseGroup]:
         if stage == "completion":
             label = f"completion ({len(rs)})"
         else:
-            prompts = [r.prompt for r in rs]
-            label = f"{t}: ({len(rs)}) — {max(sorted(set(prompts)), key=prompts.count)}"
+            label = f"{t}: ({len(rs)}) — {_most_common(r.prompt for r in rs)}"
         out.append(PoseGroup(label, [r.view.world_to_camera for r in rs]))
     return out
 

@@ -47,11 +47,12 @@ def unwrap(mesh: Mesh, resolution: int = 4096, padding: int = 2, chunk_faces: in
     order = _morton_order(mesh.vertices[mesh.faces].mean(axis=1))
     n_chunks = max(1, int(np.ceil(mesh.n_faces / chunk_faces)))
     atlas = xatlas.Atlas()
-    chunks = np.array_split(order, n_chunks)
-    for face_ids in chunks:
+    chunk_vertices = []  # per chunk: the mesh vertices it uses
+    for face_ids in np.array_split(order, n_chunks):
         used, local = np.unique(mesh.faces[face_ids], return_inverse=True)
         atlas.add_mesh(np.ascontiguousarray(mesh.vertices[used], np.float32),
                        np.ascontiguousarray(local.reshape(-1, 3), np.uint32))
+        chunk_vertices.append(used)
     charts = xatlas.ChartOptions()
     charts.max_iterations = 1
     pack = xatlas.PackOptions()
@@ -61,8 +62,7 @@ def unwrap(mesh: Mesh, resolution: int = 4096, padding: int = 2, chunk_faces: in
     pack.rotate_charts = False
     atlas.generate(charts, pack)
     vertices, faces, uvs, offset = [], [], [], 0
-    for k, face_ids in enumerate(chunks):
-        used = np.unique(mesh.faces[face_ids])
+    for k, used in enumerate(chunk_vertices):
         vmap, f, uv = atlas[k]
         vertices.append(mesh.vertices[used][vmap])
         faces.append(f.astype(np.int64) + offset)
