@@ -84,6 +84,7 @@ def refine_vertices(
     observed: np.ndarray,
     max_weight: float = 50.0,
     candidate_faces: np.ndarray | None = None,
+    inplace: bool = False,
 ) -> tuple[Mesh, np.ndarray, int]:
     """Move the vertices ``view`` sees towards the frame's prediction (the running mean of the module docstring).
 
@@ -91,13 +92,15 @@ def refine_vertices(
     ``depth``: (H, W) the frame's prediction aligned to the mesh (z-depth, metres); ``pixel_weights``: (H, W)
     from :func:`observation_weights`; ``observed``: (H, W) bool pixels whose prediction may be used (the
     frame's observed region). ``candidate_faces``: the faces that can lie in the frustum (None: all).
-    Returns (mesh, weights, number of vertices moved); the inputs are not modified.
+    Returns (mesh, weights, number of vertices moved); the inputs are not modified, unless ``inplace``
+    (then ``mesh.vertices`` and ``weights`` are updated and returned).
     """
     if mesh.n_vertices == 0:
         return mesh, weights, 0
     faces = mesh.faces if candidate_faces is None else mesh.faces[np.asarray(candidate_faces, np.int64)]
-    cand = np.unique(faces)
-    cand = cand[cand < len(weights)]
+    mark = np.zeros(mesh.n_vertices, bool)  # the vertices of those faces, ascending (np.unique's order,
+    mark[faces.ravel()] = True              # without its sort)
+    cand = np.flatnonzero(mark[: len(weights)])
     x = mesh.vertices[cand].astype(np.float64)
     uv, z = project(x, view)
     H, W = depth.shape
@@ -116,8 +119,8 @@ def refine_vertices(
     p = c + (x - c) * (depth[i, j].astype(np.float64) / z)[:, None]
     W_v = weights[cand]
     x_new = (W_v[:, None] * x + w[:, None] * p) / (W_v + w)[:, None]
-    vertices = mesh.vertices.copy()
+    vertices = mesh.vertices if inplace else mesh.vertices.copy()
     vertices[cand] = x_new.astype(vertices.dtype)
-    weights = weights.copy()
+    weights = weights if inplace else weights.copy()
     weights[cand] = np.minimum(W_v + w, max_weight)
-    return Mesh(vertices, mesh.colors, mesh.faces), weights, len(cand)
+    return (mesh if inplace else Mesh(vertices, mesh.colors, mesh.faces)), weights, len(cand)

@@ -24,7 +24,8 @@ from .render import Render
 
 @dataclass
 class FusionResult:
-    mesh: Mesh
+    mesh: Mesh | None
+    """The fused mesh (None from :func:`fuse_frame`, whose result is applied with :meth:`FusedMesh.add`)."""
     n_new_faces: int
     n_new_vertices: int
     n_removed_faces: int
@@ -32,6 +33,110 @@ class FusionResult:
     """Candidate faces dropped by the two stretch filters."""
     new_vertex_pixels: np.ndarray | None = None
     """(n_new_vertices,) flat pixel index (i * W + j) each new vertex was back-projected from, in order."""
+    new_vertices: np.ndarray | None = None
+    """(n_new_vertices, 3) float32 world points appended after the existing vertices."""
+    new_colors: np.ndarray | None = None
+    new_faces: np.ndarray | None = None
+    """(n_new_faces, 3) int64 faces appended after the kept ones; indices into the existing vertices followed
+    by ``new_vertices``."""
+    replaced: np.ndarray | None = None
+    """(M,) bool over the input mesh's faces: those the new content replaces (removed), or None."""
+
+
+class FusedMesh:
+    """The mesh under construction, in growable buffers, so that a frame costs what it adds, not the mesh's size.
+
+    Appending vertices and faces is amortised O(added) (capacity doubles); removing faces only marks them
+    dead (a face's slot keeps its index until :meth:`compact_slots`, which runs when the dead outnumber the
+    live). :meth:`view` is the buffers as a :class:`Mesh` *with* the dead faces (so that face ids stay valid
+    within a frame), :attr:`alive` says which slots are live, and :meth:`to_mesh` is the live mesh, exactly the
+    one that appending and removing on a plain :class:`Mesh` would give (the live faces keep their order).
+    Vertices are never removed. ``weights`` are the consensus weights per vertex (see
+    :mod:`text2room.consensus`).
+    """
+
+    def __init__(self, mesh: Mesh | None = None, weights: np.ndarray | None = None):
+        mesh = Mesh() if mesh is None else mesh
+        self.n_vertices, self.n_slots, self.n_dead = mesh.n_vertices, mesh.n_faces, 0
+        self._v = _with_capacity(mesh.vertices, self.n_vertices)
+        self._c = _with_capacity(mesh.colors, self.n_vertices)
+        w = np.zeros(self.n_vertices) if weights is None else np.asarray(weights, np.float64)[: self.n_vertices]
+        w = np.concatenate([w, np.zeros(self.n_vertices - len(w))])  # a state made by hand: no observations yet
+        self._w = _with_capacity(w, self.n_vertices)
+        self._f = _with_capacity(mesh.faces, self.n_slots)
+        self._alive = _with_capacity(np.ones(self.n_slots, bool), self.n_slots)
+
+    @property
+    def n_faces(self) -> int:
+        """Live faces."""
+        return self.n_slots - self.n_dead
+
+    @property
+    def alive(self) -> np.ndarray:
+        """(slots,) bool view: True for the live face slots of :meth:`view`."""
+        return self._alive[: self.n_slots]
+
+    @property
+    def weights(self) -> np.ndarray:
+        """(N,) float64 view of the per-vertex consensus weights (writable)."""
+        return self._w[: self.n_vertices]
+
+    def view(self) -> Mesh:
+        """The buffers as a mesh, dead face slots included (no copy: writes to its vertices go to the buffer)."""
+        n = self.n_vertices
+        return Mesh.trusted(self._v[:n], self._c[:n], self._f[: self.n_slots])
+
+    def to_mesh(self) -> Mesh:
+        """The live mesh (a copy): every vertex, the live faces in order."""
+        n = self.n_vertices
+        faces = self._f[: self.n_slots]
+        return Mesh.trusted(self._v[:n].copy(), self._c[:n].copy(), faces[self.alive] if self.n_dead else faces.copy())
+
+    def add(self, result: FusionResult, weights: np.ndarray | None = None) -> None:
+        """Apply a :func:`fuse_frame` result made on :meth:`view`: kill the replaced faces, append the new
+        vertices (with ``weights``, default 0) and faces."""
+        if result.replaced is not None:
+            newly = result.replaced & self.alive
+            self.alive[newly] = False
+            self.n_dead += int(newly.sum())
+        n_new = len(result.new_vertices)
+        w = np.zeros(n_new) if weights is None else weights
+        self._v = _append(self._v, self.n_vertices, result.new_vertices)
+        self._c = _append(self._c, self.n_vertices, result.new_colors)
+        self._w = _append(self._w, self.n_vertices, w)
+        self.n_vertices += n_new
+        self._f = _append(self._f, self.n_slots, result.new_faces)
+        self._alive = _append(self._alive, self.n_slots, np.ones(len(result.new_faces), bool))
+        self.n_slots += len(result.new_faces)
+
+    def compact_slots(self, force: bool = False) -> bool:
+        """Drop the dead face slots (renumbers the faces; call between frames) when they outnumber the live
+        ones, or always with ``force``. Returns whether it did."""
+        if not self.n_dead or not (force or self.n_dead > max(self.n_faces, 100_000)):
+            return False
+        live = self._f[: self.n_slots][self.alive]
+        self.n_slots, self.n_dead = len(live), 0
+        self._f = _with_capacity(live, self.n_slots)
+        self._alive = _with_capacity(np.ones(self.n_slots, bool), self.n_slots)
+        return True
+
+
+def _with_capacity(a: np.ndarray, n: int) -> np.ndarray:
+    """A buffer holding ``a[:n]`` with room to grow."""
+    buf = np.empty((max(2 * n, 1024),) + a.shape[1:], a.dtype)
+    buf[:n] = a[:n]
+    return buf
+
+
+def _append(buf: np.ndarray, n: int, rows: np.ndarray) -> np.ndarray:
+    """Write ``rows`` after the first ``n`` rows of ``buf`` (grown, by doubling, if needed); returns the buffer."""
+    end = n + len(rows)
+    if end > len(buf):
+        grown = np.empty((max(2 * len(buf), end),) + buf.shape[1:], buf.dtype)
+        grown[:n] = buf[:n]
+        buf = grown
+    buf[n:end] = rows
+    return buf
 
 
 def triangulate_grid(index: np.ndarray) -> np.ndarray:
@@ -48,7 +153,12 @@ def stretch_filter(
 
     A ``normal_threshold`` of -1 (or below) disables the grazing-angle filter, as in the reference presets.
     """
-    tri = vertices[faces].astype(np.float64)
+    return _stretch_filter_corners(vertices[faces].astype(np.float64), camera_center, edge_threshold, normal_threshold)
+
+
+def _stretch_filter_corners(tri: np.ndarray, camera_center: np.ndarray, edge_threshold: float,
+                            normal_threshold: float) -> np.ndarray:
+    """:func:`stretch_filter` of faces given by their (F, 3, 3) float64 corners."""
     e0, e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 1], tri[:, 0] - tri[:, 2]
     longest = np.sqrt(np.maximum.reduce([(e0**2).sum(1), (e1**2).sum(1), (e2**2).sum(1)]))
     keep = longest <= edge_threshold
@@ -108,7 +218,34 @@ def fuse(
     completion mask) and a new face survives the filters, the existing faces seen there are replaced
     (removed) when ``replace_tolerance`` is not None. ``candidate_faces``: indices of the existing faces that
     can lie in the view's frustum (see :func:`faces_to_replace`; None: all).
+
+    Returns the new mesh in ``result.mesh``; :func:`fuse_frame` is the same without building it (for
+    :class:`FusedMesh`).
     """
+    r = fuse_frame(mesh, render, view, image, depth, fusion_mask, edge_threshold, normal_threshold,
+                   stretch_removal, replace_tolerance, candidate_faces)
+    kept = mesh.remove_faces(r.replaced) if r.replaced is not None else mesh  # vertices stay: indices remain valid
+    r.mesh = Mesh(np.concatenate([kept.vertices, r.new_vertices]), np.concatenate([kept.colors, r.new_colors]),
+                  np.concatenate([kept.faces, r.new_faces]))
+    return r
+
+
+def fuse_frame(
+    mesh: Mesh,
+    render: Render,
+    view: View,
+    image: np.ndarray,
+    depth: np.ndarray,
+    fusion_mask: np.ndarray,
+    edge_threshold: float = 0.1,
+    normal_threshold: float = 0.1,
+    stretch_removal: bool = True,
+    replace_tolerance: float | None = 0.05,
+    candidate_faces: np.ndarray | None = None,
+) -> FusionResult:
+    """What :func:`fuse` adds and removes, without touching ``mesh``: the new vertices, colours and faces
+    (``result.new_*``) and the replaced faces (``result.replaced``); ``result.mesh`` is None. Costs the
+    frame's pixels and ``candidate_faces``, not the mesh's size."""
     H, W = fusion_mask.shape
     fusion_mask = fusion_mask | render.mask
     # 1. vertex index per pixel: new vertices inside the mask, existing ones outside
@@ -119,7 +256,6 @@ def fuse(
     index = index.reshape(H, W)
     points = unproject(depth, view).reshape(-1, 3)[new_px].astype(np.float32)
     colors = np.asarray(image, np.float32).reshape(-1, 3)[new_px]
-    all_vertices = np.concatenate([mesh.vertices, points])
     # 2. triangulate quads touching the mask; corners outside it stitch to existing vertices
     faces = triangulate_grid(index)
     quad = np.tile(np.arange((H - 1) * (W - 1)), 2)  # the 2x2 quad each face comes from
@@ -128,14 +264,18 @@ def fuse(
     # 3. stretch filters
     n_candidates = len(faces)
     if stretch_removal and len(faces):
-        keep = stretch_filter(all_vertices, faces, view.center, edge_threshold, normal_threshold)
+        old = faces < n_old
+        tri = np.empty(faces.shape + (3,), np.float32)
+        tri[old] = mesh.vertices[faces[old]]
+        tri[~old] = points[faces[~old] - n_old]
+        keep = _stretch_filter_corners(tri.astype(np.float64), view.center, edge_threshold, normal_threshold)
         faces, quad = faces[keep], quad[keep]
     used = np.zeros(len(points), bool)
     used[faces[faces >= n_old] - n_old] = True
-    # 4. remove the existing faces that the new content replaces: observed pixels inside the mask (a dilated
-    #    mask) whose four surrounding quads survived the filters — where the new content was dropped, the
-    #    old surface stays
-    n_removed = 0
+    # 4. the existing faces that the new content replaces: observed pixels inside the mask (a dilated mask)
+    #    whose four surrounding quads survived the filters — where the new content was dropped, the old
+    #    surface stays
+    drop, n_removed = None, 0
     if replace_tolerance is not None:
         quad_ok = np.pad((np.bincount(quad, minlength=(H - 1) * (W - 1)) == 2).reshape(H - 1, W - 1), 1)
         covered = quad_ok[:-1, :-1] & quad_ok[:-1, 1:] & quad_ok[1:, :-1] & quad_ok[1:, 1:]
@@ -143,15 +283,10 @@ def fuse(
         if replaced.any():
             drop = faces_to_replace(mesh, render, view, replaced, replace_tolerance, candidate_faces)
             n_removed = int(drop.sum())
-            mesh = mesh.remove_faces(drop)  # vertices stay, so the indices above remain valid
     # 5. keep only new vertices that a face uses
-    remap = np.arange(n_old + len(points))
-    remap[n_old:] = n_old + np.cumsum(used) - 1
-    faces = remap[faces]
-    out = Mesh(
-        np.concatenate([mesh.vertices, points[used]]),
-        np.concatenate([mesh.colors, colors[used]]),
-        np.concatenate([mesh.faces, faces]),
-    )
-    return FusionResult(out, len(faces), int(used.sum()), n_removed, n_candidates - len(faces),
-                        np.flatnonzero(new_px)[used])
+    remap = n_old + np.cumsum(used) - 1
+    new = faces >= n_old
+    faces = faces.copy()
+    faces[new] = remap[faces[new] - n_old]
+    return FusionResult(None, len(faces), int(used.sum()), n_removed, n_candidates - len(faces),
+                        np.flatnonzero(new_px)[used], points[used], colors[used], faces, drop)

@@ -14,7 +14,7 @@ from __future__ import annotations
 import logging
 import time
 from collections import defaultdict
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +26,7 @@ from .completion import sample_candidates
 from .config import Text2RoomConfig, check_config, to_dict
 from .export import pose_record, transforms_json, write_depth, write_json, write_mask, write_rgb
 from .consensus import observation_weights, refine_vertices
-from .fusion import fuse
+from .fusion import FusedMesh, fuse_frame
 from .masks import clean_mask
 from .mesh import Mesh
 from .ports import DepthEstimator, Inpainter, check_depth, check_inpainted
@@ -49,19 +49,31 @@ class FrameRecord:
     """Index of the trajectory the frame came from (-1: completion)."""
 
 
-@dataclass
 class PipelineState:
-    """Everything needed to resume a run after a finished trajectory."""
+    """Everything needed to resume a run after a finished trajectory.
 
-    mesh: Mesh = field(default_factory=Mesh)
-    next_frame: int = 0
-    records: list = field(default_factory=list)
-    timings: dict = field(default_factory=lambda: defaultdict(list))
-    stats: dict = field(default_factory=lambda: defaultdict(list))
-    """Per-frame quality figures (e.g. the seam error of the alignment)."""
-    weights: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    """(N,) float64 consensus weight of each vertex of ``mesh`` (``fusion.method = 'consensus'``; zeros
-    otherwise), see :mod:`text2room.consensus`."""
+    ``fused``: the mesh under construction and its consensus weights (a :class:`~text2room.fusion.FusedMesh`);
+    :attr:`mesh` and :attr:`weights` are copies of its live part.
+    """
+
+    def __init__(self, mesh: Mesh | None = None, next_frame: int = 0, weights: np.ndarray | None = None):
+        self.fused = FusedMesh(mesh, weights)
+        self.next_frame = next_frame
+        self.records: list[FrameRecord] = []
+        self.timings: dict = defaultdict(list)
+        self.stats: dict = defaultdict(list)
+        """Per-frame quality figures (e.g. the seam error of the alignment)."""
+
+    @property
+    def mesh(self) -> Mesh:
+        """The fused mesh so far (a copy; O(size): not per frame)."""
+        return self.fused.to_mesh()
+
+    @property
+    def weights(self) -> np.ndarray:
+        """(N,) float64 consensus weight of each vertex of :attr:`mesh` (``fusion.method = 'consensus'``; zeros
+        otherwise), see :mod:`text2room.consensus`."""
+        return self.fused.weights.copy()
 
 
 class Text2RoomPipeline:
@@ -98,7 +110,8 @@ class Text2RoomPipeline:
         dilate_iterations: int | None = None,
         stage: str = "generation",
     ) -> FrameRecord | None:
-        """Render, inpaint, predict, align and fuse one view into ``self.state.mesh``."""
+        """Render, inpaint, predict, align and fuse one view into the state's mesh. ``renderer``: one of the
+        state's mesh as it is now (:meth:`renderer_for`)."""
         cfg, t = self.config, self.state.timings
         mesh = renderer.mesh
         for model in (self.inpainter, self.depth_estimator):  # optional hook: per-frame seeding (resume)
@@ -140,9 +153,7 @@ class Text2RoomPipeline:
         # 6. fuse
         t0 = time.perf_counter()
         f = cfg.fusion
-        weights = self.state.weights
-        if len(weights) < mesh.n_vertices:  # a state made by hand, without weights: no observations yet
-            weights = np.concatenate([weights, np.zeros(mesh.n_vertices - len(weights))])
+        fused = self.state.fused
         consensus = f.method == "consensus"
         if consensus:  # 6a. the observed pixels' prediction, with its own error, refines what they see
             pixel_w = observation_weights(aligned.depth, view, f.edge_radius)
@@ -152,11 +163,11 @@ class Text2RoomPipeline:
                 # the fit is least squares in disparity, biased in depth for a multiplicative error: centre it
                 # in log-depth (a bias repeated over hundreds of updates would shrink the scene)
                 stiff = stiff * np.exp(np.median(np.log(rendered.depth[observed] / stiff[observed])))
-                mesh, weights, moved = refine_vertices(mesh, weights, rendered, view, stiff,
-                                                       observation_weights(stiff, view, f.edge_radius), observed,
-                                                       f.max_weight, renderer.face_index)
+                _, _, moved = refine_vertices(mesh, fused.weights, rendered, view, stiff,
+                                              observation_weights(stiff, view, f.edge_radius), observed,
+                                              f.max_weight, renderer.face_index, inplace=True)
                 self.state.stats["refined_vertices"].append(moved)
-        result = fuse(
+        result = fuse_frame(
             mesh, rendered, view, image, aligned.depth, fusion_mask,
             edge_threshold=f.edge_threshold,
             normal_threshold=f.surface_normal_threshold if normal_threshold is None else normal_threshold,
@@ -164,10 +175,9 @@ class Text2RoomPipeline:
             replace_tolerance=cfg.completion.removal_depth_tolerance,
             candidate_faces=renderer.face_index,
         )
+        fused.add(result, pixel_w.ravel()[result.new_vertex_pixels] if consensus else None)
+        fused.compact_slots()
         t["fuse"].append(time.perf_counter() - t0)
-        self.state.mesh = result.mesh
-        new_w = pixel_w.ravel()[result.new_vertex_pixels] if consensus else np.zeros(result.n_new_vertices)
-        self.state.weights = np.concatenate([weights, new_w])
         record = FrameRecord(len(self.state.records), stage, view, prompt, result.n_new_faces, result.n_removed_faces, n_holes)
         self.state.records.append(record)
         if self.out_dir is not None and cfg.output.save_frames:
@@ -180,10 +190,11 @@ class Text2RoomPipeline:
     def renderer_for(self, view: View) -> MeshRenderer:
         """A renderer of the current mesh for ``view``: only the faces in its frustum go into the ray-casting
         scene (exact, because no fused face has an edge longer than δ_edge; without stretch removal, all)."""
-        mesh, f = self.state.mesh, self.config.fusion
-        if not f.stretch_removal or mesh.n_faces == 0:
-            return MeshRenderer(mesh)
-        return MeshRenderer(mesh, frustum_faces(mesh, view, frustum_margin(f)))
+        fused, f = self.state.fused, self.config.fusion
+        mesh = fused.view()
+        if not f.stretch_removal or fused.n_faces == 0:
+            return MeshRenderer(mesh, fused.alive)
+        return MeshRenderer(mesh, frustum_faces(mesh, view, frustum_margin(f)) & fused.alive)
 
     # ------------------------------------------------------------------ stage 1
     def _mean_depth(self, renderer: MeshRenderer, E: np.ndarray) -> float:
@@ -196,13 +207,13 @@ class Text2RoomPipeline:
         rendered depth keeps growing; ``None`` (discard) if still too close after the last step."""
         tc = self.config.trajectory
         E = np.asarray(frame.world_to_camera, np.float64)
-        if not tc.adaptive_distance or renderer.mesh.n_faces == 0:
+        if not tc.adaptive_distance or self.state.fused.n_faces == 0:
             return E
         d = self._mean_depth(renderer, E)
         if d == 0.0 or d >= tc.adaptive_min_depth:
             return E
-        if renderer.face_index is not None:  # stepping back looks behind the view: the whole mesh is needed
-            renderer = MeshRenderer(renderer.mesh)
+        if renderer.n_scene_faces < self.state.fused.n_faces:  # stepping back looks behind the view: the whole
+            renderer = MeshRenderer(renderer.mesh, self.state.fused.alive)  # mesh is needed
         args = traj.adaptive_values(frame) if frame.adaptive else None
         for _ in range(tc.adaptive_max_steps):
             if args is not None:  # the trajectory names the args to step (e.g. a sphere's radius)
@@ -253,7 +264,7 @@ class Text2RoomPipeline:
                     record.trajectory = frame.trajectory_index
             self.state.next_frame = k + 1
             bar.update(1)
-            bar.set_postfix(faces=self.state.mesh.n_faces, refresh=False)
+            bar.set_postfix(faces=self.state.fused.n_faces, refresh=False)
             last_of_trajectory = k + 1 == len(frames) or frames[k + 1].trajectory_index != frame.trajectory_index
             if checkpoint is not None and last_of_trajectory:
                 checkpoint(self.state)
@@ -263,7 +274,7 @@ class Text2RoomPipeline:
     def run_completion(self, prompt: str, negative_prompt: str, seed: int) -> int:
         cc = self.config.completion
         done = 0
-        if not cc.enabled or self.state.mesh.n_faces == 0:
+        if not cc.enabled or self.state.fused.n_faces == 0:
             return 0
         rng = np.random.default_rng([seed, 2])
         for round_index in range(cc.rounds):
