@@ -85,3 +85,91 @@ def test_frustum_culling_keeps_faces_that_cross_the_border():
     assert frustum_faces(big, view, margin=12.0).all()
     behind = Mesh(np.array([[-1, -1, -3], [1, -1, -3], [0, 1, -3]], float), np.ones((3, 3)), [[0, 1, 2]])
     assert not frustum_faces(behind, view, margin=0.5).any()
+
+
+# ------------------------------------------------------------------------------------------- RasterRenderer
+@pytest.mark.parametrize("yaw,pitch", [(0, 0), (33, 12), (-120, -50), (200, 70)])
+def test_raster_box_depth_matches_analytic(yaw, pitch):
+    from text2room.render import RasterRenderer
+
+    lo, hi = np.array([-2.0, -1.4, -2.5]), np.array([2.0, 1.2, 1.8])
+    view = View(Intrinsics.from_fov(55, 96, 80), pose_from_yaw_pitch([0.3, 0.1, -0.2], yaw, pitch))
+    r = RasterRenderer(box_mesh(lo, hi, inward=True)).render(view)
+    assert not r.mask.any()  # no cracks along the box's diagonals and edges
+    np.testing.assert_allclose(r.depth, analytic_box_depth(view, lo, hi), atol=1e-5)
+
+
+def test_raster_holes_and_colours_match_the_ray_caster():
+    from text2room.render import RasterRenderer
+
+    v = np.array([[-1, -1, 3], [1, -1, 3], [1, 1, 3], [-1, 1, 3]], float)
+    c = np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]], float)
+    mesh = Mesh(v, c, [[0, 1, 2], [0, 2, 3]])
+    view = View(Intrinsics.from_fov(90, 64, 64), look_at([0.1, 0.2, 0], [0, 0, 1]))
+    a, b = MeshRenderer(mesh).render(view), RasterRenderer(mesh).render(view)
+    np.testing.assert_array_equal(a.mask, b.mask)
+    np.testing.assert_allclose(b.depth, a.depth, atol=1e-5)
+    np.testing.assert_allclose(b.rgb, a.rgb, atol=1e-5)
+
+
+@pytest.mark.parametrize("yaw,pitch,pos", [(0, 0, (0, 0, 0)), (75, 30, (0.5, 0.2, -1.0)), (-150, -60, (-1.2, 0.5, 1.0)),
+                                           (190, 85, (1.5, -1.0, 1.4))])
+def test_raster_renderer_agrees_with_the_culled_ray_caster(yaw, pitch, pos):
+    """Same frustum candidates as frustum_faces, same picture up to rounding and ties."""
+    from text2room.render import RasterRenderer, frustum_faces
+
+    room = _fine_room()
+    view = View(Intrinsics.from_fov(55, 64, 48), pose_from_yaw_pitch(pos, yaw, pitch))
+    keep = frustum_faces(room, view, margin=0.1)
+    raster = RasterRenderer(room, None, view, margin=0.1)
+    np.testing.assert_array_equal(raster.face_index, np.flatnonzero(keep))
+    a, b = MeshRenderer(room, keep).render(view), raster.render(view)
+    np.testing.assert_array_equal(b.mask, a.mask)
+    np.testing.assert_allclose(b.depth, a.depth, atol=1e-5)
+    assert np.mean(b.face_ids == a.face_ids) > 0.99 and np.mean(b.nearest_vertex == a.nearest_vertex) > 0.99
+
+
+def test_raster_leaves_no_crack_where_pixel_centres_hit_vertices_exactly():
+    """A surface fused from a frame, seen again from the same pose: every pixel centre lies on a vertex or an
+    edge of it (the systematic tie of the pipeline). Not one pixel may fall through."""
+    from text2room.camera import unproject
+    from text2room.fusion import triangulate_grid
+
+    from text2room.render import RasterRenderer
+
+    K = Intrinsics.from_fov(60, 40, 30)
+    view = View(K, pose_from_yaw_pitch([0.2, 0.1, 0.3], 20, -10))
+    depth = 2.0 + 0.3 * np.sin(np.arange(40) / 5.0)[None] + np.zeros((30, 1))
+    points = unproject(depth, view).reshape(-1, 3)
+    mesh = Mesh(points, np.full((len(points), 3), 0.5), triangulate_grid(np.arange(30 * 40).reshape(30, 40)))
+    # the grid's own pixels centres are its vertices; a view at twice the resolution puts centres on edges too
+    for k in (K, K.scaled(80, 60)):
+        r = RasterRenderer(mesh).render(View(k, view.world_to_camera))
+        inner = r.mask[2:-2, 2:-2]  # the outermost half pixel lies outside the grid's hull
+        assert not inner.any()
+
+
+def test_raster_triangle_through_the_camera_plane():
+    """A face with a corner behind the camera renders its visible part, like the ray caster."""
+    from text2room.render import RasterRenderer
+
+    mesh = Mesh(np.array([[-3, -1, 2], [3, -1, 2], [0, -1, -4]], float), np.ones((3, 3)), [[0, 1, 2]])
+    view = View(Intrinsics.from_fov(90, 48, 48), look_at([0, 0, 0], [0, -0.3, 1]))
+    a, b = MeshRenderer(mesh).render(view), RasterRenderer(mesh).render(view)
+    assert (~a.mask).sum() > 100
+    assert (a.mask != b.mask).sum() <= 2
+    both = ~a.mask & ~b.mask
+    np.testing.assert_allclose(b.depth[both], a.depth[both], rtol=1e-5)
+
+
+def test_raster_cast_matches_the_ray_caster():
+    from text2room.render import RasterRenderer
+
+    room = _fine_room()
+    rng = np.random.default_rng(3)
+    origins = rng.uniform(-1, 1, (8, 3))
+    dirs = rng.normal(size=(8, 3))
+    a, b = MeshRenderer(room).cast(origins, dirs), RasterRenderer(room).cast(origins, dirs)
+    np.testing.assert_array_equal(b["primitive_ids"], a["primitive_ids"])
+    np.testing.assert_allclose(b["t_hit"], a["t_hit"], rtol=1e-5)
+    assert RasterRenderer(Mesh()).render(View(Intrinsics.from_fov(55, 8, 8), np.eye(4))).mask.all()

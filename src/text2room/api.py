@@ -176,7 +176,8 @@ def _save_checkpoint(staging: Path, state: PipelineState, fingerprint: str) -> N
                        "stats": {k: list(v) for k, v in state.stats.items()}})
     with atomic_path(staging / CHECKPOINT) as tmp:
         with open(tmp, "wb") as fh:
-            np.savez(fh, vertices=state.mesh.vertices, colors=state.mesh.colors, faces=state.mesh.faces,
+            mesh = state.mesh
+            np.savez(fh, vertices=mesh.vertices, colors=mesh.colors, faces=mesh.faces,
                      weights=state.weights, state=np.frombuffer(meta.encode(), np.uint8))
 
 

@@ -42,9 +42,8 @@ def inside_scene(renderer: MeshRenderer, points: np.ndarray) -> np.ndarray:
     hit = renderer.cast(origins, dirs)
     ids = hit["primitive_ids"]
     ok = ids >= 0
-    normals = renderer.mesh.face_normals()
     facing = np.zeros(len(ids))
-    facing[ok] = -(normals[ids[ok]] * dirs[ok]).sum(1)  # > 0: front side seen
+    facing[ok] = -(renderer.mesh.face_normals(ids[ok]) * dirs[ok]).sum(1)  # > 0: front side seen
     front = (facing > 0).reshape(n, -1).sum(1)
     back = (ok & (facing <= 0)).reshape(n, -1).sum(1)
     return front > 2 * back

@@ -45,6 +45,17 @@ class CameraConfig:
 
 
 @dataclass
+class RenderConfig:
+    """How the pipeline renders its own mesh for each frame (step 1 of Figure 3)."""
+
+    frame_renderer: str = setting("raster", choices=("raster", "raycast"))
+    """'raster' (default): z-buffer rasterisation with an exact ray-triangle test at each pixel centre
+    (``render.RasterRenderer``), O(faces in view) per frame with nothing to build; 'raycast': an Embree BVH of the
+    faces in view, built for every frame (``render.MeshRenderer``; the renderer of versions before it, whose
+    meshes it reproduces byte for byte). The two agree up to float rounding and ties (a few pixels a frame)."""
+
+
+@dataclass
 class MaskConfig:
     """Inpainting-mask cleaning (supplement, 'Importance of Mask Dilation in Completion')."""
 
@@ -285,6 +296,7 @@ class Text2RoomConfig:
     seed: int = setting(0, 0, 2**32 - 1)
     backend: str = setting("synthetic", choices=BACKENDS)
     camera: CameraConfig = field(default_factory=CameraConfig)
+    render: RenderConfig = field(default_factory=RenderConfig)
     trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
     masks: MaskConfig = field(default_factory=MaskConfig)
     alignment: AlignmentConfig = field(default_factory=AlignmentConfig)

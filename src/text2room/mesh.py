@@ -47,9 +47,10 @@ class Mesh:
     def copy(self) -> "Mesh":
         return Mesh(self.vertices.copy(), self.colors.copy(), self.faces.copy())
 
-    def face_normals(self) -> np.ndarray:
-        """(M, 3) float64 unit normals by the right-hand rule (zero for degenerate faces)."""
-        tri = self.vertices[self.faces].astype(np.float64)
+    def face_normals(self, index: np.ndarray | None = None) -> np.ndarray:
+        """(M, 3) float64 unit normals by the right-hand rule (zero for degenerate faces); of the faces
+        ``index`` (K,) only, if given."""
+        tri = self.vertices[self.faces if index is None else self.faces[index]].astype(np.float64)
         n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
         norm = np.linalg.norm(n, axis=1, keepdims=True)
         return np.divide(n, norm, out=np.zeros_like(n), where=norm > 0)
@@ -58,7 +59,9 @@ class Mesh:
         """(2, 3) min and max corner of the vertices that faces use."""
         if not len(self.faces):
             raise ValueError("empty mesh has no bounds")
-        used = self.vertices[np.unique(self.faces)]
+        mark = np.zeros(len(self.vertices), bool)
+        mark[self.faces.ravel()] = True
+        used = self.vertices[mark]
         return np.stack([used.min(0), used.max(0)])
 
     def remove_faces(self, face_mask: np.ndarray) -> "Mesh":

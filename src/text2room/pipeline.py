@@ -31,7 +31,7 @@ from .masks import clean_mask
 from .mesh import Mesh
 from .ports import DepthEstimator, Inpainter, check_depth, check_inpainted
 from .postprocess import finalize_mesh
-from .render import MeshRenderer, frustum_faces
+from .render import MeshRenderer, RasterRenderer, frustum_faces
 
 log = logging.getLogger("text2room")
 
@@ -102,16 +102,18 @@ class Text2RoomPipeline:
     # ------------------------------------------------------------------ one frame
     def step(
         self,
-        renderer: MeshRenderer,
+        renderer: MeshRenderer | RasterRenderer,
         view: View,
         prompt: str,
         negative_prompt: str,
         normal_threshold: float | None = None,
         dilate_iterations: int | None = None,
         stage: str = "generation",
+        upkeep: float = 0.0,
     ) -> FrameRecord | None:
         """Render, inpaint, predict, align and fuse one view into the state's mesh. ``renderer``: one of the
-        state's mesh as it is now (:meth:`renderer_for`)."""
+        state's mesh as it is now (:meth:`renderer_for`). ``upkeep``: seconds spent making it (and on the
+        pose), counted into the frame's ``non_model`` timing: everything but the two models."""
         cfg, t = self.config, self.state.timings
         mesh = renderer.mesh
         for model in (self.inpainter, self.depth_estimator):  # optional hook: per-frame seeding (resume)
@@ -124,12 +126,15 @@ class Text2RoomPipeline:
         t["render"].append(time.perf_counter() - t0)
         n_holes = int(rendered.mask.sum())
         if n_holes == 0:
+            t["non_model"].append(upkeep + t["render"][-1])
             return None
         # 2. clean the mask
+        t0 = time.perf_counter()
         iters = cfg.masks.dilate_iterations if dilate_iterations is None else dilate_iterations
         m = cfg.masks
         cleaned = clean_mask(rendered.mask, rendered.rgb, m.erode_kernel, m.dilate_kernel, iters, m.telea_radius, m.keep_border)
         fusion_mask = cleaned.inpaint_mask | rendered.mask
+        t["masks"].append(time.perf_counter() - t0)
         # 3. inpaint
         t0 = time.perf_counter()
         image = cleaned.image
@@ -178,6 +183,7 @@ class Text2RoomPipeline:
         fused.add(result, pixel_w.ravel()[result.new_vertex_pixels] if consensus else None)
         fused.compact_slots()
         t["fuse"].append(time.perf_counter() - t0)
+        t["non_model"].append(upkeep + sum(t[k][-1] for k in ("render", "masks", "align", "fuse")))
         record = FrameRecord(len(self.state.records), stage, view, prompt, result.n_new_faces, result.n_removed_faces, n_holes)
         self.state.records.append(record)
         if self.out_dir is not None and cfg.output.save_frames:
@@ -187,22 +193,25 @@ class Text2RoomPipeline:
             write_depth(aligned.depth, f"{stem}_depth.png")
         return record
 
-    def renderer_for(self, view: View) -> MeshRenderer:
+    def renderer_for(self, view: View) -> MeshRenderer | RasterRenderer:
         """A renderer of the current mesh for ``view``: only the faces in its frustum go into the ray-casting
         scene (exact, because no fused face has an edge longer than δ_edge; without stretch removal, all)."""
         fused, f = self.state.fused, self.config.fusion
         mesh = fused.view()
-        if not f.stretch_removal or fused.n_faces == 0:
+        bounded = f.stretch_removal and fused.n_faces > 0
+        if self.config.render.frame_renderer == "raster":
+            return RasterRenderer(mesh, fused.alive, view if bounded else None, frustum_margin(f))
+        if not bounded:
             return MeshRenderer(mesh, fused.alive)
         return MeshRenderer(mesh, frustum_faces(mesh, view, frustum_margin(f)) & fused.alive)
 
     # ------------------------------------------------------------------ stage 1
-    def _mean_depth(self, renderer: MeshRenderer, E: np.ndarray) -> float:
+    def _mean_depth(self, renderer: MeshRenderer | RasterRenderer, E: np.ndarray) -> float:
         small = self.intrinsics.scaled(48, max(2, round(48 * self.intrinsics.height / self.intrinsics.width)))
         r = renderer.render(View(small, E))
         return float(r.depth[~r.mask].mean()) if (~r.mask).any() else 0.0
 
-    def adapt_pose(self, renderer: MeshRenderer, frame) -> np.ndarray | None:
+    def adapt_pose(self, renderer: MeshRenderer | RasterRenderer, frame) -> np.ndarray | None:
         """Adaptive observation distance (§3.4): step back while the view is too close and the mean
         rendered depth keeps growing; ``None`` (discard) if still too close after the last step."""
         tc = self.config.trajectory
@@ -213,7 +222,8 @@ class Text2RoomPipeline:
         if d == 0.0 or d >= tc.adaptive_min_depth:
             return E
         if renderer.n_scene_faces < self.state.fused.n_faces:  # stepping back looks behind the view: the whole
-            renderer = MeshRenderer(renderer.mesh, self.state.fused.alive)  # mesh is needed
+            whole = RasterRenderer if isinstance(renderer, RasterRenderer) else MeshRenderer  # mesh is needed
+            renderer = whole(renderer.mesh, self.state.fused.alive)
         args = traj.adaptive_values(frame) if frame.adaptive else None
         for _ in range(tc.adaptive_max_steps):
             if args is not None:  # the trajectory names the args to step (e.g. a sphere's radius)
@@ -258,8 +268,9 @@ class Text2RoomPipeline:
             if E is None:  # still too close to the geometry after the last step back (§3.4): discarded
                 self.state.stats["discarded_frames"].append(k)
             else:
+                upkeep = self.state.timings["scene_build"][-1] + self.state.timings["adapt"][-1]
                 record = self.step(renderer, View(self.intrinsics, E), frame.prompt, frame.negative_prompt,
-                                   frame.surface_normal_threshold)
+                                   frame.surface_normal_threshold, upkeep=upkeep)
                 if record is not None:
                     record.trajectory = frame.trajectory_index
             self.state.next_frame = k + 1
@@ -285,12 +296,15 @@ class Text2RoomPipeline:
                 break
             for cand in _progress_bar(candidates, desc=f"stage 2: completion {round_index + 1}/{cc.rounds}", unit="pose",
                              disable=not self.progress):
+                t0 = time.perf_counter()
                 renderer = self.renderer_for(cand.view)
                 holes = renderer.render(View(self.intrinsics.scaled(cc.score_resolution, cc.score_resolution), cand.view.world_to_camera)).mask
+                upkeep = time.perf_counter() - t0
                 if holes.sum() * (self.intrinsics.width / cc.score_resolution) ** 2 < cc.min_unobserved_pixels:
                     continue  # an earlier completion pose already filled it
                 p, n = traj.prompt_for_view(cand.view.world_to_camera, prompt, negative_prompt)
-                if self.step(renderer, cand.view, p, n, dilate_iterations=cc.dilate_iterations, stage="completion"):
+                if self.step(renderer, cand.view, p, n, dilate_iterations=cc.dilate_iterations, stage="completion",
+                             upkeep=upkeep):
                     done += 1
         return done
 
