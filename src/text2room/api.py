@@ -238,6 +238,42 @@ def check_budget(config: Text2RoomConfig, n_frames: int, force: bool = False) ->
     return est
 
 
+def resolve_run(prompt: str, config: Text2RoomConfig | None = None, *, trajectory: str | list | None = None,
+                backend: str = "synthetic", seed: int | None = None, fast: bool = False,
+                backend_options: dict | None = None, custom: bool = False):
+    """Check a run's inputs and resolve them as :func:`generate` does, before any work: returns the stripped
+    prompt, the resolved config (the trajectory's entries and the backend written into it) and the frames.
+    ``run_fingerprint(prompt, config)`` of the result is the run id that ``run.json`` will carry."""
+    if not isinstance(prompt, str) or not prompt.strip():
+        raise Text2RoomError("the prompt is empty: describe the room, e.g. \"a bedroom with a bed and a wardrobe\"")
+    try:
+        prompt.encode("utf-8")
+    except UnicodeEncodeError:
+        raise Text2RoomError("the prompt is not valid UTF-8 text") from None
+    prompt = prompt.strip()
+    if backend not in ("synthetic", "diffusers"):
+        raise Text2RoomError(f"unknown backend '{backend}' (choose synthetic or diffusers)")
+    config = config or default_config()
+    if seed is not None:
+        config = update(config, {"seed": int(seed) if isinstance(seed, np.integer) else seed})
+    if fast:
+        config = fast_config(config)
+    if backend_options:
+        config = update(config, {"models": dict(backend_options)})
+    check_config(config)
+    spec = trajectory if trajectory is not None else config.trajectory.trajectory
+    entries = traj.load_trajectory(spec) if isinstance(spec, list) else traj.resolve_trajectory(spec, prompt)
+    # the resolved trajectory goes into the config: config.json replays it, and the run id covers it
+    config = dataclasses.replace(
+        config, backend="custom" if custom else backend,
+        trajectory=dataclasses.replace(config.trajectory, trajectory=[e.to_dict() for e in entries]))
+    frames = traj.frames_for(entries, prompt, config.negative_prompt, config.trajectory.n_images,
+                             config.trajectory.max_trajectories)
+    if not frames:
+        raise Text2RoomError("the trajectory has no frames")
+    return prompt, config, frames
+
+
 def generate(
     prompt: str,
     out_dir: str | Path | None = "outputs/room",
@@ -266,33 +302,8 @@ def generate(
     """
     started = time.perf_counter()
     # 1. check inputs, all before any work
-    if not isinstance(prompt, str) or not prompt.strip():
-        raise Text2RoomError("the prompt is empty: describe the room, e.g. \"a bedroom with a bed and a wardrobe\"")
-    try:
-        prompt.encode("utf-8")
-    except UnicodeEncodeError:
-        raise Text2RoomError("the prompt is not valid UTF-8 text") from None
-    prompt = prompt.strip()
-    if backend not in ("synthetic", "diffusers"):
-        raise Text2RoomError(f"unknown backend '{backend}' (choose synthetic or diffusers)")
-    config = config or default_config()
-    if seed is not None:
-        config = update(config, {"seed": int(seed) if isinstance(seed, np.integer) else seed})
-    if fast:
-        config = fast_config(config)
-    if backend_options:
-        config = update(config, {"models": dict(backend_options)})
-    check_config(config)
-    spec = trajectory if trajectory is not None else config.trajectory.trajectory
-    entries = traj.load_trajectory(spec) if isinstance(spec, list) else traj.resolve_trajectory(spec, prompt)
-    # the resolved trajectory goes into the config: config.json replays it, and the run id covers it
-    config = dataclasses.replace(
-        config, backend=backend if inpainter is None else "custom",
-        trajectory=dataclasses.replace(config.trajectory, trajectory=[e.to_dict() for e in entries]))
-    frames = traj.frames_for(entries, prompt, config.negative_prompt, config.trajectory.n_images,
-                             config.trajectory.max_trajectories)
-    if not frames:
-        raise Text2RoomError("the trajectory has no frames")
+    prompt, config, frames = resolve_run(prompt, config, trajectory=trajectory, backend=backend, seed=seed,
+                                         fast=fast, backend_options=backend_options, custom=inpainter is not None)
     check_budget(config, len(frames), force)
     fingerprint = run_fingerprint(prompt, config)
     out = Path(out_dir) if out_dir is not None else None

@@ -1,8 +1,9 @@
-"""Command line: ``text2room generate``, ``text2room eval``, ``text2room presets``.
+"""Command line: ``text2room generate``, ``text2room batch``, ``text2room eval``, ``text2room presets``, ...
 
 User errors print one line (``text2room: error: ...``) and exit non-zero: 2 for bad input (and for a
 machine that refuses: missing path, full disk), 3 for a model that cannot be loaded, 4 for a model adapter that
-breaks the port contract. Anything else is a bug: exit 1, one line and a hint (the traceback with --verbose).
+breaks the port contract, 5 for a batch that ran but where one or more scenes failed. Anything else is a bug:
+exit 1, one line and a hint (the traceback with --verbose).
 """
 
 from __future__ import annotations
@@ -119,6 +120,55 @@ def summary(result) -> str:
     for name, path in result.paths.items():
         lines.append(f"  {name:<13} {path}")
     return "\n".join(lines)
+
+
+def _batch_parser(sub):
+    p = sub.add_parser("batch", help="generate many rooms from a spec file, here or on a Ray cluster")
+    p.add_argument("spec", help="text file (one prompt a line) or JSON lines with prompt and optionally seed, "
+                                "trajectory, config, backend, name")
+    p.add_argument("--out", required=True, help="folder for the scenes (OUT/<name>/) and batch.csv, batch.json")
+    p.add_argument("--ray", default="auto", metavar="auto|local|ADDRESS",
+                   help="auto (default): Ray if installed, at RAY_ADDRESS or a new local instance; local: one "
+                        "after another in this process; ADDRESS: that cluster (HOST:6379 or ray://HOST:10001)")
+    p.add_argument("--gpus-per-scene", type=float, default=None, metavar="G",
+                   help="GPUs each Ray task asks for (default 1 on the diffusers backend, 0 on synthetic)")
+    p.add_argument("--cpus-per-scene", type=float, default=1.0, metavar="N", help="CPUs each Ray task asks for (default 1)")
+    p.add_argument("--max-retries", type=int, default=2, metavar="N",
+                   help="reruns of a scene whose worker died, from its checkpoint (default 2)")
+    p.add_argument("--eval", action="store_true", help="also run `text2room eval` on each scene; its numbers go in the tables")
+    p.add_argument("--eval-views", type=int, default=60, metavar="N", help="novel views of --eval (default 60)")
+    p.add_argument("--backend", default="synthetic", choices=["synthetic", "diffusers"],
+                   help="for lines that name none (default synthetic)")
+    p.add_argument("--config", default=None, help="JSON file with settings under every line's own config")
+    p.add_argument("--fast", action="store_true", help="the --fast settings for every scene (a line's config goes over them)")
+    p.add_argument("--overwrite", action="store_true", help="redo scenes whose folder holds a run of another spec")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    return p
+
+
+def cmd_batch(args) -> int:
+    from .batch import SCENES_FAILED, absolute_paths, run_batch
+    from .config import default_config, read_config_file, update
+
+    cfg = None
+    if args.config:
+        cfg = update(default_config(), absolute_paths(read_config_file(args.config), Path.cwd()))
+    try:
+        result = run_batch(args.spec, args.out, ray=args.ray, gpus_per_scene=args.gpus_per_scene,
+                           cpus_per_scene=args.cpus_per_scene, max_retries=args.max_retries, evaluate=args.eval,
+                           eval_views=args.eval_views, config=cfg, fast=args.fast, backend=args.backend,
+                           overwrite=args.overwrite, progress=not args.quiet, show_logs=args.verbose)
+    except KeyboardInterrupt:
+        print("text2room: interrupted: run the same batch again to go on (finished scenes are skipped, unfinished "
+              "ones resume)", file=sys.stderr)
+        return 130
+    c = result.counts
+    print(f"text2room: batch done in {result.wall_s:.1f} s — {len(result.rows)} scenes: {c['done']} done, "
+          f"{c['skipped']} skipped, {c['failed']} failed ({result.mode}); table in {result.paths['csv']}")
+    for r in result.rows:
+        if r["status"] == "failed":
+            print(f"text2room: scene {r['name']} failed: {r['error']}", file=sys.stderr)
+    return SCENES_FAILED if result.failed else 0
 
 
 def cmd_eval(args) -> int:
@@ -268,10 +318,12 @@ def main(argv=None) -> int:
     _video_parser(sub)
     _export_parser(sub)
     _view_parser(sub)
+    _batch_parser(sub)
     sub.add_parser("presets", help="list the trajectory presets")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, format="text2room: %(message)s")
-    commands = {"generate": cmd_generate, "eval": cmd_eval, "preview": cmd_preview, "video": cmd_video, "export": cmd_export, "view": cmd_view, "presets": cmd_presets}
+    commands = {"generate": cmd_generate, "eval": cmd_eval, "preview": cmd_preview, "video": cmd_video, "export": cmd_export, "view": cmd_view, "presets": cmd_presets,
+                "batch": cmd_batch}
     try:
         return commands[args.command](args)
     except KeyboardInterrupt:
