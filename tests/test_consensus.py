@@ -110,3 +110,30 @@ def test_an_unknown_fusion_method_is_refused_before_any_work():
     cfg = dataclasses.replace(cfg, fusion=dataclasses.replace(cfg.fusion, method="tsdf"))  # past update()
     with pytest.raises(ValueError, match="fusion.method = 'tsdf', must be one of consensus, mesh"):
         Text2RoomPipeline(cfg, Never(), Never())
+
+
+def test_compiled_refinement_matches_the_array_one():
+    """refine_vertices on a RasterRenderer's camera-frame points (one compiled loop) moves the same vertices
+    to the same places as the array code, and keeps those points in step with the vertices."""
+    from text2room.camera import to_camera
+    from text2room.render import RasterRenderer
+
+    rng = np.random.default_rng(1)
+    mesh, w = _wall(2.0)
+    mesh = Mesh(mesh.vertices * (1 + 0.02 * rng.standard_normal((mesh.n_vertices, 1))).astype(np.float32), mesh.colors, mesh.faces)
+    observed = np.ones((48, 48), bool)
+    observed[:10] = False
+    pred = 2.0 * (1 + 0.03 * rng.standard_normal((48, 48)))
+    pw = observation_weights(np.full((48, 48), 2.0), VIEW) * rng.uniform(0, 1, (48, 48))
+    raster = RasterRenderer(mesh, None, VIEW, margin=0.2)
+    render = raster.render(VIEW)
+    want, want_w, want_n = refine_vertices(mesh, w, render, VIEW, pred, pw, observed, 7.0, raster.face_index)
+    got = mesh.copy()
+    got_w = w.copy()
+    points = RasterRenderer(got, None, VIEW, margin=0.2).camera_points(VIEW).copy()
+    _, _, n = refine_vertices(got, got_w, render, VIEW, pred, pw, observed, 7.0, raster.face_index, inplace=True,
+                              camera_points=points)
+    assert n == want_n and 0 < n < mesh.n_vertices
+    np.testing.assert_allclose(got.vertices, want.vertices, atol=1e-6)
+    np.testing.assert_allclose(got_w, want_w, rtol=1e-12)
+    np.testing.assert_allclose(points, to_camera(got.vertices, VIEW), atol=1e-6)

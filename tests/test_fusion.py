@@ -183,3 +183,22 @@ def test_frustum_candidates_replace_the_same_faces():
     culled = fuse(m0, MeshRenderer(m0, keep).render(view), view, *args, candidate_faces=np.flatnonzero(keep))
     assert whole.n_removed_faces >= 2 * 15 * 15 and culled.n_removed_faces == whole.n_removed_faces
     np.testing.assert_array_equal(culled.mesh.faces, whole.mesh.faces)
+
+
+def test_compiled_replacement_matches_the_array_one():
+    """faces_to_replace from camera-frame points (one compiled loop) picks the faces the array code picks."""
+    from text2room.fusion import faces_to_replace
+    from text2room.render import RasterRenderer
+
+    rng = np.random.default_rng(2)
+    view = View(Intrinsics.from_fov(60, 40, 32), look_at([0.1, 0.0, 0.0], [0.2, 0.1, 1.0]))
+    depth = (2.0 + 0.2 * rng.standard_normal((32, 40))).astype(np.float32)
+    mesh = fuse(Mesh(), MeshRenderer(Mesh()).render(view), view, np.zeros((32, 40, 3), np.float32), depth,
+                np.ones((32, 40), bool), edge_threshold=10.0).mesh
+    raster = RasterRenderer(mesh, None, view, margin=20.0)
+    render = raster.render(view)
+    region = rng.random((32, 40)) < 0.3
+    want = faces_to_replace(mesh, render, view, region, 0.05, raster.face_index)
+    got = faces_to_replace(mesh, render, view, region, 0.05, raster.face_index, raster.camera_points(view))
+    assert 0 < want.sum() < mesh.n_faces
+    np.testing.assert_array_equal(got, want)

@@ -85,6 +85,7 @@ def refine_vertices(
     max_weight: float = 50.0,
     candidate_faces: np.ndarray | None = None,
     inplace: bool = False,
+    camera_points: np.ndarray | None = None,
 ) -> tuple[Mesh, np.ndarray, int]:
     """Move the vertices ``view`` sees towards the frame's prediction (the running mean of the module docstring).
 
@@ -93,10 +94,23 @@ def refine_vertices(
     from :func:`observation_weights`; ``observed``: (H, W) bool pixels whose prediction may be used (the
     frame's observed region). ``candidate_faces``: the faces that can lie in the frustum (None: all).
     Returns (mesh, weights, number of vertices moved); the inputs are not modified, unless ``inplace``
-    (then ``mesh.vertices`` and ``weights`` are updated and returned).
+    (then ``mesh.vertices`` and ``weights`` are updated and returned). ``camera_points``: with ``inplace``,
+    optionally the (N, 3) float64 camera-frame vertices for ``view`` (e.g. a
+    :class:`~text2room.render.RasterRenderer`'s); the update then runs as one compiled loop and moves them too.
     """
     if mesh.n_vertices == 0:
         return mesh, weights, 0
+    if inplace and camera_points is not None:
+        from ._kernels import kernels
+
+        k = view.intrinsics
+        index = np.arange(mesh.n_faces) if candidate_faces is None else np.asarray(candidate_faces, np.int64)
+        moved = kernels().refine(mesh.vertices, camera_points, mesh.faces, index, len(weights), weights,
+                                 np.asarray(view.center, np.float64), float(k.fx), float(k.fy), float(k.cx),
+                                 float(k.cy), np.asarray(render.depth), np.asarray(observed, bool),
+                                 np.asarray(depth, np.float64), np.asarray(pixel_weights, np.float64),
+                                 VISIBILITY_TOLERANCE, float(max_weight))
+        return mesh, weights, int(moved)
     faces = mesh.faces if candidate_faces is None else mesh.faces[np.asarray(candidate_faces, np.int64)]
     mark = np.zeros(mesh.n_vertices, bool)  # the vertices of those faces, ascending (np.unique's order,
     mark[faces.ravel()] = True              # without its sort)

@@ -172,18 +172,28 @@ def _stretch_filter_corners(tri: np.ndarray, camera_center: np.ndarray, edge_thr
 
 
 def faces_to_replace(mesh: Mesh, render: Render, view: View, region: np.ndarray, rel_tol: float,
-                     candidates: np.ndarray | None = None) -> np.ndarray:
+                     candidates: np.ndarray | None = None, camera_points: np.ndarray | None = None) -> np.ndarray:
     """(M,) bool: faces that fall into ``region`` (H, W bool) and lie close to the rendered depth.
 
     These are replaced by the new content (supplement, completion stage). A face qualifies if a pixel of
     the region sees it, or if its centroid projects into the region within ``rel_tol`` relative depth of
     the render there. ``candidates``: indices of the faces that can lie in the view's frustum (e.g. a
-    frustum-culled renderer's ``face_index``); only they are projected (None: all faces).
+    frustum-culled renderer's ``face_index``); only they are projected (None: all faces). ``camera_points``:
+    optionally the (N, 3) float64 camera-frame vertices for ``view``; the centroids are then projected from
+    them in one compiled loop.
     """
     remove = np.zeros(mesh.n_faces, bool)
     seen = render.face_ids[region & (render.face_ids >= 0)]
     remove[seen] = True
-    if mesh.n_faces and region.any():
+    if mesh.n_faces and region.any() and camera_points is not None:
+        from ._kernels import kernels
+
+        k = view.intrinsics
+        index = np.arange(mesh.n_faces) if candidates is None else np.asarray(candidates, np.int64)
+        kernels().replace_by_centroid(camera_points, mesh.faces, index, float(k.fx), float(k.fy), float(k.cx),
+                                      float(k.cy), np.asarray(region, bool), np.asarray(render.depth),
+                                      float(rel_tol), remove)
+    elif mesh.n_faces and region.any():
         index = np.arange(mesh.n_faces) if candidates is None else np.asarray(candidates, np.int64)
         centroids = mesh.vertices[mesh.faces[index]].mean(1)
         uv, z = project(centroids, view)
@@ -242,10 +252,12 @@ def fuse_frame(
     stretch_removal: bool = True,
     replace_tolerance: float | None = 0.05,
     candidate_faces: np.ndarray | None = None,
+    camera_points: np.ndarray | None = None,
 ) -> FusionResult:
     """What :func:`fuse` adds and removes, without touching ``mesh``: the new vertices, colours and faces
     (``result.new_*``) and the replaced faces (``result.replaced``); ``result.mesh`` is None. Costs the
-    frame's pixels and ``candidate_faces``, not the mesh's size."""
+    frame's pixels and ``candidate_faces``, not the mesh's size. ``camera_points``: see
+    :func:`faces_to_replace`."""
     H, W = fusion_mask.shape
     fusion_mask = fusion_mask | render.mask
     # 1. vertex index per pixel: new vertices inside the mask, existing ones outside
@@ -281,7 +293,7 @@ def fuse_frame(
         covered = quad_ok[:-1, :-1] & quad_ok[:-1, 1:] & quad_ok[1:, :-1] & quad_ok[1:, 1:]
         replaced = fusion_mask & ~render.mask & covered
         if replaced.any():
-            drop = faces_to_replace(mesh, render, view, replaced, replace_tolerance, candidate_faces)
+            drop = faces_to_replace(mesh, render, view, replaced, replace_tolerance, candidate_faces, camera_points)
             n_removed = int(drop.sum())
     # 5. keep only new vertices that a face uses
     remap = n_old + np.cumsum(used) - 1

@@ -160,6 +160,8 @@ class Text2RoomPipeline:
         f = cfg.fusion
         fused = self.state.fused
         consensus = f.method == "consensus"
+        # the rasteriser's camera-frame vertices for this view, kept up to date by the refinement below
+        points = renderer.camera_points(view) if isinstance(renderer, RasterRenderer) else None
         if consensus:  # 6a. the observed pixels' prediction, with its own error, refines what they see
             pixel_w = observation_weights(aligned.depth, view, f.edge_radius)
             if aligned.fitted:
@@ -170,7 +172,7 @@ class Text2RoomPipeline:
                 stiff = stiff * np.exp(np.median(np.log(rendered.depth[observed] / stiff[observed])))
                 _, _, moved = refine_vertices(mesh, fused.weights, rendered, view, stiff,
                                               observation_weights(stiff, view, f.edge_radius), observed,
-                                              f.max_weight, renderer.face_index, inplace=True)
+                                              f.max_weight, renderer.face_index, inplace=True, camera_points=points)
                 self.state.stats["refined_vertices"].append(moved)
         result = fuse_frame(
             mesh, rendered, view, image, aligned.depth, fusion_mask,
@@ -179,6 +181,7 @@ class Text2RoomPipeline:
             stretch_removal=f.stretch_removal,
             replace_tolerance=cfg.completion.removal_depth_tolerance,
             candidate_faces=renderer.face_index,
+            camera_points=points,
         )
         fused.add(result, pixel_w.ravel()[result.new_vertex_pixels] if consensus else None)
         fused.compact_slots()

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .camera import View, camera_rays, to_camera
+from ._kernels import kernels
 from .mesh import Mesh
 
 
@@ -146,143 +147,7 @@ def render(mesh: Mesh, view: View) -> Render:
 # vertices), so a BVH built per frame costs more than the frame's own work. Each face in view is tested at the
 # pixel centres of its projected bounding box with the same ray-triangle test a ray caster makes (in the
 # camera frame, rays (x, y, 1), so the ray parameter is the z-depth): the same picture as MeshRenderer up to
-# float rounding and ties, at O(faces in view) with no structure to build.
-
-_NEAR = 1e-6  # metres: hits nearer than this to the camera plane are ignored
-_EDGE_EPS = 1e-9  # barycentric slack, so that a pixel centre on a shared edge hits at least one of its faces
-
-
-def _raster_kernels():
-    """Compile (once; cached on disk where the package folder is writable) and return the numba kernels."""
-    global _KERNELS
-    if _KERNELS is not None:
-        return _KERNELS
-    import numba
-
-    if numba.config.THREADING_LAYER == "default":  # numba's own thread pool: no TBB/OpenMP version to match
-        numba.config.THREADING_LAYER = "workqueue"
-
-    @numba.njit(cache=True, parallel=True)
-    def to_camera_f64(vertices, R, t):  # (N, 3) float32 world -> (N, 3) float64 camera
-        n = vertices.shape[0]
-        out = np.empty((n, 3), np.float64)
-        for k in numba.prange(n):
-            x, y, z = np.float64(vertices[k, 0]), np.float64(vertices[k, 1]), np.float64(vertices[k, 2])
-            for r in range(3):
-                out[k, r] = R[r, 0] * x + R[r, 1] * y + R[r, 2] * z + t[r]
-        return out
-
-    @numba.njit(cache=True)
-    def rasterize(P, faces, index, fx, fy, cx, cy, W, H, zbuf, fid, bu, bv):
-        for k in range(index.shape[0]):
-            f = index[k]
-            ia, ib, ic = faces[f, 0], faces[f, 1], faces[f, 2]
-            ax, ay, az = P[ia, 0], P[ia, 1], P[ia, 2]
-            bx, by, bz = P[ib, 0], P[ib, 1], P[ib, 2]
-            qx, qy, qz = P[ic, 0], P[ic, 1], P[ic, 2]
-            if az <= _NEAR and bz <= _NEAR and qz <= _NEAR:
-                continue
-            # bounding box of the part of the triangle in front of the near plane, in pixels
-            umin, umax, vmin, vmax = np.inf, -np.inf, np.inf, -np.inf
-            xs = (ax, bx, qx)
-            ys = (ay, by, qy)
-            zs = (az, bz, qz)
-            for e in range(3):
-                x0, y0, z0 = xs[e], ys[e], zs[e]
-                x1, y1, z1 = xs[(e + 1) % 3], ys[(e + 1) % 3], zs[(e + 1) % 3]
-                if z0 > _NEAR:
-                    u = fx * x0 / z0 + cx
-                    v = fy * y0 / z0 + cy
-                    umin, umax, vmin, vmax = min(umin, u), max(umax, u), min(vmin, v), max(vmax, v)
-                if (z0 > _NEAR) != (z1 > _NEAR):  # the edge crosses the near plane
-                    s = (_NEAR - z0) / (z1 - z0)
-                    u = fx * (x0 + s * (x1 - x0)) / _NEAR + cx
-                    v = fy * (y0 + s * (y1 - y0)) / _NEAR + cy
-                    umin, umax, vmin, vmax = min(umin, u), max(umax, u), min(vmin, v), max(vmax, v)
-            # pixel centres j + 0.5 in [umin, umax] (with a little slack: the ray test decides)
-            j0 = max(0, int(np.ceil(umin - 0.5 - 1e-4)))
-            j1 = min(W - 1, int(np.floor(umax - 0.5 + 1e-4)))
-            i0 = max(0, int(np.ceil(vmin - 0.5 - 1e-4)))
-            i1 = min(H - 1, int(np.floor(vmax - 0.5 + 1e-4)))
-            if j0 > j1 or i0 > i1:
-                continue
-            e1x, e1y, e1z = bx - ax, by - ay, bz - az
-            e2x, e2y, e2z = qx - ax, qy - ay, qz - az
-            tx, ty, tz = -ax, -ay, -az  # ray origin (the camera centre) minus corner a
-            qvx, qvy, qvz = ty * e1z - tz * e1y, tz * e1x - tx * e1z, tx * e1y - ty * e1x  # t × e1
-            tq = e2x * qvx + e2y * qvy + e2z * qvz
-            for i in range(i0, i1 + 1):
-                dy = (i + 0.5 - cy) / fy
-                for j in range(j0, j1 + 1):
-                    dx = (j + 0.5 - cx) / fx
-                    # Möller–Trumbore with d = (dx, dy, 1)
-                    px, py, pz = dy * e2z - e2y, e2x - dx * e2z, dx * e2y - dy * e2x  # d × e2
-                    det = e1x * px + e1y * py + e1z * pz
-                    if det == 0.0:
-                        continue
-                    inv = 1.0 / det
-                    u = (tx * px + ty * py + tz * pz) * inv
-                    if u < -_EDGE_EPS or u > 1.0 + _EDGE_EPS:
-                        continue
-                    v = (dx * qvx + dy * qvy + qvz) * inv
-                    if v < -_EDGE_EPS or u + v > 1.0 + _EDGE_EPS:
-                        continue
-                    z = tq * inv
-                    p = i * W + j
-                    if z > _NEAR and z < zbuf[p]:
-                        zbuf[p] = z
-                        fid[p] = f
-                        bu[p] = u
-                        bv[p] = v
-
-    @numba.njit(cache=True, parallel=True)
-    def frustum_mask(P, faces, index, planes, margin, out):
-        # a vertex is inside when it is within margin of every half-space; a face when any corner is
-        n = P.shape[0]
-        inside = np.empty(n, np.bool_)
-        for k in numba.prange(n):
-            ok = P[k, 2] > -margin
-            for q in range(4):
-                if ok:
-                    ok = planes[q, 0] * P[k, 0] + planes[q, 1] * P[k, 1] + planes[q, 2] * P[k, 2] > -margin
-            inside[k] = ok
-        for k in numba.prange(index.shape[0]):
-            f = index[k]
-            out[f] = inside[faces[f, 0]] or inside[faces[f, 1]] or inside[faces[f, 2]]
-
-    @numba.njit(cache=True)
-    def cast_brute(V, faces, index, origins, dirs, t_hit, ids, uvs):
-        # every ray against every face (Möller–Trumbore, float64): for a handful of rays, cheaper than a BVH
-        for r in range(origins.shape[0]):
-            ox, oy, oz = origins[r, 0], origins[r, 1], origins[r, 2]
-            dx, dy, dz = dirs[r, 0], dirs[r, 1], dirs[r, 2]
-            for k in range(index.shape[0]):
-                f = index[k]
-                ax, ay, az = np.float64(V[faces[f, 0], 0]), np.float64(V[faces[f, 0], 1]), np.float64(V[faces[f, 0], 2])
-                e1x, e1y, e1z = V[faces[f, 1], 0] - ax, V[faces[f, 1], 1] - ay, V[faces[f, 1], 2] - az
-                e2x, e2y, e2z = V[faces[f, 2], 0] - ax, V[faces[f, 2], 1] - ay, V[faces[f, 2], 2] - az
-                px, py, pz = dy * e2z - dz * e2y, dz * e2x - dx * e2z, dx * e2y - dy * e2x
-                det = e1x * px + e1y * py + e1z * pz
-                if det == 0.0:
-                    continue
-                inv = 1.0 / det
-                tx, ty, tz = ox - ax, oy - ay, oz - az
-                u = (tx * px + ty * py + tz * pz) * inv
-                if u < 0.0 or u > 1.0:
-                    continue
-                qx, qy, qz = ty * e1z - tz * e1y, tz * e1x - tx * e1z, tx * e1y - ty * e1x
-                v = (dx * qx + dy * qy + dz * qz) * inv
-                if v < 0.0 or u + v > 1.0:
-                    continue
-                t = (e2x * qx + e2y * qy + e2z * qz) * inv
-                if t > 0.0 and t < t_hit[r]:
-                    t_hit[r], ids[r], uvs[r, 0], uvs[r, 1] = t, f, u, v
-
-    _KERNELS = (to_camera_f64, rasterize, frustum_mask, cast_brute)
-    return _KERNELS
-
-
-_KERNELS = None
+# float rounding and ties, at O(faces in view) with no structure to build. Kernels: text2room._kernels.
 
 
 class RasterRenderer:
@@ -303,17 +168,19 @@ class RasterRenderer:
         self._raycaster = None
         index = np.arange(mesh.n_faces) if faces is None else np.flatnonzero(np.asarray(faces, bool))
         if view is not None and len(index):
-            frustum_mask = _raster_kernels()[2]
+            frustum_mask = kernels().frustum_mask
             keep = np.zeros(mesh.n_faces, bool)
-            frustum_mask(self._camera_points(view), mesh.faces, index, _frustum_planes(view), float(margin), keep)
+            frustum_mask(self.camera_points(view), mesh.faces, index, _frustum_planes(view), float(margin), keep)
             index = np.flatnonzero(keep)
         self.face_index = index
         self.n_scene_faces = len(index)
 
-    def _camera_points(self, view: View) -> np.ndarray:
+    def camera_points(self, view: View) -> np.ndarray:
+        """(N, 3) float64 the mesh's vertices in ``view``'s camera frame (cached for the last pose; whoever moves
+        vertices of the mesh must update it or make a new renderer)."""
         key = view.world_to_camera.tobytes()
         if self._cached is None or self._cached[0] != key:
-            to_camera_f64 = _raster_kernels()[0]
+            to_camera_f64 = kernels().to_camera
             E = np.ascontiguousarray(view.world_to_camera, np.float64)
             self._cached = (key, to_camera_f64(self.mesh.vertices, np.ascontiguousarray(E[:3, :3]), np.ascontiguousarray(E[:3, 3])))
         return self._cached[1]
@@ -325,9 +192,9 @@ class RasterRenderer:
         bu = np.zeros(H * W)
         bv = np.zeros(H * W)
         if self.n_scene_faces:
-            rasterize = _raster_kernels()[1]
+            rasterize = kernels().rasterize
             k = view.intrinsics
-            rasterize(self._camera_points(view), self.mesh.faces, self.face_index, float(k.fx), float(k.fy),
+            rasterize(self.camera_points(view), self.mesh.faces, self.face_index, float(k.fx), float(k.fy),
                       float(k.cx), float(k.cy), W, H, zbuf, fid, bu, bv)
         valid = fid >= 0
         depth = np.where(valid, zbuf, 0).astype(np.float32)
@@ -359,7 +226,7 @@ class RasterRenderer:
             return self._rays().cast(origins, directions)
         n = len(origins)
         t_hit, ids, uvs = np.full(n, np.inf), np.full(n, -1, np.int64), np.zeros((n, 2))
-        _raster_kernels()[3](self.mesh.vertices, self.mesh.faces, self.face_index, np.ascontiguousarray(origins),
+        kernels().cast_brute(self.mesh.vertices, self.mesh.faces, self.face_index, np.ascontiguousarray(origins),
                              np.ascontiguousarray(directions), t_hit, ids, uvs)
         return {"t_hit": t_hit.astype(np.float32), "primitive_ids": ids, "primitive_uvs": uvs.astype(np.float32)}
 

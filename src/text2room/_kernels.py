@@ -1,0 +1,220 @@
+"""numba kernels of the per-frame work whose cost must not grow with the mesh: rasterising the fused mesh
+(:class:`text2room.render.RasterRenderer`), culling it to a view, and the fusion step's loops over the faces
+and vertices in view (:mod:`text2room.fusion`, :mod:`text2room.consensus`). Plain loops over arrays; every
+kernel writes each output element from one loop iteration only, so results do not depend on thread timing.
+
+Conventions as in :mod:`text2room.camera`: camera frame OpenCV (x right, y down, z forward), z-depth in metres,
+pixel (i, j) has its centre at (u, v) = (j + 0.5, i + 0.5).
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+
+
+_NEAR = 1e-6  # metres: hits nearer than this to the camera plane are ignored
+_EDGE_EPS = 1e-9  # barycentric slack, so that a pixel centre on a shared edge hits at least one of its faces
+
+
+def kernels() -> SimpleNamespace:
+    """Compile (once per process; cached on disk where the package folder is writable) and return the kernels."""
+    global _KERNELS
+    if _KERNELS is not None:
+        return _KERNELS
+    import numba
+
+    if numba.config.THREADING_LAYER == "default":  # numba's own thread pool: no TBB/OpenMP version to match
+        numba.config.THREADING_LAYER = "workqueue"
+
+    @numba.njit(cache=True, parallel=True)
+    def to_camera_f64(vertices, R, t):  # (N, 3) float32 world -> (N, 3) float64 camera
+        n = vertices.shape[0]
+        out = np.empty((n, 3), np.float64)
+        for k in numba.prange(n):
+            x, y, z = np.float64(vertices[k, 0]), np.float64(vertices[k, 1]), np.float64(vertices[k, 2])
+            for r in range(3):
+                out[k, r] = R[r, 0] * x + R[r, 1] * y + R[r, 2] * z + t[r]
+        return out
+
+    @numba.njit(cache=True)
+    def rasterize(P, faces, index, fx, fy, cx, cy, W, H, zbuf, fid, bu, bv):
+        for k in range(index.shape[0]):
+            f = index[k]
+            ia, ib, ic = faces[f, 0], faces[f, 1], faces[f, 2]
+            ax, ay, az = P[ia, 0], P[ia, 1], P[ia, 2]
+            bx, by, bz = P[ib, 0], P[ib, 1], P[ib, 2]
+            qx, qy, qz = P[ic, 0], P[ic, 1], P[ic, 2]
+            if az <= _NEAR and bz <= _NEAR and qz <= _NEAR:
+                continue
+            # bounding box of the part of the triangle in front of the near plane, in pixels
+            umin, umax, vmin, vmax = np.inf, -np.inf, np.inf, -np.inf
+            xs = (ax, bx, qx)
+            ys = (ay, by, qy)
+            zs = (az, bz, qz)
+            for e in range(3):
+                x0, y0, z0 = xs[e], ys[e], zs[e]
+                x1, y1, z1 = xs[(e + 1) % 3], ys[(e + 1) % 3], zs[(e + 1) % 3]
+                if z0 > _NEAR:
+                    u = fx * x0 / z0 + cx
+                    v = fy * y0 / z0 + cy
+                    umin, umax, vmin, vmax = min(umin, u), max(umax, u), min(vmin, v), max(vmax, v)
+                if (z0 > _NEAR) != (z1 > _NEAR):  # the edge crosses the near plane
+                    s = (_NEAR - z0) / (z1 - z0)
+                    u = fx * (x0 + s * (x1 - x0)) / _NEAR + cx
+                    v = fy * (y0 + s * (y1 - y0)) / _NEAR + cy
+                    umin, umax, vmin, vmax = min(umin, u), max(umax, u), min(vmin, v), max(vmax, v)
+            # pixel centres j + 0.5 in [umin, umax] (with a little slack: the ray test decides)
+            j0 = max(0, int(np.ceil(umin - 0.5 - 1e-4)))
+            j1 = min(W - 1, int(np.floor(umax - 0.5 + 1e-4)))
+            i0 = max(0, int(np.ceil(vmin - 0.5 - 1e-4)))
+            i1 = min(H - 1, int(np.floor(vmax - 0.5 + 1e-4)))
+            if j0 > j1 or i0 > i1:
+                continue
+            e1x, e1y, e1z = bx - ax, by - ay, bz - az
+            e2x, e2y, e2z = qx - ax, qy - ay, qz - az
+            tx, ty, tz = -ax, -ay, -az  # ray origin (the camera centre) minus corner a
+            qvx, qvy, qvz = ty * e1z - tz * e1y, tz * e1x - tx * e1z, tx * e1y - ty * e1x  # t × e1
+            tq = e2x * qvx + e2y * qvy + e2z * qvz
+            for i in range(i0, i1 + 1):
+                dy = (i + 0.5 - cy) / fy
+                for j in range(j0, j1 + 1):
+                    dx = (j + 0.5 - cx) / fx
+                    # Möller–Trumbore with d = (dx, dy, 1)
+                    px, py, pz = dy * e2z - e2y, e2x - dx * e2z, dx * e2y - dy * e2x  # d × e2
+                    det = e1x * px + e1y * py + e1z * pz
+                    if det == 0.0:
+                        continue
+                    inv = 1.0 / det
+                    u = (tx * px + ty * py + tz * pz) * inv
+                    if u < -_EDGE_EPS or u > 1.0 + _EDGE_EPS:
+                        continue
+                    v = (dx * qvx + dy * qvy + qvz) * inv
+                    if v < -_EDGE_EPS or u + v > 1.0 + _EDGE_EPS:
+                        continue
+                    z = tq * inv
+                    p = i * W + j
+                    if z > _NEAR and z < zbuf[p]:
+                        zbuf[p] = z
+                        fid[p] = f
+                        bu[p] = u
+                        bv[p] = v
+
+    @numba.njit(cache=True, parallel=True)
+    def frustum_mask(P, faces, index, planes, margin, out):
+        # a vertex is inside when it is within margin of every half-space; a face when any corner is
+        n = P.shape[0]
+        inside = np.empty(n, np.bool_)
+        for k in numba.prange(n):
+            ok = P[k, 2] > -margin
+            for q in range(4):
+                if ok:
+                    ok = planes[q, 0] * P[k, 0] + planes[q, 1] * P[k, 1] + planes[q, 2] * P[k, 2] > -margin
+            inside[k] = ok
+        for k in numba.prange(index.shape[0]):
+            f = index[k]
+            out[f] = inside[faces[f, 0]] or inside[faces[f, 1]] or inside[faces[f, 2]]
+
+    @numba.njit(cache=True)
+    def cast_brute(V, faces, index, origins, dirs, t_hit, ids, uvs):
+        # every ray against every face (Möller–Trumbore, float64): for a handful of rays, cheaper than a BVH
+        for r in range(origins.shape[0]):
+            ox, oy, oz = origins[r, 0], origins[r, 1], origins[r, 2]
+            dx, dy, dz = dirs[r, 0], dirs[r, 1], dirs[r, 2]
+            for k in range(index.shape[0]):
+                f = index[k]
+                ax, ay, az = np.float64(V[faces[f, 0], 0]), np.float64(V[faces[f, 0], 1]), np.float64(V[faces[f, 0], 2])
+                e1x, e1y, e1z = V[faces[f, 1], 0] - ax, V[faces[f, 1], 1] - ay, V[faces[f, 1], 2] - az
+                e2x, e2y, e2z = V[faces[f, 2], 0] - ax, V[faces[f, 2], 1] - ay, V[faces[f, 2], 2] - az
+                px, py, pz = dy * e2z - dz * e2y, dz * e2x - dx * e2z, dx * e2y - dy * e2x
+                det = e1x * px + e1y * py + e1z * pz
+                if det == 0.0:
+                    continue
+                inv = 1.0 / det
+                tx, ty, tz = ox - ax, oy - ay, oz - az
+                u = (tx * px + ty * py + tz * pz) * inv
+                if u < 0.0 or u > 1.0:
+                    continue
+                qx, qy, qz = ty * e1z - tz * e1y, tz * e1x - tx * e1z, tx * e1y - ty * e1x
+                v = (dx * qx + dy * qy + dz * qz) * inv
+                if v < 0.0 or u + v > 1.0:
+                    continue
+                t = (e2x * qx + e2y * qy + e2z * qz) * inv
+                if t > 0.0 and t < t_hit[r]:
+                    t_hit[r], ids[r], uvs[r, 0], uvs[r, 1] = t, f, u, v
+
+    _KERNELS = SimpleNamespace(to_camera=to_camera_f64, rasterize=rasterize, frustum_mask=frustum_mask,
+                               cast_brute=cast_brute, **_fusion_kernels(numba))
+    return _KERNELS
+
+
+_KERNELS = None
+
+
+def _fusion_kernels(numba) -> dict:
+    @numba.njit(cache=True)
+    def replace_by_centroid(P, faces, index, fx, fy, cx, cy, region, rdepth, rel_tol, out):
+        # faces whose centroid (camera frame) projects into region within rel_tol relative depth of the render
+        H, W = region.shape
+        for k in range(index.shape[0]):
+            f = index[k]
+            a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+            z = (P[a, 2] + P[b, 2] + P[c, 2]) / 3.0
+            if not z > 0.0:
+                continue
+            u = fx * ((P[a, 0] + P[b, 0] + P[c, 0]) / 3.0) / z + cx
+            v = fy * ((P[a, 1] + P[b, 1] + P[c, 1]) / 3.0) / z + cy
+            if not (u >= 0.0 and u < W and v >= 0.0 and v < H):
+                continue
+            i, j = int(np.floor(v)), int(np.floor(u))
+            rd = rdepth[i, j]
+            if region[i, j] and rd > 0 and abs(z - rd) <= rel_tol * rd:
+                out[f] = True
+
+    @numba.njit(cache=True)
+    def refine(V, P, faces, index, n_weighted, weights, center, fx, fy, cx, cy, rdepth, observed, depth,
+               pixel_w, tolerance, max_weight):
+        # the consensus update of text2room.consensus.refine_vertices, on the camera-frame points P of the
+        # view (updated with the vertices); returns the number of vertices moved
+        n = V.shape[0]
+        mark = np.zeros(n, np.bool_)
+        for k in range(index.shape[0]):
+            f = index[k]
+            mark[faces[f, 0]] = True
+            mark[faces[f, 1]] = True
+            mark[faces[f, 2]] = True
+        H, W = depth.shape
+        moved = 0
+        for q in range(min(n, n_weighted)):
+            if not mark[q]:
+                continue
+            z = P[q, 2]
+            if not z > 1e-3:
+                continue
+            u = fx * P[q, 0] / z + cx
+            v = fy * P[q, 1] / z + cy
+            if not (u >= 0.0 and u < W and v >= 0.0 and v < H):
+                continue
+            i, j = int(np.floor(v)), int(np.floor(u))
+            rd = rdepth[i, j]
+            if not (observed[i, j] and rd > 0 and abs(z - rd) <= tolerance * rd + 0.01):
+                continue
+            w = pixel_w[i, j]
+            if not w > 0:
+                continue
+            Wv = weights[q]
+            s = depth[i, j] / z  # the frame's point on the vertex's ray: c + (x - c) * s
+            for r in range(3):
+                x = np.float64(V[q, r])
+                p = center[r] + (x - center[r]) * s
+                V[q, r] = (Wv * x + w * p) / (Wv + w)
+            scale = (Wv + w * s) / (Wv + w)
+            P[q, 0] *= scale
+            P[q, 1] *= scale
+            P[q, 2] *= scale
+            weights[q] = min(Wv + w, max_weight)
+            moved += 1
+        return moved
+
+    return {"replace_by_centroid": replace_by_centroid, "refine": refine}
