@@ -34,7 +34,9 @@ REALISTIC_ABSREL = 0.045
 
 
 def run_one(job: tuple) -> dict:
-    prompt, seed, level, method, full, views, tmp = job
+    """One scene: (prompt, seed, AbsRel level, fusion method, full?, views, tmp folder[, extra config])."""
+    prompt, seed, level, method, full, views, tmp, *rest = job
+    extra = rest[0] if rest else {}
     import text2room
     from text2room.config import default_config, update
     from text2room.evaluate import (
@@ -44,7 +46,8 @@ def run_one(job: tuple) -> dict:
     cfg = update(default_config(), {"output": {"save_frames": False, "transforms_views": 1},
                                     "fusion": {"method": method},
                                     "synthetic": {"profile": "realistic", "severity": level / REALISTIC_ABSREL}})
-    out = Path(tmp) / f"{abs(hash((prompt, seed, level, method)))}"
+    cfg = update(cfg, extra)
+    out = Path(tmp) / f"{abs(hash((prompt, seed, level, method, json.dumps(extra, sort_keys=True))))}"
     t0 = time.perf_counter()
     text2room.generate(prompt, out, config=cfg, seed=seed, fast=not full, progress=False)
     wall = time.perf_counter() - t0

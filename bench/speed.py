@@ -61,10 +61,11 @@ ROWS = [  # (label, where, key)
 ]
 
 
-def run(python: str, cwd: str | None, prompt: str, trajectory: str, seed: int, fast: bool, config: dict) -> dict:
+def run(python: str, cwd: str | None, prompt: str, trajectory: str, seed: int, fast: bool, config: dict,
+        keep: str | None = None) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         args = {"prompt": prompt, "trajectory": trajectory, "seed": seed, "fast": fast, "config": config,
-                "out": str(Path(tmp) / "room")}
+                "out": keep or str(Path(tmp) / "room")}
         proc = subprocess.run([python, "-c", RUNNER, json.dumps(args)], cwd=cwd, capture_output=True, text=True)
         if proc.returncode:
             sys.exit(f"bench/speed.py: the run with {python} failed:\n{proc.stderr[-3000:]}")
@@ -86,9 +87,10 @@ def side_by_side(args) -> None:
     common = dict(prompt=args.prompt, trajectory=args.trajectory, seed=args.seed, fast=args.fast)
     print(f"scene: {args.prompt!r}, preset {args.trajectory}, seed {args.seed}, {'--fast' if args.fast else 'default settings'}")
     print(f"running the baseline ({args.baseline}) ...", flush=True)
-    old = run(python, args.baseline, config={}, **common)
+    keep = (lambda name: str(Path(args.keep) / name)) if args.keep else (lambda name: None)
+    old = run(python, args.baseline, config={}, keep=keep("baseline"), **common)
     print("running this checkout ...", flush=True)
-    new = run(sys.executable, None, config={}, **common)
+    new = run(sys.executable, None, config={}, keep=keep("new"), **common)
     print(f"\n| stage | baseline | this checkout | ratio |\n|---|---|---|---|")
     for label, where, key in ROWS:
         a, sa = figure(old, where, key)
@@ -131,6 +133,8 @@ def main():
     ap.add_argument("--fast", action="store_true")
     ap.add_argument("--frames", type=int, nargs="*", default=[], help="frame counts for the linearity bench")
     ap.add_argument("--resolution", type=int, default=512, help="frame size of the linearity bench")
+    ap.add_argument("--keep", default=None, help="keep the two side-by-side runs in DIR/baseline and DIR/new "
+                    "(for bench/quality.py --run); DIR must not hold them yet")
     args = ap.parse_args()
     if not args.baseline and not args.frames:
         ap.error("give --baseline DIR, --frames N ..., or both")

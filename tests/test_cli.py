@@ -165,3 +165,14 @@ def test_config_json_replays_the_run_exactly(tmp_path, short_config):
                  "--quiet"]) == 0
     for name in ("mesh_stage1.ply", "mesh_stage2.ply", "mesh.ply"):
         assert (a / name).read_bytes() == (b / name).read_bytes(), name
+
+
+def test_python_dash_m_runs_the_cli():
+    """``python -m text2room`` is the ``text2room`` command: same output, same exit codes."""
+    import subprocess
+    import sys
+
+    ok = subprocess.run([sys.executable, "-m", "text2room", "presets"], capture_output=True, text=True)
+    assert ok.returncode == 0 and "bedroom" in ok.stdout.split()
+    bad = subprocess.run([sys.executable, "-m", "text2room", "eval", "/nonexistent/run"], capture_output=True, text=True)
+    assert bad.returncode == 2 and bad.stderr.count("text2room: error:") == 1 and "Traceback" not in bad.stderr
