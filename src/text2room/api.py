@@ -25,7 +25,8 @@ from .errors import Text2RoomError
 from .export import atomic_path, write_json, write_ply
 from .mesh import Mesh
 from .pipeline import FrameRecord, PipelineState, Text2RoomPipeline, records_json, write_transforms
-from .postprocess import is_watertight
+from .fusion import FusedMesh
+from .postprocess import finalize_mesh, is_watertight
 from .preview import plot_poses, record_groups
 
 log = logging.getLogger("text2room")
@@ -330,21 +331,25 @@ def generate(
     t0 = time.perf_counter()
     pipe.run_generation(frames, checkpoint=save)
     stage1_time = time.perf_counter() - t0
+    paths: dict = {}
     stage1 = pipe.state.mesh
+    n_stage1 = stage1.n_faces
+    if staging is not None:  # written now, so that its copy need not be kept through stage 2 and Poisson
+        paths["mesh_stage1"] = write_ply(stage1.compact(), staging / "mesh_stage1.ply", fingerprint)
+    del stage1
     t0 = time.perf_counter()
     n_completion = pipe.run_completion(prompt, config.negative_prompt, config.seed)
     stage2_time = time.perf_counter() - t0
     stage2 = pipe.state.mesh
+    pipe.state.fused = FusedMesh()  # the fusion buffers are done with: free them before Poisson
     for model in (be.inpainter, be.depth_estimator):  # free model memory before Poisson
         release = getattr(model, "close", None)
         if callable(release):
             release()
-    paths: dict = {}
-    if staging is not None:  # the fused meshes first
-        paths["mesh_stage1"] = write_ply(stage1.compact(), staging / "mesh_stage1.ply", fingerprint)
+    if staging is not None:
         paths["mesh_stage2"] = write_ply(stage2.compact(), staging / "mesh_stage2.ply", fingerprint)
     t0 = time.perf_counter()
-    final = pipe.finalize()
+    final = finalize_mesh(stage2, config.postprocess, config.seed)
     post_time = time.perf_counter() - t0
     watertight = is_watertight(final)
 
@@ -383,7 +388,7 @@ def generate(
             "first_camera_center": first,
             "frames": len(pipe.state.records), "completion_frames": n_completion,
             "discarded_frames": len(pipe.state.stats["discarded_frames"]),
-            "faces": {"stage1": stage1.n_faces, "stage2": stage2.n_faces, "final": final.n_faces},
+            "faces": {"stage1": n_stage1, "stage2": stage2.n_faces, "final": final.n_faces},
             "watertight": watertight, "timings_s": timings,
             "per_frame_ms": {k: 1000 * float(np.median(v)) for k, v in pipe.state.timings.items() if v},
             "seam_error_median": float(np.nanmedian(pipe.state.stats["seam_error"])) if pipe.state.stats["seam_error"] else None,

@@ -95,28 +95,38 @@ def bake_texture(vertices: np.ndarray, faces: np.ndarray, uvs: np.ndarray, sourc
     flat = o3d.t.geometry.RaycastingScene()
     flat.add_triangles(o3d.core.Tensor(np.c_[uvs * R, np.zeros(len(uvs))].astype(np.float32)),
                        o3d.core.Tensor(np.ascontiguousarray(faces, np.uint32)))
-    cols, rows = np.meshgrid(np.arange(R, dtype=np.float32) + 0.5, np.arange(R, dtype=np.float32) + 0.5)
-    v_up = R - rows  # image row 0 is the top: v = 1 at the top
-    rays = np.stack([cols, v_up, np.ones_like(cols), np.zeros_like(cols), np.zeros_like(cols), -np.ones_like(cols)], -1)
-    hit = flat.cast_rays(o3d.core.Tensor(rays.reshape(-1, 6)))
-    ids = hit["primitive_ids"].numpy().astype(np.int64)
-    inside = ids != np.iinfo(np.uint32).max
+    scene = None  # the full-resolution mesh, for closest points (built at the first texel inside a chart)
     texture = np.zeros((R * R, 3), np.float32)
-    if inside.any():
+    inside = np.zeros(R * R, bool)
+    cols = np.arange(R, dtype=np.float32) + 0.5
+    step = max(1, (1 << 22) // R)  # rows per block: about 4M texels, so a 4096² bake needs no 16M-ray arrays
+    for r0 in range(0, R, step):
+        rows = np.arange(r0, min(R, r0 + step), dtype=np.float32) + 0.5
+        cc, rr = np.meshgrid(cols, rows)
+        v_up = R - rr  # image row 0 is the top: v = 1 at the top
+        rays = np.stack([cc, v_up, np.ones_like(cc), np.zeros_like(cc), np.zeros_like(cc), -np.ones_like(cc)], -1)
+        hit = flat.cast_rays(o3d.core.Tensor(rays.reshape(-1, 6)))
+        ids = hit["primitive_ids"].numpy().astype(np.int64)
+        block = ids != np.iinfo(np.uint32).max
+        lo, hi = r0 * R, r0 * R + len(ids)
+        inside[lo:hi] = block
+        if not block.any():
+            continue
         # 2. the texel's point on the mesh, by its barycentric coordinates
-        b = hit["primitive_uvs"].numpy()[inside]
+        b = hit["primitive_uvs"].numpy()[block]
         bary = np.stack([1 - b[:, 0] - b[:, 1], b[:, 0], b[:, 1]], -1)
-        tri = faces[ids[inside]]
+        tri = faces[ids[block]]
         points = np.einsum("nk,nkc->nc", bary, vertices[tri].astype(np.float64))
         # 3. its colour: the nearest point of the full-resolution mesh, colours interpolated there
-        scene = o3d.t.geometry.RaycastingScene()
-        scene.add_triangles(o3d.core.Tensor(np.ascontiguousarray(source.vertices, np.float32)),
-                            o3d.core.Tensor(np.ascontiguousarray(source.faces, np.uint32)))
+        if scene is None:
+            scene = o3d.t.geometry.RaycastingScene()
+            scene.add_triangles(o3d.core.Tensor(np.ascontiguousarray(source.vertices, np.float32)),
+                                o3d.core.Tensor(np.ascontiguousarray(source.faces, np.uint32)))
         near = scene.compute_closest_points(o3d.core.Tensor(points.astype(np.float32)))
         sid = near["primitive_ids"].numpy().astype(np.int64)
         su = near["primitive_uvs"].numpy()
         sb = np.stack([1 - su[:, 0] - su[:, 1], su[:, 0], su[:, 1]], -1).astype(np.float32)
-        texture[inside] = np.einsum("nk,nkc->nc", sb, source.colors[source.faces[sid]].astype(np.float32))
+        texture[lo:hi][block] = np.einsum("nk,nkc->nc", sb, source.colors[source.faces[sid]].astype(np.float32))
     texture = texture.reshape(R, R, 3)
     inside = inside.reshape(R, R)
     if inside.any() and not inside.all():
