@@ -87,3 +87,20 @@ def test_config_rejects_unknown_and_mistyped_settings():
     fast = text2room.fast_config()
     assert fast.camera.width < default_config().camera.width
     assert dataclasses.asdict(default_config())["fusion"]["edge_threshold"] == 0.1
+
+
+def test_a_run_without_transforms_views_writes_no_transforms(tmp_path):
+    """output.transforms_views = 0 is a valid setting: the run finishes and writes no transforms.json."""
+    import json
+
+    import text2room
+    from text2room.config import default_config, update
+
+    cfg = update(default_config(), {"camera": {"width": 48, "height": 48},
+                                    "trajectory": {"max_trajectories": 1, "n_images": 2},
+                                    "completion": {"enabled": False}, "postprocess": {"poisson_depth": 6},
+                                    "output": {"glb": False, "transforms_views": 0, "save_frames": False}})
+    res = text2room.generate("a bedroom with a bed", tmp_path / "run", config=cfg, progress=False)
+    assert res.mesh.n_faces > 0 and "transforms" not in res.paths
+    assert not (tmp_path / "run" / "transforms.json").exists()
+    assert json.loads((tmp_path / "run" / "run.json").read_text())["frames"] >= 1

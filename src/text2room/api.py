@@ -374,7 +374,8 @@ def generate(
         paths["config"] = write_json(pipe.config_json(), staging / "config.json")
         views = [r.view for r in pipe.state.records]
         stride = max(1, len(views) // max(1, config.output.transforms_views))
-        paths["transforms"] = write_transforms(final, views[::stride][: config.output.transforms_views], staging)
+        if config.output.transforms_views and views:
+            paths["transforms"] = write_transforms(final, views[::stride][: config.output.transforms_views], staging)
         if config.output.save_frames:
             paths["frames"] = staging / "frames"
         if config.output.video:
