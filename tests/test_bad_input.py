@@ -240,7 +240,7 @@ def test_a_bug_is_exit_1_with_a_hint_and_its_traceback_under_verbose(tmp_path, c
     def broken(*a, **k):
         raise ValueError("operands could not be broadcast together")
 
-    monkeypatch.setattr(pipeline, "fuse", broken)
+    monkeypatch.setattr(pipeline, "fuse_frame", broken)
     args = ["generate", "a bedroom", "--fast", "--quiet", "--out", str(tmp_path / "o")]
     code, err = cli(args, capsys)
     assert code == 1 and "Traceback" not in err

@@ -35,7 +35,7 @@ from pathlib import Path
 
 from .api import CHECKPOINT, STAGING, generate, resolve_run, run_fingerprint
 from .config import Text2RoomConfig, default_config, fast_config, read_config_file, update
-from .errors import Text2RoomError
+from .errors import Text2RoomError, read_user_text
 from .export import atomic_path, write_json
 from .trajectories import list_presets
 
@@ -200,16 +200,7 @@ def read_spec(spec: str | Path, *, config: Text2RoomConfig | None = None, fast: 
     ``config`` goes over them); ``fast``: the ``--fast`` settings over ``config``; ``backend``: for lines
     that name none."""
     path = Path(spec)
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except FileNotFoundError:
-        raise Text2RoomError(f"spec file not found: {path}") from None
-    except IsADirectoryError:
-        raise Text2RoomError(f"spec {path} is a folder: name a text file of prompts or a JSON-lines file") from None
-    except UnicodeDecodeError:
-        raise Text2RoomError(f"spec file {path} is not UTF-8 text") from None
-    except OSError as err:
-        raise Text2RoomError(f"spec file {path} cannot be read: {err.strerror or err}") from None
+    text = read_user_text(path, "spec file")
     if backend not in BACKENDS:
         raise Text2RoomError(f"unknown backend '{backend}' (choose {' or '.join(BACKENDS)})")
     if text.startswith("\ufeff"):

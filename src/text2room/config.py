@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .errors import ConfigError
+from .errors import ConfigError, read_user_text
 
 #: ``alignment.method`` values (:func:`text2room.alignment.align_depth`)
 ALIGNMENT_METHODS = ("harmonic", "least_squares", "none")
@@ -452,16 +452,9 @@ def get_key(cfg, dotted: str):
 def read_config_file(path: str | Path) -> dict:
     """The JSON object of a ``--config`` file (a one-line ConfigError if it cannot be read)."""
     path = Path(path)
+    text = read_user_text(path, "config file", ConfigError)
     try:
-        data = json.loads(path.read_bytes().decode("utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(f"config file not found: {path}") from None
-    except IsADirectoryError:
-        raise ConfigError(f"config file {path} is a folder, not a JSON file") from None
-    except OSError as err:
-        raise ConfigError(f"config file {path} cannot be read: {err.strerror or err}") from None
-    except UnicodeDecodeError:
-        raise ConfigError(f"config file {path} is not UTF-8 text") from None
+        data = json.loads(text)
     except json.JSONDecodeError as err:
         raise ConfigError(f"config file {path} is not valid JSON: {err.msg} at line {err.lineno}") from None
     if not isinstance(data, dict):

@@ -27,3 +27,21 @@ class PortContractError(Text2RoomError):
     """An ``Inpainter`` or ``DepthEstimator`` returned something the port contract does not allow."""
 
     exit_code = 4
+
+
+def read_user_text(path, what: str, error: type[Text2RoomError] = Text2RoomError) -> str:
+    """The UTF-8 text of a file the user named (``what``: e.g. "config file"), or ``error`` with one line that
+    says why it cannot be read: not found, a folder, not UTF-8, or what the OS said."""
+    from pathlib import Path
+
+    path = Path(path)
+    try:
+        return path.read_bytes().decode("utf-8")
+    except FileNotFoundError:
+        raise error(f"{what} not found: {path}") from None
+    except IsADirectoryError:
+        raise error(f"{what} {path} is a folder, not a file") from None
+    except UnicodeDecodeError:
+        raise error(f"{what} {path} is not UTF-8 text") from None
+    except OSError as err:
+        raise error(f"{what} {path} cannot be read: {err.strerror or err}") from None

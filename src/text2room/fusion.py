@@ -207,19 +207,8 @@ def faces_to_replace(mesh: Mesh, render: Render, view: View, region: np.ndarray,
     return remove
 
 
-def fuse(
-    mesh: Mesh,
-    render: Render,
-    view: View,
-    image: np.ndarray,
-    depth: np.ndarray,
-    fusion_mask: np.ndarray,
-    edge_threshold: float = 0.1,
-    normal_threshold: float = 0.1,
-    stretch_removal: bool = True,
-    replace_tolerance: float | None = 0.05,
-    candidate_faces: np.ndarray | None = None,
-) -> FusionResult:
+def fuse(mesh: Mesh, render: Render, view: View, image: np.ndarray, depth: np.ndarray, fusion_mask: np.ndarray,
+         **options) -> FusionResult:
     """Fuse a new frame into the mesh (the paper's Eq. 6: M_{t+1} = fuse(M_t, Î_t, d̂_t, m_t, E_t)).
 
     ``render``: what ``view`` saw of ``mesh`` (face ids, nearest vertices, holes). ``image``: (H, W, 3) in
@@ -229,11 +218,11 @@ def fuse(
     (removed) when ``replace_tolerance`` is not None. ``candidate_faces``: indices of the existing faces that
     can lie in the view's frustum (see :func:`faces_to_replace`; None: all).
 
-    Returns the new mesh in ``result.mesh``; :func:`fuse_frame` is the same without building it (for
-    :class:`FusedMesh`).
+    ``options``: those of :func:`fuse_frame` (the stretch filters' thresholds, ``replace_tolerance``,
+    ``candidate_faces``). Returns the new mesh in ``result.mesh``; :func:`fuse_frame` is the same without
+    building it (for :class:`FusedMesh`).
     """
-    r = fuse_frame(mesh, render, view, image, depth, fusion_mask, edge_threshold, normal_threshold,
-                   stretch_removal, replace_tolerance, candidate_faces)
+    r = fuse_frame(mesh, render, view, image, depth, fusion_mask, **options)
     kept = mesh.remove_faces(r.replaced) if r.replaced is not None else mesh  # vertices stay: indices remain valid
     r.mesh = Mesh(np.concatenate([kept.vertices, r.new_vertices]), np.concatenate([kept.colors, r.new_colors]),
                   np.concatenate([kept.faces, r.new_faces]))
@@ -254,7 +243,8 @@ def fuse_frame(
     candidate_faces: np.ndarray | None = None,
     camera_points: np.ndarray | None = None,
 ) -> FusionResult:
-    """What :func:`fuse` adds and removes, without touching ``mesh``: the new vertices, colours and faces
+    """What :func:`fuse` adds and removes, without touching ``mesh`` (arguments as there;
+    ``edge_threshold`` δ_edge in metres, ``normal_threshold`` δ_sn, see the module docstring): the new vertices, colours and faces
     (``result.new_*``) and the replaced faces (``result.replaced``); ``result.mesh`` is None. Costs the
     frame's pixels and ``candidate_faces``, not the mesh's size. ``camera_points``: see
     :func:`faces_to_replace`."""

@@ -51,7 +51,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .camera import camera_center, pose_from_yaw_pitch, yaw_pitch_of
-from .errors import Text2RoomError
+from .errors import Text2RoomError, read_user_text
 
 DEFAULT_N_IMAGES = 10
 FLOOR_PROMPT = "the floor of {prompt}, plain floor, no furniture"
@@ -455,14 +455,7 @@ def load_trajectory(path_or_list: str | Path | list) -> list[TrajectoryEntry]:
     if isinstance(path_or_list, (str, Path)):
         path = Path(path_or_list)
         where = f"{path}: "
-        try:
-            text = path.read_bytes().decode("utf-8")
-        except FileNotFoundError:
-            raise TrajectoryError(f"trajectory file not found: {path}") from None
-        except UnicodeDecodeError:
-            raise TrajectoryError(f"trajectory file {path} is not UTF-8 text") from None
-        except OSError as e:
-            raise TrajectoryError(f"cannot read trajectory file {path}: {e.strerror or e}") from None
+        text = read_user_text(path, "trajectory file", TrajectoryError)
         try:
             data = json.loads(text)
         except json.JSONDecodeError as e:
