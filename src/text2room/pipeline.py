@@ -197,8 +197,9 @@ class Text2RoomPipeline:
         return record
 
     def renderer_for(self, view: View) -> MeshRenderer | RasterRenderer:
-        """A renderer of the current mesh for ``view``: only the faces in its frustum go into the ray-casting
-        scene (exact, because no fused face has an edge longer than δ_edge; without stretch removal, all)."""
+        """A renderer of the current mesh for ``view`` (``render.frame_renderer``: the rasteriser or the Embree ray
+        caster): only the live faces in its frustum are rendered, and they are the fusion step's candidates
+        (exact, because no fused face has an edge longer than δ_edge; without stretch removal, all live faces)."""
         fused, f = self.state.fused, self.config.fusion
         mesh = fused.view()
         bounded = f.stretch_removal and fused.n_faces > 0
