@@ -173,3 +173,25 @@ def test_raster_cast_matches_the_ray_caster():
     np.testing.assert_array_equal(b["primitive_ids"], a["primitive_ids"])
     np.testing.assert_allclose(b["t_hit"], a["t_hit"], rtol=1e-5)
     assert RasterRenderer(Mesh()).render(View(Intrinsics.from_fov(55, 8, 8), np.eye(4))).mask.all()
+
+
+def test_raster_renders_from_several_threads_at_once():
+    """A program may make rooms in threads: the parallel kernels are entered one thread at a time, and every
+    thread gets the picture one thread alone gets."""
+    import threading
+
+    from text2room.render import RasterRenderer
+
+    room = _fine_room()
+    views = [View(Intrinsics.from_fov(55, 64, 48), pose_from_yaw_pitch((0, 0, 0), yaw, 0)) for yaw in range(0, 360, 45)]
+    out = [None] * len(views)
+
+    def work(k):
+        for _ in range(3):
+            out[k] = RasterRenderer(room, None, views[k], 0.1).render(views[k]).depth
+
+    threads = [threading.Thread(target=work, args=(k,)) for k in range(len(views))]
+    [t.start() for t in threads]
+    [t.join() for t in threads]
+    for k, view in enumerate(views):
+        np.testing.assert_array_equal(out[k], RasterRenderer(room, None, view, 0.1).render(view).depth)

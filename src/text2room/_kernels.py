@@ -9,11 +9,15 @@ pixel (i, j) has its centre at (u, v) = (j + 0.5, i + 0.5).
 
 from __future__ import annotations
 
+import threading
 from types import SimpleNamespace
 
 import numpy as np
 
 
+PARALLEL_LOCK = threading.Lock()
+"""Held around every call of a parallel kernel: numba's own thread pool (the ``workqueue`` layer chosen below)
+must not be entered from two threads at once, and a program may run rooms in threads."""
 _NEAR = 1e-6  # metres: hits nearer than this to the camera plane are ignored
 _EDGE_EPS = 1e-9  # barycentric slack, so that a pixel centre on a shared edge hits at least one of its faces
 
@@ -23,6 +27,13 @@ def kernels() -> SimpleNamespace:
     global _KERNELS
     if _KERNELS is not None:
         return _KERNELS
+    with PARALLEL_LOCK:  # (one thread compiles; the others wait for it)
+        if _KERNELS is None:
+            _KERNELS = _compile()
+    return _KERNELS
+
+
+def _compile() -> SimpleNamespace:
     import numba
 
     if numba.config.THREADING_LAYER == "default":  # numba's own thread pool: no TBB/OpenMP version to match
@@ -144,9 +155,8 @@ def kernels() -> SimpleNamespace:
                 if t > 0.0 and t < t_hit[r]:
                     t_hit[r], ids[r], uvs[r, 0], uvs[r, 1] = t, f, u, v
 
-    _KERNELS = SimpleNamespace(to_camera=to_camera_f64, rasterize=rasterize, frustum_mask=frustum_mask,
-                               cast_brute=cast_brute, **_fusion_kernels(numba))
-    return _KERNELS
+    return SimpleNamespace(to_camera=to_camera_f64, rasterize=rasterize, frustum_mask=frustum_mask,
+                           cast_brute=cast_brute, **_fusion_kernels(numba))
 
 
 _KERNELS = None

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .camera import View, camera_rays, to_camera
-from ._kernels import kernels
+from ._kernels import PARALLEL_LOCK, kernels
 from .mesh import Mesh
 
 
@@ -170,7 +170,9 @@ class RasterRenderer:
         if view is not None and len(index):
             frustum_mask = kernels().frustum_mask
             keep = np.zeros(mesh.n_faces, bool)
-            frustum_mask(self.camera_points(view), mesh.faces, index, _frustum_planes(view), float(margin), keep)
+            points = self.camera_points(view)
+            with PARALLEL_LOCK:
+                frustum_mask(points, mesh.faces, index, _frustum_planes(view), float(margin), keep)
             index = np.flatnonzero(keep)
         self.face_index = index
         self.n_scene_faces = len(index)
@@ -182,7 +184,9 @@ class RasterRenderer:
         if self._cached is None or self._cached[0] != key:
             to_camera_f64 = kernels().to_camera
             E = np.ascontiguousarray(view.world_to_camera, np.float64)
-            self._cached = (key, to_camera_f64(self.mesh.vertices, np.ascontiguousarray(E[:3, :3]), np.ascontiguousarray(E[:3, 3])))
+            with PARALLEL_LOCK:
+                points = to_camera_f64(self.mesh.vertices, np.ascontiguousarray(E[:3, :3]), np.ascontiguousarray(E[:3, 3]))
+            self._cached = (key, points)
         return self._cached[1]
 
     def render(self, view: View) -> Render:
