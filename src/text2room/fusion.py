@@ -109,10 +109,10 @@ class FusedMesh:
         self._alive = _append(self._alive, self.n_slots, np.ones(len(result.new_faces), bool))
         self.n_slots += len(result.new_faces)
 
-    def compact_slots(self, force: bool = False) -> bool:
+    def compact_slots(self) -> bool:
         """Drop the dead face slots (renumbers the faces; call between frames) when they outnumber the live
-        ones, or always with ``force``. Returns whether it did."""
-        if not self.n_dead or not (force or self.n_dead > max(self.n_faces, 100_000)):
+        ones (and 100k). Returns whether it did."""
+        if self.n_dead <= max(self.n_faces, 100_000):
             return False
         live = self._f[: self.n_slots][self.alive]
         self.n_slots, self.n_dead = len(live), 0

@@ -196,13 +196,14 @@ class Text2RoomPipeline:
             write_depth(aligned.depth, f"{stem}_depth.png")
         return record
 
-    def renderer_for(self, view: View) -> MeshRenderer | RasterRenderer:
+    def renderer_for(self, view: View | None) -> MeshRenderer | RasterRenderer:
         """A renderer of the current mesh for ``view`` (``render.frame_renderer``: the rasteriser or the Embree ray
         caster): only the live faces in its frustum are rendered, and they are the fusion step's candidates
-        (exact, because no fused face has an edge longer than δ_edge; without stretch removal, all live faces)."""
+        (exact, because no fused face has an edge longer than δ_edge; without stretch removal, all live faces).
+        ``view`` None: all live faces, for any view."""
         fused, f = self.state.fused, self.config.fusion
         mesh = fused.view()
-        bounded = f.stretch_removal and fused.n_faces > 0
+        bounded = view is not None and f.stretch_removal and fused.n_faces > 0
         if self.config.render.frame_renderer == "raster":
             return RasterRenderer(mesh, fused.alive, view if bounded else None, frustum_margin(f))
         if not bounded:
@@ -226,8 +227,7 @@ class Text2RoomPipeline:
         if d == 0.0 or d >= tc.adaptive_min_depth:
             return E
         if renderer.n_scene_faces < self.state.fused.n_faces:  # stepping back looks behind the view: the whole
-            whole = RasterRenderer if isinstance(renderer, RasterRenderer) else MeshRenderer  # mesh is needed
-            renderer = whole(renderer.mesh, self.state.fused.alive)
+            renderer = self.renderer_for(None)                  # mesh is needed
         args = traj.adaptive_values(frame) if frame.adaptive else None
         for _ in range(tc.adaptive_max_steps):
             if args is not None:  # the trajectory names the args to step (e.g. a sphere's radius)
