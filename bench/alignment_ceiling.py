@@ -17,7 +17,7 @@ import time
 from text2room import alignment
 from text2room.config import default_config, fast_config, update
 from text2room.evaluate import geometry_metrics
-from text2room.synthetic import synthetic_backend
+from text2room.synthetic import synthetic_world
 
 
 class OracleFit:
@@ -60,7 +60,7 @@ def stage1(prompt: str, cfg, oracle: bool):
     from text2room import trajectories as traj
     from text2room.pipeline import Text2RoomPipeline
 
-    room, inpainter, depth = synthetic_backend(prompt, cfg.synthetic, seed=cfg.seed)
+    room, inpainter, depth = synthetic_world(prompt, cfg.synthetic, seed=cfg.seed)
     frames = traj.frames_for(traj.resolve_trajectory("bedroom", prompt), prompt, cfg.negative_prompt,
                              cfg.trajectory.n_images, cfg.trajectory.max_trajectories)
     pipe = Text2RoomPipeline(cfg, inpainter, depth, None, progress=False)

@@ -19,7 +19,7 @@ from text2room.synthetic import (
     build_room,
     detect_room_type,
     furniture_in_prompt,
-    synthetic_backend,
+    synthetic_world,
 )
 from text2room.synthetic.room import TALL_KINDS
 
@@ -160,7 +160,7 @@ def test_shell_is_closed_and_faces_point_into_the_room(bedroom, gt):
 def test_furniture_boxes_are_closed_with_outward_normals():
     import trimesh
 
-    from text2room.synthetic.room import _Geometry
+    from text2room.synthetic.geometry import _Geometry
 
     geo = _Geometry(cell=0.04, seed=0)
     lo, hi = np.array([0.1, -1.2, 0.3]), np.array([0.23, -0.4, 1.0])
@@ -204,7 +204,7 @@ def test_no_face_faces_the_shell_from_touching_distance(prompt, seed):
 def test_hidden_faces_against_the_shell_are_culled_analytically():
     # a 0.5 x 0.5 x 0.3 m box standing on the floor 5 mm off a wall: its back and bottom go (and the wall
     # and floor behind it), its front, top and two sides stay
-    from text2room.synthetic.room import _cull_hidden_faces, _Geometry
+    from text2room.synthetic.geometry import _cull_hidden_faces, _Geometry
 
     geo = _Geometry(cell=0.05, seed=0)
     geo.grid([0, 0, 0], [0, 0, 1], [1, 0, 0], np.linspace(0, 2, 41), np.linspace(-1, 1, 41), "paint", (1, 1, 1), None, pid=1)
@@ -396,8 +396,8 @@ def test_depth_stays_positive_and_finite_outside_the_room(bedroom, gt):
         check_depth(out, (64, 64))
 
 
-def test_synthetic_backend_shares_one_renderer():
-    room, inpainter, depth = synthetic_backend("a kitchen", SyntheticConfig(), seed=0)
+def test_synthetic_world_shares_one_renderer():
+    room, inpainter, depth = synthetic_world("a kitchen", SyntheticConfig(), seed=0)
     assert inpainter.gt is depth.gt and room.room_type == "kitchen"
 
 
@@ -459,7 +459,7 @@ def test_a_run_with_only_the_first_frames_scale_error_is_exact_up_to_that_scale(
         "synthetic": {"smear_pixels": 0.0, "noise": 0.0, "warp_amplitude": 0.0, "scale_range": 0.0,
                       "shift_range": 0.0, "warp_multiscale": 0.0, "object_offset": 0.0, "smear_fraction": 0.0},
     })
-    room, inpainter, depth = synthetic_backend(BEDROOM, cfg.synthetic, seed=0)
+    room, inpainter, depth = synthetic_world(BEDROOM, cfg.synthetic, seed=0)
     assert abs(depth.first_frame_scale - 1.0) > 0.05
     res = text2room.generate(BEDROOM, None, config=cfg, trajectory="bedroom", inpainter=inpainter,
                              depth_estimator=depth, progress=False)

@@ -61,9 +61,9 @@ class GenerationResult:
 def synthetic_backend(prompt: str, config: Text2RoomConfig, first_camera_center=None) -> Backend:
     """The synthetic world; ``first_camera_center`` anchors the scene's scale (so a resumed run sees the
     same world as an uninterrupted one)."""
-    from .synthetic import synthetic_backend as build
+    from .synthetic import synthetic_world
 
-    room, inpainter, depth = build(prompt, config.synthetic, seed=config.seed, anchor=first_camera_center)
+    room, inpainter, depth = synthetic_world(prompt, config.synthetic, seed=config.seed, anchor=first_camera_center)
     info = {
         "room": {
             "room_type": room.room_type,

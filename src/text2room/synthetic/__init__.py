@@ -14,21 +14,14 @@ from .backend import (
     filled_depth,
     low_frequency_field,
     smear_depth_edges,
-    synthetic_backend,
+    synthetic_world,
 )
-from .room import (
-    CLEAR_RADIUS,
-    FURNITURE_KINDS,
-    ROOM_TYPES,
-    WALL_CLEARANCE,
-    SyntheticRoom,
-    build_room,
-    detect_room_type,
-    furniture_in_prompt,
-)
+from .layout import CLEAR_RADIUS, WALL_CLEARANCE
+from .prompt import FURNITURE_KINDS, ROOM_TYPES, detect_room_type, furniture_in_prompt
+from .room import SyntheticRoom, build_room
 
 __all__ = [
     "build_room", "SyntheticRoom", "detect_room_type", "furniture_in_prompt", "FURNITURE_KINDS", "ROOM_TYPES",
     "WALL_CLEARANCE", "CLEAR_RADIUS", "OracleInpainter", "SyntheticDepth", "GroundTruthRenderer",
-    "WorldFrame", "synthetic_backend", "filled_depth", "low_frequency_field", "depth_edges", "smear_depth_edges",
+    "WorldFrame", "synthetic_world", "filled_depth", "low_frequency_field", "depth_edges", "smear_depth_edges",
 ]

@@ -110,7 +110,7 @@ def filled_depth(render: Render) -> np.ndarray:
 class OracleInpainter:
     """Inpainter port: masked pixels become the ground-truth render of ``view``; the rest is kept exactly.
 
-    ``frame``: the :class:`WorldFrame` of the run (share the depth estimator's, as :func:`synthetic_backend`
+    ``frame``: the :class:`WorldFrame` of the run (share the depth estimator's, as :func:`synthetic_world`
     does); by default the GT room as it is."""
 
     def __init__(self, room: SyntheticRoom, renderer: MeshRenderer | GroundTruthRenderer | None = None,
@@ -274,7 +274,7 @@ def smear_depth_edges(depth: np.ndarray, sigma: float) -> np.ndarray:
     return np.where(band, blurred, depth)
 
 
-def synthetic_backend(prompt: str, config: SyntheticConfig | None = None, seed: int = 0, anchor=None):
+def synthetic_world(prompt: str, config: SyntheticConfig | None = None, seed: int = 0, anchor=None):
     """(room, inpainter, depth estimator) for ``prompt``, sharing one GT renderer and one :class:`WorldFrame`.
 
     ``anchor``: the run's first camera centre, when known in advance (a resumed run passes it; otherwise the

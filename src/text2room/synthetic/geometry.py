@@ -1,0 +1,180 @@
+"""Geometry of the synthetic rooms: subdivided, per-vertex textured surfaces packed into a
+:class:`~text2room.mesh.Mesh`, polygon tests in the floor plane and the culling of hidden faces.
+
+Coordinates are metres in the world frame of :mod:`text2room.camera` (+y up); floor-plan points are (x, z).
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+
+from ..mesh import Mesh
+from .textures import SHADERS
+
+
+@lru_cache(maxsize=512)
+def _grid_faces(nu: int, nv: int) -> np.ndarray:
+    i, j = np.meshgrid(np.arange(nu), np.arange(nv), indexing="ij")
+    v00 = i * (nv + 1) + j
+    v10 = v00 + (nv + 1)
+    f = np.stack([np.stack([v00, v10, v10 + 1], -1), np.stack([v00, v10 + 1, v00 + 1], -1)], 2)
+    out = f.reshape(-1, 3).astype(np.int64)
+    out.setflags(write=False)
+    return out
+
+
+def _lines(a: float, b: float, cell: float, breaks=()) -> np.ndarray:
+    pts = sorted({float(a), float(b), *[float(c) for c in breaks if a + 1e-9 < c < b - 1e-9]})
+    segs = [np.linspace(p, q, max(1, int(math.ceil((q - p) / cell - 1e-6))) + 1)[:-1] for p, q in zip(pts[:-1], pts[1:])]
+    return np.concatenate(segs + [np.array([float(b)])])
+
+
+class _Geometry:
+    """Accumulates subdivided quads with per-vertex texture attributes; shades and packs them into a Mesh."""
+
+    def __init__(self, cell: float, seed: int):
+        self.cell, self.seed = cell, seed
+        self.chunks: list[tuple] = []
+        self.n_vertices = 0
+        self.n_faces = 0
+        self.materials: list[str] = []
+
+    def _mat(self, name: str) -> int:
+        if name not in self.materials:
+            self.materials.append(name)
+        return self.materials.index(name)
+
+    def grid(self, origin, du, dv, su, sv, mat, c1, c2, pid, s0=None, t0=None, keep=None):
+        """Vertices origin + su_i du + sv_j dv (du, dv unit); normal du x dv; ``keep`` (nu, nv) cell mask."""
+        origin, du, dv = (np.asarray(x, float) for x in (origin, du, dv))
+        nu, nv = len(su) - 1, len(sv) - 1
+        P = origin + su[:, None, None] * du + sv[None, :, None] * dv
+        P = P.reshape(-1, 3)
+        S = np.repeat(su, nv + 1) + (float(origin @ du) if s0 is None else s0)
+        T = np.tile(sv, nu + 1) + (float(origin @ dv) if t0 is None else t0)
+        faces = _grid_faces(nu, nv)
+        if keep is not None:
+            faces = faces.reshape(nu, nv, 2, 3)[keep].reshape(-1, 3)
+            used = np.unique(faces)
+            remap = np.full(len(P), -1, np.int64)
+            remap[used] = np.arange(len(used))
+            faces, P, S, T = remap[faces], P[used], S[used], T[used]
+        n = len(P)
+        ds = np.full(n, (su[-1] - su[0]) / max(nu, 1))
+        dt = np.full(n, (sv[-1] - sv[0]) / max(nv, 1))
+        c2 = c1 if c2 is None else c2
+        self.chunks.append((P, S, T, ds, dt, faces + self.n_vertices, self._mat(mat), np.asarray(c1, float),
+                            np.asarray(c2, float), int(pid), n))
+        self.n_vertices += n
+        self.n_faces += len(faces)
+
+    def quad(self, origin, u, v, mat, c1, c2=None, pid=0):
+        u, v = np.asarray(u, float), np.asarray(v, float)
+        lu, lv = float(np.linalg.norm(u)), float(np.linalg.norm(v))
+        su = np.linspace(0, lu, max(1, int(math.ceil(lu / self.cell - 1e-6))) + 1)
+        sv = np.linspace(0, lv, max(1, int(math.ceil(lv / self.cell - 1e-6))) + 1)
+        self.grid(origin, u / lu, v / lv, su, sv, mat, c1, c2, pid)
+
+    def box(self, lo, hi, mat, c1, c2=None, pid=0):
+        """Closed axis-aligned box with outward normals, every face subdivided."""
+        lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+        d = hi - lo
+        X, Y, Z = np.eye(3)
+        self.quad(lo, Z * d[2], Y * d[1], mat, c1, c2, pid)  # -x
+        self.quad([hi[0], lo[1], lo[2]], Y * d[1], Z * d[2], mat, c1, c2, pid)  # +x
+        self.quad(lo, X * d[0], Z * d[2], mat, c1, c2, pid)  # -y
+        self.quad([lo[0], hi[1], lo[2]], Z * d[2], X * d[0], mat, c1, c2, pid)  # +y
+        self.quad(lo, Y * d[1], X * d[0], mat, c1, c2, pid)  # -z
+        self.quad([lo[0], lo[1], hi[2]], X * d[0], Y * d[1], mat, c1, c2, pid)  # +z
+
+    def build(self) -> Mesh:
+        P = np.concatenate([c[0] for c in self.chunks])
+        S = np.concatenate([c[1] for c in self.chunks])
+        T = np.concatenate([c[2] for c in self.chunks])
+        ds = np.concatenate([c[3] for c in self.chunks])
+        dt = np.concatenate([c[4] for c in self.chunks])
+        faces = np.concatenate([c[5] for c in self.chunks])
+        counts = np.array([c[10] for c in self.chunks])
+        mat = np.repeat(np.array([c[6] for c in self.chunks]), counts)
+        c1 = np.repeat(np.stack([c[7] for c in self.chunks]), counts, axis=0)
+        c2 = np.repeat(np.stack([c[8] for c in self.chunks]), counts, axis=0)
+        pid = np.repeat(np.array([c[9] for c in self.chunks]), counts)
+        self.face_pid = pid[faces[:, 0]]
+        colors = np.empty((len(P), 3))
+        for k, name in enumerate(self.materials):
+            sel = mat == k
+            colors[sel] = SHADERS[name](S[sel], T[sel], c1[sel], c2[sel], pid[sel], ds[sel], dt[sel], self.seed)
+        return Mesh(P, np.clip(colors, 0, 1), faces)
+
+
+def inside_polygon(xz: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """(n,) True where points (n, 2) in (x, z) lie inside the polygon (K, 2) (even-odd rule)."""
+    xz = np.asarray(xz, float).reshape(-1, 2)
+    x, z = xz[:, 0], xz[:, 1]
+    inside = np.zeros(len(xz), bool)
+    for (x1, z1), (x2, z2) in zip(poly, np.roll(poly, -1, axis=0)):
+        if z1 == z2:
+            continue
+        cross = (z1 > z) != (z2 > z)
+        xint = x1 + (z - z1) * (x2 - x1) / (z2 - z1)
+        inside ^= cross & (x < xint)
+    return inside
+
+
+def polygon_distance(xz: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """(n,) distance of points (n, 2) in (x, z) to the nearest edge of the polygon (K, 2) (ignores
+    inside/outside)."""
+    xz = np.asarray(xz, float).reshape(-1, 2)
+    best = np.full(len(xz), np.inf)
+    for a, b in zip(poly, np.roll(poly, -1, axis=0)):
+        ab = b - a
+        t = np.clip(((xz - a) @ ab) / max(float(ab @ ab), 1e-12), 0, 1)
+        best = np.minimum(best, np.linalg.norm(xz - (a + t[:, None] * ab), axis=1))
+    return best
+
+
+HIDDEN_TOLERANCE = 0.008
+"""Metres: a face whose corners all lie within this of the inside of another box is hidden (touching parts),
+and so is a part's face whose corners, moved this far along its normal, all leave the room (it touches the
+floor, a wall or the ceiling)."""
+
+
+def _cull_hidden_faces(mesh: Mesh, face_pid: np.ndarray, boxes: list, box_pids: list,
+                       shell: tuple[np.ndarray, float, float] | None = None, return_kept: bool = False):
+    """Drop the faces no camera can see because another closed part covers them: the floor under a box,
+    the wall behind a box flush with it, the faces where two parts of a piece touch, and — with ``shell``
+    = (footprint (K, 2), floor_y, ceiling_y) — a part's own faces that rest on the floor or stand flush
+    against a wall (the back of a wardrobe, the bottom of a plinth). The ground truth is then the surface
+    of the union of the solids (the shell counted as solid outside the room), which is what a
+    reconstruction can be held to. With ``return_kept``: (mesh, (M,) bool of the input faces kept)."""
+    if not boxes:
+        return (mesh, np.ones(mesh.n_faces, bool)) if return_kept else mesh
+    B = np.stack(boxes)
+    pids = np.asarray(box_pids)
+    tri = mesh.vertices[mesh.faces]
+    hidden = np.zeros(len(tri), bool)
+    # the tolerance bridges a small gap between a face and a box (so a face is never dropped where the box
+    # covers only part of it in its own plane)
+    # along the face's normal only, and only for the shell (floor, ceiling, walls: pid 1-3) behind parts
+    # standing a few millimetres off it; parts hide each other only where they touch or overlap, so no gap
+    # between two parts is ever opened into their insides
+    normals = mesh.face_normals()
+    normal_axis = np.abs(normals).argmax(1)
+    tol = np.where(face_pid <= 3, HIDDEN_TOLERANCE, 0.0)[:, None] * np.eye(3)[normal_axis]  # (M, 3)
+    for start in range(0, len(tri), 10000):
+        t = tri[start:start + 10000, :, None, :]  # (n, 3, 1, 3)
+        e = tol[start:start + 10000, None, None, :]
+        inside = ((t > B[None, None, :, 0] - e - 1e-6) & (t < B[None, None, :, 1] + e + 1e-6)).all(-1).all(1)
+        inside &= face_pid[start:start + 10000, None] != pids[None, :]
+        hidden[start:start + 10000] = inside.any(1)
+    if shell is not None:  # a part's face whose corners, moved the tolerance along its normal, leave the room
+        footprint, floor_y, ceiling_y = shell
+        part = np.flatnonzero(face_pid > 3)
+        moved = (tri[part] + HIDDEN_TOLERANCE * normals[part, None, :]).reshape(-1, 3)
+        out = ~inside_polygon(moved[:, [0, 2]], footprint) | (moved[:, 1] < floor_y) | (moved[:, 1] > ceiling_y)
+        hidden[part[out.reshape(-1, 3).all(1)]] = True
+    out = Mesh(mesh.vertices, mesh.colors, mesh.faces[~hidden]).compact()
+    return (out, ~hidden) if return_kept else out
