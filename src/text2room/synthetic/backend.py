@@ -36,7 +36,7 @@ from .room import SyntheticRoom, build_room
 #: depth (metres) given to pixels whose ray misses the GT room when no pixel hits it
 MISS_DEPTH = 10.0
 #: disparity' is clipped to at least this (1/m), i.e. depth at most 50 m
-MIN_DISPARITY = 0.02
+SYNTHETIC_MIN_DISPARITY = 0.02
 
 
 @dataclass
@@ -218,14 +218,14 @@ class SyntheticDepth:
             s = math.exp(rng.uniform(-r, r)) if r > 0 else 1.0
             t = rng.uniform(-1.0, 1.0) * float(cfg.shift_range) * sev
             if s != 1.0 or t != 0.0:
-                disparity = np.maximum(s / depth + t, MIN_DISPARITY)
+                disparity = np.maximum(s / depth + t, SYNTHETIC_MIN_DISPARITY)
                 depth = 1.0 / disparity
             params.update(disparity_scale=s, disparity_shift=t)
         std = float(cfg.noise) * sev
         if std > 0:
             depth = depth * np.clip(1.0 + std * rng.standard_normal(depth.shape), 0.5, 1.5)
         self.last_params = params
-        depth = np.nan_to_num(depth, nan=MISS_DEPTH, posinf=1.0 / MIN_DISPARITY, neginf=1e-3)
+        depth = np.nan_to_num(depth, nan=MISS_DEPTH, posinf=1.0 / SYNTHETIC_MIN_DISPARITY, neginf=1e-3)
         return np.maximum(depth, 1e-3).astype(np.float32)
 
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..camera import Intrinsics
 from ..config import SyntheticConfig
-from .backend import MIN_DISPARITY, GroundTruthRenderer, SyntheticDepth
+from .backend import SYNTHETIC_MIN_DISPARITY, GroundTruthRenderer, SyntheticDepth
 from .room import ROOM_TYPES, build_room
 
 #: one prompt per room type
@@ -37,7 +37,7 @@ def affine_absrel(predicted: np.ndarray, reference: np.ndarray, valid: np.ndarra
     x, y = 1.0 / p[valid], 1.0 / r[valid]
     A = np.stack([x, np.ones_like(x)], 1)
     (a, b), *_ = np.linalg.lstsq(A, y, rcond=None)
-    fitted = 1.0 / np.maximum(a * x + b, MIN_DISPARITY)
+    fitted = 1.0 / np.maximum(a * x + b, SYNTHETIC_MIN_DISPARITY)
     return float(np.mean(np.abs(fitted - r[valid]) / r[valid]))
 
 
