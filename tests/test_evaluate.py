@@ -263,9 +263,9 @@ def test_missing_models_are_unavailable(tmp_path):
 
 def test_uncached_hub_model_fails_fast_offline(monkeypatch):
     pytest.importorskip("transformers")
-    import text2room.evaluate as ev
+    from text2room.models import common
 
-    monkeypatch.setattr(ev, "_hub_unreachable", lambda: "huggingface.co is unreachable (test)")
+    monkeypatch.setattr(common, "hub_unreachable", lambda: "huggingface.co is unreachable (test)")
     with pytest.raises(MetricUnavailable) as err:
         ClipScorer("text2room-tests/no-such-clip-model")
     assert "unreachable (test)" in err.value.reason

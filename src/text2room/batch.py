@@ -351,7 +351,7 @@ def _run_info(folder: Path) -> dict:
 
 def flat_metrics(metrics: dict) -> dict:
     """The numbers of a ``metrics.json`` as flat ``a.b`` keys (skipped metrics and view settings left out)."""
-    from .evaluate import _flatten
+    from .evaluate.run import _flatten
 
     out = {}
     for name, v in _flatten(metrics):

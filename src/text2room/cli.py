@@ -253,7 +253,7 @@ def _export_parser(sub):
 
 def cmd_export(args) -> int:
     from .errors import Text2RoomError
-    from .evaluate import load_mesh
+    from .export import load_mesh
     from .export import write_ply
     from .postprocess import decimate
     from .texture import textured_mesh, write_glb, write_obj

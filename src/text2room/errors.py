@@ -45,3 +45,9 @@ def read_user_text(path, what: str, error: type[Text2RoomError] = Text2RoomError
         raise error(f"{what} {path} is not UTF-8 text") from None
     except OSError as err:
         raise error(f"{what} {path} cannot be read: {err.strerror or err}") from None
+
+
+def error_line(err: BaseException) -> str:
+    """An exception in one line: ``TypeName: first line of its message`` (just ``TypeName`` without one)."""
+    text = str(err).strip().splitlines()
+    return f"{type(err).__name__}: {text[0] if text else ''}".strip().rstrip(":")

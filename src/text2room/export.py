@@ -1,4 +1,4 @@
-"""Writing results: PLY meshes, frame images, poses, nerfstudio ``transforms.json``.
+"""Writing results: PLY meshes, frame images, poses, nerfstudio ``transforms.json``; reading meshes and depth back.
 
 Every file is written to a temporary name beside its target and renamed into place, so a run that dies
 never leaves a half-written file where a finished one belongs.
@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 
 from .camera import View, opencv_to_opengl
-from .errors import Text2RoomError
+from .errors import Text2RoomError, error_line
 from .mesh import Mesh
 
 
@@ -74,30 +74,48 @@ def ply_run_id(path: str | Path) -> str | None:
     return None
 
 
-def _imwrite(path: Path, image: np.ndarray) -> None:
-    if not cv2.imwrite(str(path), image):  # cv2 reports failure (full disk, bad folder) only by its return value
-        raise Text2RoomError(f"cannot write image {path} (is the disk full?)")
-
-
-def read_ply(path: str | Path) -> Mesh:
+def load_mesh(path: str | Path) -> Mesh:
+    """Read a triangle mesh (PLY, OBJ, GLB, ...) with trimesh, keeping vertex colours (grey without)."""
     import trimesh
 
-    tm = trimesh.load(str(path), process=False, force="mesh")
+    path = Path(path)
+    if not path.is_file():
+        raise Text2RoomError(f"mesh file not found: {path}")
+    try:
+        tm = trimesh.load(str(path), process=False, force="mesh")
+    except Exception as err:  # noqa: BLE001
+        raise Text2RoomError(f"cannot read mesh {path}: {error_line(err)}") from None
+    vertices = np.asarray(getattr(tm, "vertices", np.zeros((0, 3))))
+    if len(vertices) and not np.isfinite(vertices).all():
+        bad = int((~np.isfinite(vertices).all(axis=1)).sum())
+        raise Text2RoomError(f"{path} has {bad:,} vertices that are NaN or inf")
+    if not hasattr(tm, "faces") or not len(tm.faces):
+        raise Text2RoomError(f"{path} holds no triangles")
     return Mesh.from_trimesh(tm)
+
+
+read_ply = load_mesh
+"""A PLY written by :func:`write_ply` read back: :func:`load_mesh`."""
+
+
+def _imwrite(tmp: Path, image: np.ndarray, path: Path) -> None:
+    """``cv2.imwrite`` to ``tmp`` (the temporary file of ``path``, which the error names)."""
+    if not cv2.imwrite(str(tmp), image):  # cv2 reports failure (full disk, bad folder) only by its return value
+        raise Text2RoomError(f"cannot write image {path} (is the disk full?)")
 
 
 def write_rgb(image: np.ndarray, path: str | Path) -> Path:
     """(H, W, 3) float RGB in [0, 1] -> 8-bit PNG."""
     img8 = (np.clip(image, 0, 1) * 255).round().astype(np.uint8)
     with atomic_path(path) as tmp:
-        _imwrite(tmp, cv2.cvtColor(img8, cv2.COLOR_RGB2BGR))
+        _imwrite(tmp, cv2.cvtColor(img8, cv2.COLOR_RGB2BGR), path)
     return Path(path)
 
 
 def write_mask(mask: np.ndarray, path: str | Path) -> Path:
     """(H, W) bool -> 8-bit PNG, 255 = unobserved."""
     with atomic_path(path) as tmp:
-        _imwrite(tmp, np.asarray(mask, np.uint8) * 255)
+        _imwrite(tmp, np.asarray(mask, np.uint8) * 255, path)
     return Path(path)
 
 
@@ -105,7 +123,7 @@ def write_depth(depth: np.ndarray, path: str | Path) -> Path:
     """(H, W) z-depth in metres -> 16-bit PNG in millimetres (0 = unknown)."""
     mm = np.clip(np.nan_to_num(depth) * 1000.0, 0, 65535).round().astype(np.uint16)
     with atomic_path(path) as tmp:
-        _imwrite(tmp, mm)
+        _imwrite(tmp, mm, path)
     return Path(path)
 
 

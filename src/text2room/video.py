@@ -94,7 +94,7 @@ def make_flythrough(run_dir: str | Path, out: str | Path | None = None, *, fps: 
                     progress: bool = True) -> Path:
     """Render ``run_dir/mesh.ply`` along :func:`flythrough_poses` of ``run_dir/poses.json`` into
     ``out`` (default ``run_dir/flythrough.mp4``)."""
-    from .evaluate import load_mesh
+    from .export import load_mesh
     from .pipeline import _progress_bar
     from .render import MeshRenderer
 

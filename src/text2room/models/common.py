@@ -1,4 +1,5 @@
-"""Shared pieces of the real-model adapters: errors, device and dtype choice, guarded loading, memory release.
+"""Shared pieces of the real-model adapters: errors, device and dtype choice, guarded loading, memory release;
+also the cache-first loading of the evaluation's CLIP and Inception models (:func:`load_cached_first`).
 
 Nothing here imports torch, diffusers or transformers at module level: :func:`require` does it on demand and
 turns a missing package into an :class:`ImportError` that names the extra to install.
@@ -12,9 +13,9 @@ import logging
 import os
 import warnings
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
-from ..errors import Text2RoomError
+from ..errors import Text2RoomError, error_line
 
 logger = logging.getLogger("text2room")
 
@@ -143,6 +144,54 @@ def load_guarded(loader: Callable[[], Any], model_id: str, flag: str | None = No
         if "Gated" in name:
             reason = f"gated repository: accept its license on huggingface.co and run `hf auth login`; {reason}"
         raise ModelNotAvailableError(model_id, flag, reason) from err
+
+
+def hub_unreachable() -> str | None:
+    """Why the Hugging Face hub cannot be reached (its host name does not resolve), or None if it may be.
+
+    Checked before a download so that an offline machine fails at once instead of after minutes of retries.
+    Behind a proxy nothing is checked.
+    """
+    import socket
+    from urllib.parse import urlparse
+
+    if os.environ.get("HF_HUB_OFFLINE", "").lower() in ("1", "true", "yes"):
+        return "HF_HUB_OFFLINE is set"
+    if any(os.environ.get(k) for k in ("HTTPS_PROXY", "https_proxy", "ALL_PROXY", "all_proxy")):
+        return None
+    host = urlparse(os.environ.get("HF_ENDPOINT") or "https://huggingface.co").hostname or "huggingface.co"
+    try:
+        socket.getaddrinfo(host, 443)
+    except OSError as err:
+        return f"{host} is unreachable ({err.strerror or err})"
+    return None
+
+
+def load_cached_first(what: str, model_id: str, loaders: Sequence[Callable]) -> list:
+    """``[load(model_id, local_files_only=...) for load in loaders]``: from a folder or the local cache first,
+    then from the hub if it is reachable (:func:`hub_unreachable`).
+
+    Any failure raises :class:`ModelNotAvailableError` with the one-line message
+    ``cannot load <what> '<model_id>': <why>`` (``what``: e.g. "CLIP model").
+    """
+
+    def unavailable(why: str) -> ModelNotAvailableError:
+        return ModelNotAvailableError(model_id, reason=why, message=f"cannot load {what} '{model_id}': {why}")
+
+    path = Path(model_id).expanduser()
+    if model_id.startswith(("/", "./", "../", "~", ".\\")) and not path.exists():
+        raise unavailable("no such folder")
+    try:
+        return [load(model_id, local_files_only=True) for load in loaders]
+    except Exception as err:  # noqa: BLE001 - any loading failure makes the model unavailable
+        local_error = err
+    offline = hub_unreachable()
+    if path.exists() or offline:
+        raise unavailable(error_line(local_error) if not offline else f"not in the local cache and {offline}") from None
+    try:
+        return [load(model_id, local_files_only=False) for load in loaders]
+    except Exception as err:  # noqa: BLE001
+        raise unavailable(error_line(err)) from None
 
 
 def resolve_device(device: str = "auto") -> str:

@@ -1,0 +1,212 @@
+"""Geometry of a result against a reference: surface samples, exact distances, the best scale, stretched faces.
+
+Points are (n, 3) float64 world coordinates in metres; meshes are :class:`text2room.mesh.Mesh`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from ..config import FusionConfig
+from ..mesh import Mesh
+
+DISTANCE_METHOD = "exact point-to-triangle (open3d RaycastingScene.compute_distance)"
+
+
+def face_areas(mesh: Mesh) -> np.ndarray:
+    """(M,) float64 triangle areas in m²."""
+    tri = mesh.vertices[mesh.faces].astype(np.float64)
+    return 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+
+
+def sample_surface(mesh: Mesh, n: int, rng: np.random.Generator | int | None = None,
+                   return_faces: bool = False):
+    """Sample ``n`` points uniformly by area on the mesh surface.
+
+    Returns (n, 3) float64 points, and with ``return_faces`` also the (n,) int64 face of each point.
+    Raises ValueError for a mesh without area.
+    """
+    rng = np.random.default_rng(rng)
+    areas = face_areas(mesh)
+    total = float(areas.sum())
+    if not mesh.n_faces or not total > 0:
+        raise ValueError("cannot sample the surface of a mesh with no faces (or zero area)")
+    cdf = np.cumsum(areas)
+    faces = np.minimum(np.searchsorted(cdf, rng.random(n) * cdf[-1], side="right"), len(cdf) - 1)
+    r1, r2 = rng.random(n), rng.random(n)
+    s1 = np.sqrt(r1)
+    w = np.stack([1 - s1, s1 * (1 - r2), s1 * r2], -1)
+    tri = mesh.vertices[mesh.faces[faces]].astype(np.float64)
+    pts = np.einsum("nk,nkc->nc", w, tri)
+    return (pts, faces.astype(np.int64)) if return_faces else pts
+
+
+class _Surface:
+    """Exact unsigned point-to-mesh distance (open3d BVH); coordinates are shifted by ``origin`` first
+    so that float32 keeps sub-micrometre precision."""
+
+    def __init__(self, mesh: Mesh, origin: np.ndarray):
+        from .._o3d import o3d
+
+        if not mesh.n_faces:
+            raise ValueError("cannot measure distances to a mesh with no faces")
+        self._o3d = o3d
+        self.origin = np.asarray(origin, np.float64)
+        self._scene = o3d.t.geometry.RaycastingScene()
+        self._scene.add_triangles(
+            o3d.core.Tensor(np.ascontiguousarray(mesh.vertices.astype(np.float64) - self.origin, np.float32)),
+            o3d.core.Tensor(np.ascontiguousarray(mesh.faces, np.uint32)),
+        )
+
+    def distance(self, points: np.ndarray) -> np.ndarray:
+        q = np.ascontiguousarray(np.asarray(points, np.float64).reshape(-1, 3) - self.origin, np.float32)
+        if not len(q):
+            return np.zeros(0)
+        return self._scene.compute_distance(self._o3d.core.Tensor(q)).numpy().astype(np.float64)
+
+
+def _scores(d_pred: np.ndarray, d_ref: np.ndarray, thresholds: Iterable[float], suffix: str = "") -> dict:
+    acc, comp = float(d_pred.mean()), float(d_ref.mean())
+    out = {f"accuracy{suffix}": acc, f"completeness{suffix}": comp, f"chamfer_l1{suffix}": 0.5 * (acc + comp)}
+    for tau in thresholds:
+        p, r = float((d_pred < tau).mean()), float((d_ref < tau).mean())
+        f = 2 * p * r / (p + r) if p + r > 0 else 0.0
+        out[f"precision@{tau:g}{suffix}"] = p
+        out[f"recall@{tau:g}{suffix}"] = r
+        out[f"fscore@{tau:g}{suffix}"] = f
+    return out
+
+
+class _Pair:
+    """A result and a reference mesh with their samples and distance structures, built once.
+
+    Distances of the result scaled by ``s`` about ``c`` use only the unscaled structures:
+    d(q, c + s(P - c)) = s · d(c + (q - c) / s, P).
+    """
+
+    def __init__(self, pred: Mesh, ref: Mesh, n_points: int, seed: int):
+        rng = np.random.default_rng(seed)
+        self.pred_pts = sample_surface(pred, n_points, rng)
+        self.ref_pts = sample_surface(ref, n_points, rng)
+        bounds = ref.bounds()
+        origin = 0.5 * (bounds[0] + bounds[1])
+        self.pred_surface = _Surface(pred, origin)
+        self.ref_surface = _Surface(ref, origin)
+        self._trees = None
+        self.n_tree = 50_000  # points of the KD-trees of the approximate search (far queries cost ~ tree size)
+
+    def exact(self, s: float = 1.0, c=None, idx=None) -> tuple[np.ndarray, np.ndarray]:
+        """Exact distances (pred -> ref, ref -> pred) with the result scaled by ``s`` about ``c``."""
+        P = self.pred_pts if idx is None else self.pred_pts[idx]
+        Q = self.ref_pts if idx is None else self.ref_pts[idx]
+        if s == 1.0 or c is None:
+            return self.ref_surface.distance(P), self.pred_surface.distance(Q)
+        c = np.asarray(c, np.float64)
+        return self.ref_surface.distance(c + s * (P - c)), s * self.pred_surface.distance(c + (Q - c) / s)
+
+    def approx_chamfer(self, s: float, c: np.ndarray, idx: np.ndarray, eps: float = 0.0) -> float:
+        """Chamfer-L1 between the point samples (nearest sample instead of nearest surface point;
+        ``eps`` > 0: approximate nearest neighbours within a factor 1 + eps)."""
+        from scipy.spatial import cKDTree
+
+        if self._trees is None:  # samples are i.i.d., so a prefix is a random subsample; small trees stay fast
+            self._trees = cKDTree(self.pred_pts[: self.n_tree]), cKDTree(self.ref_pts[: self.n_tree])
+        tree_pred, tree_ref = self._trees
+        P, Q = self.pred_pts[idx], self.ref_pts[idx]
+        d_pred = tree_ref.query(c + s * (P - c), eps=eps, workers=-1)[0]
+        d_ref = s * tree_pred.query(c + (Q - c) / s, eps=eps, workers=-1)[0]
+        return 0.5 * float(d_pred.mean() + d_ref.mean())
+
+    def best_scale(self, center, bounds=(0.5, 2.0), n_search: int = 20_000, n_refine: int = 10_000,
+                   seed: int = 0) -> float:
+        """Scale minimising Chamfer-L1 about ``center``: a log-spaced grid and Brent's method on the
+        point samples, then Brent's method on exact distances in a ±3 % bracket."""
+        from scipy.optimize import minimize_scalar
+
+        lo, hi = math.log(bounds[0]), math.log(bounds[1])
+        if not lo < hi:
+            raise ValueError(f"scale bounds must be increasing and positive, got {bounds}")
+        c = np.asarray(center, np.float64).reshape(3)
+        rng = np.random.default_rng(seed + 1)
+        n = len(self.pred_pts)
+        idx = rng.choice(n, min(n, n_search), replace=False)
+        # 1. coarse grid in log s on a few points (KD-trees of the samples: fast also far from the surface)
+        grid = np.linspace(lo, hi, 25)
+        vals = [self.approx_chamfer(math.exp(t), c, idx[:5000], eps=0.5) for t in grid]
+        i = int(np.argmin(vals))
+        a, b = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
+        res = minimize_scalar(lambda t: self.approx_chamfer(math.exp(t), c, idx), bounds=(a, b),
+                              method="bounded", options={"xatol": 1e-4})
+        t0 = float(res.x)
+        # 2. refine on exact point-to-triangle distances
+        idx = idx[: min(len(idx), n_refine)]
+
+        def exact_chamfer(t):
+            dp, dr = self.exact(math.exp(t), c, idx)
+            return 0.5 * float(dp.mean() + dr.mean())
+
+        a, b = max(lo, t0 - 0.03), min(hi, t0 + 0.03)
+        res = minimize_scalar(exact_chamfer, bounds=(a, b), method="bounded", options={"xatol": 1e-4})
+        return float(math.exp(res.x))
+
+
+def geometry_metrics(pred: Mesh, ref: Mesh, n_points: int = 200_000, thresholds: Sequence[float] = (0.05,),
+                     seed: int = 0, center=None, scale_bounds: tuple[float, float] = (0.5, 2.0)) -> dict:
+    """Accuracy, completeness, Chamfer-L1, precision / recall / F-score at each τ in ``thresholds`` (metres).
+
+    ``n_points`` points are sampled uniformly by area on each mesh; distances are exact point-to-triangle
+    distances to the other mesh. With ``center`` (3,) — the first camera centre — the best scale about it
+    (:func:`best_scale_about`) is found and every metric is also reported after scaling, as ``<key>_scaled``,
+    with the ``scale``.
+    """
+    pair = _Pair(pred, ref, n_points, seed)
+    out = _scores(*pair.exact(), thresholds)
+    out["n_points"] = int(n_points)
+    out["distance"] = DISTANCE_METHOD
+    if center is not None:
+        s = pair.best_scale(center, scale_bounds, seed=seed)
+        out["scale"] = s
+        out["scale_center"] = [float(x) for x in np.asarray(center, np.float64).reshape(3)]
+        out.update(_scores(*pair.exact(s, center), thresholds, suffix="_scaled"))
+    return out
+
+
+def best_scale_about(pred: Mesh, ref: Mesh, center, n_points: int = 50_000,
+                     bounds: tuple[float, float] = (0.5, 2.0), seed: int = 0) -> float:
+    """The single scale ``s`` in ``bounds`` such that ``c + s (p - c)`` of the result best matches the
+    reference (minimum Chamfer-L1), ``c`` = ``center`` (3,), e.g. the first camera centre."""
+    pair = _Pair(pred, ref, n_points, seed)
+    return pair.best_scale(center, bounds, n_search=n_points, seed=seed)
+
+
+def scale_mesh_about(mesh: Mesh, center, s: float) -> Mesh:
+    """The mesh with its vertices mapped to ``c + s (v - c)``."""
+    c = np.asarray(center, np.float64).reshape(3)
+    return Mesh(c + s * (mesh.vertices.astype(np.float64) - c), mesh.colors, mesh.faces)
+
+
+def stretched_face_ratio(mesh: Mesh, edge_threshold: float = FusionConfig.edge_threshold,
+                         view_dirs: np.ndarray | None = None,
+                         normal_threshold: float = FusionConfig.surface_normal_threshold) -> float:
+    """Fraction of faces the fusion filters of §3.3 would remove.
+
+    A face counts when any edge is longer than ``edge_threshold`` (δ_edge, metres). The grazing-angle
+    filter needs the camera each face came from, which only the pipeline knows: pass ``view_dirs`` (M, 3),
+    the unit direction from each face towards its generating camera, and faces with n·v <= ``normal_threshold``
+    (δ_sn) count too. Without ``view_dirs`` only the edge test is applied.
+    """
+    if not mesh.n_faces:
+        return 0.0
+    tri = mesh.vertices[mesh.faces].astype(np.float64)
+    edges = np.linalg.norm(tri - np.roll(tri, -1, axis=1), axis=-1)  # (M, 3)
+    bad = (edges > edge_threshold).any(1)
+    if view_dirs is not None:
+        v = np.asarray(view_dirs, np.float64)
+        if v.shape != (mesh.n_faces, 3):
+            raise ValueError(f"view_dirs must be ({mesh.n_faces}, 3), got {v.shape}")
+        v = v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-12)
+        bad |= (mesh.face_normals() * v).sum(1) <= normal_threshold
+    return float(bad.mean())

@@ -1,0 +1,149 @@
+"""Random cameras inside a room, renders from them and the hole ratio.
+
+Positions come from a free-space sampler ``sample_free_points(n, rng) -> (n, 3)`` (world metres); views are
+:class:`text2room.camera.View` (see :mod:`text2room.camera` for the convention).
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Sequence
+
+import numpy as np
+
+from ..camera import Intrinsics, View, pose_from_yaw_pitch
+from ..mesh import Mesh
+from ..render import MeshRenderer, Render
+from .geometry import _Surface
+
+
+def _points_in_polygon(xz: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """Even-odd rule: (n,) bool, points (n, 2) inside the polygon (m, 2)."""
+    x, z = xz[:, :1], xz[:, 1:]
+    a, b = poly, np.roll(poly, -1, axis=0)
+    crosses = (a[:, 1] > z) != (b[:, 1] > z)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x_at = a[:, 0] + (z - a[:, 1]) * (b[:, 0] - a[:, 0]) / (b[:, 1] - a[:, 1])
+    return (crosses & (x < x_at)).sum(1) % 2 == 1
+
+
+def _distance_to_polygon_edges(xz: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    a, b = poly[None], np.roll(poly, -1, axis=0)[None]
+    ab = b - a
+    t = np.clip(((xz[:, None] - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12), 0, 1)
+    return np.linalg.norm(xz[:, None] - (a + t[..., None] * ab), axis=-1).min(1)
+
+
+def room_free_point_sampler(floor_y: float, ceiling_y: float, footprint, margin: float = 0.3
+                            ) -> Callable[[int, np.random.Generator], np.ndarray]:
+    """``sample_free_points(n, rng) -> (n, 3)`` for a room given as a floor polygon ``footprint``
+    [[x, z], ...] between heights ``floor_y`` and ``ceiling_y``: uniform inside, at least ``margin`` metres
+    from the walls, floor and ceiling."""
+    poly = np.asarray(footprint, np.float64).reshape(-1, 2)
+    if len(poly) < 3:
+        raise ValueError(f"room footprint needs at least 3 corners, got {len(poly)}")
+    y0, y1 = float(floor_y) + margin, float(ceiling_y) - margin
+    if not y0 < y1:
+        raise ValueError(f"room from y={floor_y} to y={ceiling_y} has no room for a {margin} m margin")
+    lo, hi = poly.min(0), poly.max(0)
+
+    def sample_free_points(n: int, rng: np.random.Generator) -> np.ndarray:
+        out, have = [], 0
+        for _ in range(200):
+            xz = lo + rng.random((max(4 * n, 64), 2)) * (hi - lo)
+            xz = xz[_points_in_polygon(xz, poly)]
+            xz = xz[_distance_to_polygon_edges(xz, poly) > margin]
+            y = rng.uniform(y0, y1, len(xz))
+            out.append(np.stack([xz[:, 0], y, xz[:, 1]], -1))
+            have += len(xz)
+            if have >= n:
+                break
+        pts = np.concatenate(out)
+        if len(pts) < n:
+            raise ValueError(f"room footprint leaves no space {margin} m away from its walls")
+        return pts[:n]
+
+    return sample_free_points
+
+
+def bounding_box_sampler(mesh: Mesh, shrink: float = 0.2) -> Callable[[int, np.random.Generator], np.ndarray]:
+    """``sample_free_points(n, rng)``: uniform in the mesh's bounding box scaled by ``1 - shrink`` about its
+    centre (``shrink`` = 0.2 removes 10 % of each extent on either side)."""
+    b = mesh.bounds().astype(np.float64)
+    mid, half = 0.5 * (b[0] + b[1]), 0.5 * (b[1] - b[0]) * (1 - shrink)
+
+    def sample_free_points(n: int, rng: np.random.Generator) -> np.ndarray:
+        return mid - half + rng.random((n, 3)) * 2 * half
+
+    return sample_free_points
+
+
+def random_views_inside(room_or_sampler, n: int = 60, intrinsics: Intrinsics | None = None, seed: int = 0,
+                        pitch_range: tuple[float, float] = (-30.0, 30.0), avoid: Mesh | None = None,
+                        min_distance: float = 0.3, shrink: float = 0.2) -> list[View]:
+    """``n`` random cameras inside a room, with yaw uniform in [0, 360) and pitch uniform in ``pitch_range``
+    degrees (:func:`text2room.camera.pose_from_yaw_pitch`).
+
+    ``room_or_sampler`` gives the positions:
+
+    * a callable ``sample_free_points(n, rng) -> (n, 3)``, or an object with such a method;
+    * a room dict ``{"floor_y", "ceiling_y", "footprint": [[x, z], ...]}`` (:func:`room_free_point_sampler`);
+    * a :class:`Mesh` (a plain reference mesh): uniform in its bounding box shrunk by ``shrink`` (20 %),
+      kept only if farther than ``min_distance`` (0.3 m) from its surface.
+
+    Positions closer than ``min_distance`` to ``avoid`` (a mesh) are rejected as well.
+    ``intrinsics`` default to 256 x 256 pixels with a 55° field of view.
+    """
+    rng = np.random.default_rng(seed)
+    intrinsics = intrinsics or Intrinsics.from_fov(55.0, 256, 256)
+    if isinstance(room_or_sampler, Mesh):
+        avoid = avoid if avoid is not None else room_or_sampler
+        sampler = bounding_box_sampler(room_or_sampler, shrink)
+    elif isinstance(room_or_sampler, dict):
+        missing = {"floor_y", "ceiling_y", "footprint"} - set(room_or_sampler)
+        if missing:
+            raise ValueError(f"room description lacks {', '.join(sorted(missing))}")
+        sampler = room_free_point_sampler(room_or_sampler["floor_y"], room_or_sampler["ceiling_y"],
+                                          room_or_sampler["footprint"], margin=min_distance)
+    elif hasattr(room_or_sampler, "sample_free_points"):
+        sampler = room_or_sampler.sample_free_points
+    elif callable(room_or_sampler):
+        sampler = room_or_sampler
+    else:
+        raise TypeError("random_views_inside needs a sample_free_points callable, a room dict or a Mesh, "
+                        f"got {type(room_or_sampler).__name__}")
+    surface = None
+    if avoid is not None and avoid.n_faces:
+        b = avoid.bounds()
+        surface = _Surface(avoid, 0.5 * (b[0] + b[1]))
+    found, have = [], 0
+    for _ in range(100):
+        pts = np.asarray(sampler(max(2 * (n - have), 16), rng), np.float64).reshape(-1, 3)
+        if surface is not None:
+            pts = pts[surface.distance(pts) > min_distance]
+        found.append(pts)
+        have += len(pts)
+        if have >= n:
+            break
+    pts = np.concatenate(found)[:n]
+    if len(pts) < n:
+        raise ValueError(f"found only {len(pts)} of {n} camera positions at least {min_distance} m from the surface")
+    yaw = rng.uniform(0.0, 360.0, n)
+    pitch = rng.uniform(pitch_range[0], pitch_range[1], n)
+    return [View(intrinsics, pose_from_yaw_pitch(p, y, a)) for p, y, a in zip(pts, yaw, pitch)]
+
+
+def _renderer(mesh_or_renderer) -> MeshRenderer:
+    return mesh_or_renderer if isinstance(mesh_or_renderer, MeshRenderer) else MeshRenderer(mesh_or_renderer)
+
+
+def render_views(mesh_or_renderer, views: Sequence[View]) -> list[Render]:
+    r = _renderer(mesh_or_renderer)
+    return [r.render(v) for v in views]
+
+
+def hole_ratio(mesh_or_renderer, views: Sequence[View], renders: Sequence[Render] | None = None) -> float:
+    """Fraction of pixels, over all ``views``, whose ray hits no surface. Pass ``renders`` to reuse them."""
+    renders = renders if renders is not None else render_views(mesh_or_renderer, views)
+    if not len(renders):
+        raise ValueError("hole_ratio needs at least one view")
+    return float(np.mean([r.mask.mean() for r in renders]))
