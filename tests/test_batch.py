@@ -234,12 +234,12 @@ def test_a_failing_scene_does_not_stop_the_others(tmp_path, capsys):
 
 
 def test_a_bug_in_one_scene_is_its_row(tmp_path, capsys, monkeypatch):
-    from text2room import batch
+    from text2room.batch import scene
 
     def broken(*a, **k):
         raise RuntimeError("boom\nsecond line")
 
-    monkeypatch.setattr(batch, "generate", broken)
+    monkeypatch.setattr(scene, "generate", broken)
     spec = tmp_path / "s.txt"
     spec.write_text("a bedroom\n# a comment\n\na kitchen\n")
     out = tmp_path / "out"
