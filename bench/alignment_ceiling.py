@@ -14,15 +14,16 @@ from __future__ import annotations
 import argparse
 import time
 
-from text2room import alignment
+from text2room.alignment import ALIGNMENT_METHODS, register_alignment_method
 from text2room.config import default_config, fast_config, update
 from text2room.evaluate import geometry_metrics
 from text2room.synthetic import synthetic_backend
 
 
 class OracleFit:
-    """Stands in for :func:`text2room.alignment.fit_scale_shift`: returns the (γ, β) that map this frame's
-    prediction exactly onto the pipeline's world (disparity' = s/d + t of the model, scene scale ``S``)."""
+    """An alignment fit (registered as the method 'oracle', with the default method's harmonic correction):
+    returns the (γ, β) that map this frame's prediction exactly onto the pipeline's world (disparity' = s/d + t
+    of the model, scene scale ``S``)."""
 
     def __init__(self, depth):
         self.depth = depth
@@ -63,15 +64,12 @@ def stage1(prompt: str, cfg, oracle: bool):
     room, inpainter, depth = synthetic_backend(prompt, cfg.synthetic, seed=cfg.seed)
     frames = traj.frames_for(traj.resolve_trajectory("bedroom", prompt), prompt, cfg.negative_prompt,
                              cfg.trajectory.n_images, cfg.trajectory.max_trajectories)
+    if oracle:  # the oracle's fit where the default method has its own
+        register_alignment_method("oracle", OracleFit(depth), harmonic=ALIGNMENT_METHODS[cfg.alignment.method].harmonic)
+        cfg = update(cfg, {"alignment": {"method": "oracle"}})
     pipe = Text2RoomPipeline(cfg, inpainter, depth, None, progress=False)
-    original = alignment.fit_scale_shift
-    if oracle:
-        alignment.fit_scale_shift = OracleFit(depth)
     t0 = time.perf_counter()
-    try:
-        pipe.run_generation(frames)
-    finally:
-        alignment.fit_scale_shift = original
+    pipe.run_generation(frames)
     return pipe.state.mesh.compact(), room, pipe.state.records[0].view.center, time.perf_counter() - t0
 
 

@@ -235,12 +235,12 @@ def test_port_contract_violations_get_their_own_error(inpainter, depth, needle, 
 
 # ---------------------------------------------------------------------------------------- bugs vs user errors
 def test_a_bug_is_exit_1_with_a_hint_and_its_traceback_under_verbose(tmp_path, capsys, monkeypatch):
-    from text2room import pipeline
+    from text2room import fusion
 
     def broken(*a, **k):
         raise ValueError("operands could not be broadcast together")
 
-    monkeypatch.setattr(pipeline, "fuse_frame", broken)
+    monkeypatch.setitem(fusion.FUSION_METHODS, "consensus", broken)
     args = ["generate", "a bedroom", "--fast", "--quiet", "--out", str(tmp_path / "o")]
     code, err = cli(args, capsys)
     assert code == 1 and "Traceback" not in err

@@ -13,16 +13,24 @@ Both then blur the result with a 5x5 Gaussian in a band around the mask edge, an
 where it was observed. Either fit can carry a ridge prior on the shift (``shift_prior``, see
 :func:`fit_scale_shift`; the package default), which keeps a frame that sees only one distance from
 turning the prediction's warp into a wrong scale.
+
+``alignment.method`` names an entry of :data:`ALIGNMENT_METHODS` (``none``: the ablation without alignment);
+:func:`register_alignment_method` adds one, e.g. an oracle fit (``bench/alignment_ceiling.py``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
+from typing import Callable
 
 import cv2
 import numpy as np
 from scipy import sparse
 from scipy.sparse import linalg as splinalg
+
+from .config import AlignmentConfig
+from .registry import lookup, register
 
 MIN_DISPARITY = 1e-3  # 1 / (1 km): keeps aligned depth finite and positive
 
@@ -141,34 +149,64 @@ def smooth_mask_edges(depth: np.ndarray, mask: np.ndarray, kernel: int = 5, band
     return np.where(edge, blurred, depth)
 
 
+@dataclass(frozen=True)
+class AlignmentMethod:
+    """An entry of :data:`ALIGNMENT_METHODS`."""
+
+    fit: Callable | None
+    """``fit(predicted, rendered, observed, shift_prior=κ) -> (γ, β)``: the disparity scale and shift that map
+    the prediction onto the rendered depth at the ``observed`` pixels (as :func:`fit_scale_shift`). None: no
+    alignment at all (the prediction is used as is and not smoothed)."""
+    harmonic: bool = False
+    """Then carry the fit's residual at the observed pixels into the new region (:func:`harmonic_correction`)."""
+
+
+ALIGNMENT_METHODS: dict[str, AlignmentMethod] = {
+    "harmonic": AlignmentMethod(fit_scale_shift, harmonic=True),
+    "least_squares": AlignmentMethod(fit_scale_shift),
+    "none": AlignmentMethod(None),
+}
+"""``alignment.method`` -> how the depth is aligned (see the module docstring)."""
+
+
+def register_alignment_method(name: str, fit: Callable | None, *, harmonic: bool = False) -> None:
+    """Make ``alignment.method = name`` align with ``fit`` (see :class:`AlignmentMethod`; ``harmonic``: with the
+    harmonic correction after it). A name registered again replaces the earlier method."""
+    register(ALIGNMENT_METHODS, name, AlignmentMethod(fit, harmonic), "alignment method")
+
+
+PAPER_ALIGNMENT = AlignmentConfig(method="least_squares", shift_prior=0.0)
+"""The settings :func:`align_depth` uses when given none: the paper's plain least-squares fit."""
+
+
 def align_depth(
     predicted: np.ndarray,
     rendered: np.ndarray,
     new_region: np.ndarray,
-    method: str = "least_squares",
-    smooth_kernel: int = 5,
-    smooth_band: int = 2,
-    min_observed_pixels: int = 100,
-    shift_prior: float = 0.0,
+    config: AlignmentConfig | None = None,
+    **settings,
 ) -> Alignment:
     """Align a predicted depth map to the rendered one (the paper's predict-and-align, Eq. 3-4).
 
     ``predicted``: (H, W) > 0; ``rendered``: (H, W), 0 = unknown; ``new_region``: (H, W) bool, pixels whose
     depth comes from the prediction. Elsewhere, where ``rendered > 0``, the rendered depth is kept.
-    ``shift_prior``: see :func:`fit_scale_shift` (0: the paper's plain fit).
+    ``config``: the ``alignment`` settings (None: :data:`PAPER_ALIGNMENT`); ``settings``: fields of it to
+    replace, e.g. ``method="harmonic"`` (``shift_prior``: see :func:`fit_scale_shift`).
     """
+    c = config if config is not None else PAPER_ALIGNMENT
+    if settings:
+        c = dataclasses.replace(c, **settings)
     predicted = np.asarray(predicted, np.float64)
     rendered = np.asarray(rendered, np.float64)
     new_region = np.asarray(new_region, bool)
-    if method not in ("least_squares", "harmonic", "none"):
-        raise ValueError(f"unknown alignment method '{method}' (least_squares, harmonic, none)")
+    how = lookup(ALIGNMENT_METHODS, c.method, "alignment method")
     observed = (rendered > 0) & ~new_region
-    fitted = method != "none" and int(observed.sum()) >= min_observed_pixels
-    gamma, beta = fit_scale_shift(predicted, rendered, observed, shift_prior=shift_prior) if fitted else (1.0, 0.0)
+    fitted = how.fit is not None and int(observed.sum()) >= c.min_observed_pixels
+    gamma, beta = how.fit(predicted, rendered, observed, shift_prior=c.shift_prior) if fitted else (1.0, 0.0)
     if fitted and gamma <= 0:  # a degenerate fit: fall back to scale only
         gamma, beta = float(np.median(predicted[observed] / rendered[observed])), 0.0
     disparity = gamma / predicted + beta
-    if fitted and method == "harmonic":
+    if fitted and how.harmonic:
         residual = np.zeros_like(disparity)
         residual[observed] = 1.0 / rendered[observed] - disparity[observed]
         # boundary: observed pixels next to the new region carry the residual inward
@@ -176,8 +214,8 @@ def align_depth(
         disparity = disparity + harmonic_correction(residual, ring, new_region)
     aligned = 1.0 / np.maximum(disparity, MIN_DISPARITY)
     out = np.where(observed, rendered, aligned)
-    if method != "none":
-        out = smooth_mask_edges(out, new_region, smooth_kernel, smooth_band)
+    if how.fit is not None:
+        out = smooth_mask_edges(out, new_region, c.smooth_kernel, c.smooth_band)
     out = np.where(observed, rendered, out)
     return Alignment(out.astype(np.float32), gamma, beta, fitted)
 

@@ -15,6 +15,7 @@ import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -26,8 +27,10 @@ from .export import atomic_path, write_json, write_ply
 from .mesh import Mesh
 from .pipeline import FrameRecord, PipelineState, Text2RoomPipeline, records_json, write_transforms
 from .fusion import FusedMesh
+from .ports import Closeable
 from .postprocess import finalize_mesh, is_watertight
 from .preview import plot_poses, record_groups
+from .registry import lookup, register
 
 log = logging.getLogger("text2room")
 
@@ -78,20 +81,33 @@ def synthetic_backend(prompt: str, config: Text2RoomConfig, first_camera_center=
     return Backend(inpainter, depth, {"ground_truth": room.mesh}, info)
 
 
-def diffusers_backend(config: Text2RoomConfig, options: dict) -> Backend:
+def diffusers_backend(prompt: str, config: Text2RoomConfig, first_camera_center=None) -> Backend:
+    """The real models, loaded with the options of the ``models`` config section."""
     from .models import load_backend
 
+    options = dataclasses.asdict(config.models)
     inpainter, depth = load_backend(seed=config.seed, **options)
     return Backend(inpainter, depth, {}, {"models": {k: v for k, v in options.items() if k.endswith("model")}})
 
 
-def make_backend(name: str, prompt: str, config: Text2RoomConfig, options: dict | None = None,
-                 first_camera_center=None) -> Backend:
-    if name == "synthetic":
-        return synthetic_backend(prompt, config, first_camera_center)
-    if name == "diffusers":
-        return diffusers_backend(config, options or {})
-    raise Text2RoomError(f"unknown backend '{name}' (choose synthetic or diffusers)")
+BACKENDS: dict[str, Callable[..., Backend]] = {"synthetic": synthetic_backend, "diffusers": diffusers_backend}
+"""``backend`` -> the function that builds its :class:`Backend` (see :func:`register_backend`)."""
+
+
+def register_backend(name: str, factory: Callable[..., Backend]) -> None:
+    """Make ``backend = name`` (``generate(backend=name)``, or ``backend`` in a config) build its ports with
+    ``factory(prompt, config, first_camera_center) -> Backend``: ``config`` is the run's resolved config (the
+    ``models`` section holds the model options), ``first_camera_center`` the (3,) centre of the first camera.
+    A name registered again replaces the earlier factory; 'custom' is reserved (your own ports, see
+    :func:`generate`)."""
+    if name == "custom":
+        raise Text2RoomError("the backend name 'custom' is reserved for runs with your own ports")
+    register(BACKENDS, name, factory, "backend")
+
+
+def make_backend(name: str, prompt: str, config: Text2RoomConfig, first_camera_center=None) -> Backend:
+    """The :class:`Backend` of the registered backend ``name`` (a one-line error for an unknown name)."""
+    return lookup(BACKENDS, name, "backend")(prompt, config, first_camera_center)
 
 
 STAGING = ".text2room-partial"
@@ -241,11 +257,12 @@ def check_budget(config: Text2RoomConfig, n_frames: int, force: bool = False) ->
 
 
 def resolve_run(prompt: str, config: Text2RoomConfig | None = None, *, trajectory: str | list | None = None,
-                backend: str = "synthetic", seed: int | None = None, fast: bool = False,
+                backend: str | None = None, seed: int | None = None, fast: bool = False,
                 backend_options: dict | None = None, custom: bool = False):
     """Check a run's inputs and resolve them as :func:`generate` does, before any work: returns the stripped
     prompt, the resolved config (the trajectory's entries and the backend written into it) and the frames.
-    ``run_fingerprint(prompt, config)`` of the result is the run id that ``run.json`` will carry."""
+    ``backend`` None: the config's. ``run_fingerprint(prompt, config)`` of the result is the run id that
+    ``run.json`` will carry."""
     if not isinstance(prompt, str) or not prompt.strip():
         raise Text2RoomError("the prompt is empty: describe the room, e.g. \"a bedroom with a bed and a wardrobe\"")
     try:
@@ -253,9 +270,13 @@ def resolve_run(prompt: str, config: Text2RoomConfig | None = None, *, trajector
     except UnicodeEncodeError:
         raise Text2RoomError("the prompt is not valid UTF-8 text") from None
     prompt = prompt.strip()
-    if backend not in ("synthetic", "diffusers"):
-        raise Text2RoomError(f"unknown backend '{backend}' (choose synthetic or diffusers)")
     config = config or default_config()
+    backend = config.backend if backend is None else backend
+    if backend == "custom" and not custom:
+        raise Text2RoomError("backend 'custom' stands for your own ports: pass inpainter and depth_estimator to "
+                             "text2room.generate, or choose another backend")
+    if backend != "custom":
+        lookup(BACKENDS, backend, "backend")
     if seed is not None:
         config = update(config, {"seed": int(seed) if isinstance(seed, np.integer) else seed})
     if fast:
@@ -282,7 +303,7 @@ def generate(
     *,
     config: Text2RoomConfig | None = None,
     trajectory: str | list | None = None,
-    backend: str = "synthetic",
+    backend: str | None = None,
     backend_options: dict | None = None,
     inpainter=None,
     depth_estimator=None,
@@ -296,6 +317,8 @@ def generate(
     """Generate a room mesh from ``prompt``.
 
     ``trajectory``: a preset name, a trajectory JSON path, a list of entries, or None (``config``'s, 'auto').
+    ``backend``: a name in :data:`BACKENDS` ('synthetic', 'diffusers', or one you registered), or None
+    (``config``'s, 'synthetic').
     ``backend_options``: settings of the ``models`` config section (e.g. ``{"steps": 30}``) for 'diffusers'.
     ``inpainter`` / ``depth_estimator``: your own port implementations; when given they replace the
     backend's. ``out_dir=None`` writes nothing and only returns the mesh; a non-empty ``out_dir`` is refused
@@ -303,6 +326,7 @@ def generate(
     the estimate says it will not fit in memory.
     """
     started = time.perf_counter()
+    backend = (config or default_config()).backend if backend is None else backend
     # 1. check inputs, all before any work
     prompt, config, frames = resolve_run(prompt, config, trajectory=trajectory, backend=backend, seed=seed,
                                          fast=fast, backend_options=backend_options, custom=inpainter is not None)
@@ -315,7 +339,7 @@ def generate(
     # 2. models
     t0 = time.perf_counter()
     first_center = np.linalg.inv(frames[0].world_to_camera)[:3, 3]  # the first frame is never moved
-    be = make_backend(backend, prompt, config, dataclasses.asdict(config.models), first_center) if (inpainter is None or depth_estimator is None) else Backend(None, None)
+    be = make_backend(backend, prompt, config, first_center) if (inpainter is None or depth_estimator is None) else Backend(None, None)
     be.inpainter = inpainter or be.inpainter
     be.depth_estimator = depth_estimator or be.depth_estimator
     load_time = time.perf_counter() - t0
@@ -343,9 +367,8 @@ def generate(
     stage2 = pipe.state.mesh
     pipe.state.fused = FusedMesh()  # the fusion buffers are done with: free them before Poisson
     for model in (be.inpainter, be.depth_estimator):  # free model memory before Poisson
-        release = getattr(model, "close", None)
-        if callable(release):
-            release()
+        if isinstance(model, Closeable):
+            model.close()
     if staging is not None:
         paths["mesh_stage2"] = write_ply(stage2.compact(), staging / "mesh_stage2.ply", fingerprint)
     t0 = time.perf_counter()

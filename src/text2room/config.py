@@ -7,30 +7,43 @@ shape over the defaults. Variants are ``dataclasses.replace`` edits of :func:`de
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import json
 import math
 import types
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from .errors import ConfigError, read_user_text
 
-#: ``alignment.method`` values (:func:`text2room.alignment.align_depth`)
-ALIGNMENT_METHODS = ("harmonic", "least_squares", "none")
-#: ``fusion.method`` values: ours (:mod:`text2room.consensus`) and the paper's first-come mesh fusion
-FUSION_METHODS = ("consensus", "mesh")
-#: ``backend`` values ('custom': your own ports passed to :func:`text2room.generate`)
-BACKENDS = ("synthetic", "diffusers", "custom")
-#: ``models.device`` / ``models.depth_output`` values
-DEVICES = ("auto", "cuda", "mps", "cpu")
-DEPTH_OUTPUTS = ("auto", "depth", "disparity")
+FrameRenderer = Literal["raster", "raycast"]
+"""``render.frame_renderer`` values."""
+TextureFormat = Literal["jpeg", "png"]
+"""``output.texture_format`` values."""
+Device = Literal["auto", "cuda", "mps", "cpu"]
+"""``models.device`` values."""
+DepthOutput = Literal["auto", "depth", "disparity"]
+"""``models.depth_output`` values."""
+DEVICES = typing.get_args(Device)
+DEPTH_OUTPUTS = typing.get_args(DepthOutput)
+
+
+def registered(module: str, name: str, *extra: str):
+    """Choices that a registry holds: the keys of the dict ``name`` of ``text2room.<module>`` (and ``extra``),
+    read when a value is checked, so that names registered later are valid too."""
+    def names() -> tuple:
+        return (*vars(importlib.import_module(f"{__package__}.{module}"))[name], *extra)
+
+    return names
 
 
 def setting(default, lo=None, hi=None, *, choices=None, odd: bool = False):
     """A config field with its valid range: numbers in ``lo..hi`` (inclusive; ``odd``: odd integers only),
-    strings in ``choices``. :func:`check_config` enforces it; ``None`` is valid only if it is the default."""
+    strings in ``choices`` (a tuple, or a function that returns them, e.g. :func:`registered`; None: the
+    values of the field's ``Literal[...]`` type, if it has one). :func:`check_config` enforces it; ``None``
+    is valid only if it is the default."""
     return field(default=default, metadata={"range": (lo, hi), "choices": choices, "odd": odd})
 
 
@@ -48,7 +61,7 @@ class CameraConfig:
 class RenderConfig:
     """How the pipeline renders its own mesh for each frame (step 1 of Figure 3)."""
 
-    frame_renderer: str = setting("raster", choices=("raster", "raycast"))
+    frame_renderer: FrameRenderer = setting("raster")
     """'raster' (default): z-buffer rasterisation with an exact ray-triangle test at each pixel centre
     (``render.RasterRenderer``), O(faces in view) per frame with nothing to build; 'raycast': an Embree BVH of the
     faces in view, built for every frame (``render.MeshRenderer``; the renderer of versions before it, whose
@@ -75,10 +88,11 @@ class MaskConfig:
 class AlignmentConfig:
     """Depth alignment (§3.2 and supplement)."""
 
-    method: str = setting("harmonic", choices=ALIGNMENT_METHODS)
+    method: str = setting("harmonic", choices=registered("alignment", "ALIGNMENT_METHODS"))
     """'harmonic' (default: the paper's least-squares scale and shift in disparity plus a smooth correction
     field that carries the residual at the observed pixels into the new region; it beat the paper's on seam
-    error and F-score in bench/ablation.py), 'least_squares' (the paper, §3.2) or 'none' (ablation)."""
+    error and F-score in bench/ablation.py), 'least_squares' (the paper, §3.2), 'none' (ablation) or a method
+    registered with ``alignment.register_alignment_method``."""
     smooth_kernel: int = setting(5, 1, 63, odd=True)
     """Gaussian kernel (pixels) applied to the aligned depth at the mask edges."""
     smooth_band: int = setting(2, 0, 64)
@@ -102,10 +116,11 @@ class FusionConfig:
     """δ_sn: faces with n·v <= δ_sn are dropped (v: unit direction from the face to the camera)."""
     stretch_removal: bool = True
     """Apply the two filters at all (off only for the ablation 'w/o stretch removal')."""
-    method: str = setting("consensus", choices=FUSION_METHODS)
+    method: str = setting("consensus", choices=registered("fusion", "FUSION_METHODS"))
     """'consensus' (default): new content is fused as in the paper, and every later frame that sees a vertex
     again moves it towards its own prediction, in a running mean weighted by how reliable that prediction is
-    (``text2room.consensus``); 'mesh': the paper's fusion, where the first frame that sees a surface fixes it."""
+    (``text2room.consensus``); 'mesh': the paper's fusion, where the first frame that sees a surface fixes it
+    (or a method registered with ``fusion.register_fusion_method``)."""
     max_weight: float = setting(50.0, 0.001, 1e6)
     """Consensus: a vertex's accumulated weight is capped here (in units of one head-on observation at 1 m
     far from depth edges), so late frames still move it a little."""
@@ -195,7 +210,7 @@ class OutputConfig:
     """Face budget of ``mesh.glb``."""
     texture_size: int = setting(4096, 64, 16384)
     """Width and height in pixels of its texture."""
-    texture_format: str = setting("jpeg", choices=("jpeg", "png"))
+    texture_format: TextureFormat = setting("jpeg")
     """How the texture is stored inside the GLB."""
     video: bool = False
     """Write ``flythrough.mp4`` at the end of the run (``text2room video`` makes one later)."""
@@ -276,7 +291,7 @@ class ModelsConfig:
     inpainting model fills a full mask)."""
     depth_model: str | None = None
     """Depth model id or folder (None: depth-anything/Depth-Anything-V2-Metric-Indoor-Small-hf)."""
-    depth_output: str = setting("auto", choices=DEPTH_OUTPUTS)
+    depth_output: DepthOutput = setting("auto")
     """What the depth model outputs ('auto': known for the defaults, else read from its config)."""
     start_image: str | None = None
     """An image file used as the first frame instead of generating one."""
@@ -286,7 +301,7 @@ class ModelsConfig:
     """Classifier-free guidance scale."""
     resolution: int = setting(512, 16, 4096)
     """Working size in pixels (longest side) of the inpainting model."""
-    device: str = setting("auto", choices=DEVICES)
+    device: Device = setting("auto")
     offload: bool = False
     """Model CPU offload, for GPUs with about 8 GB."""
 
@@ -294,7 +309,10 @@ class ModelsConfig:
 @dataclass
 class Text2RoomConfig:
     seed: int = setting(0, 0, 2**32 - 1)
-    backend: str = setting("synthetic", choices=BACKENDS)
+    backend: str = setting("synthetic", choices=registered("api", "BACKENDS", "custom"))
+    """Where the two model ports come from: 'synthetic' (default, no weights), 'diffusers' (real models, the
+    ``models`` section), a backend registered with ``api.register_backend``, or 'custom' (recorded for your own
+    ports passed to :func:`text2room.generate`)."""
     camera: CameraConfig = field(default_factory=CameraConfig)
     render: RenderConfig = field(default_factory=RenderConfig)
     trajectory: TrajectoryConfig = field(default_factory=TrajectoryConfig)
@@ -331,15 +349,39 @@ def _check_tree(cfg, path: str) -> None:
             check_value(where, value, hints[f.name], f)
 
 
+def _members(hint) -> tuple:
+    """The members of a type hint: the types of a union (``int | None``), else the hint itself."""
+    union = isinstance(hint, types.UnionType) or typing.get_origin(hint) is typing.Union
+    return typing.get_args(hint) if union else (hint,)
+
+
 def _allowed(hint) -> tuple[set, bool]:
-    """The base types a type hint allows, and whether it allows None."""
-    args = typing.get_args(hint) if isinstance(hint, types.UnionType) or typing.get_origin(hint) is typing.Union else (hint,)
-    return {typing.get_origin(a) or a for a in args if a is not type(None)}, type(None) in args
+    """The base types a type hint allows (a ``Literal``'s: the types of its values), and whether it allows None."""
+    args = _members(hint)
+    base = set()
+    for a in args:
+        if typing.get_origin(a) is Literal:
+            base |= {type(v) for v in typing.get_args(a)}
+        elif a is not type(None):
+            base.add(typing.get_origin(a) or a)
+    return base, type(None) in args
+
+
+def choices_of(hint, f: dataclasses.Field) -> tuple | None:
+    """The values a field allows by name, if it is a choice: its ``setting(choices=...)`` (a function's
+    result: the names registered now), else the values of its ``Literal[...]`` type; None if neither."""
+    choices = f.metadata.get("choices") if f.metadata else None
+    if callable(choices):
+        return tuple(choices())
+    if choices is not None:
+        return tuple(choices)
+    literal = [v for a in _members(hint) if typing.get_origin(a) is Literal for v in typing.get_args(a)]
+    return tuple(literal) or None
 
 
 def _describe(hint, f) -> str:
     lo, hi = f.metadata.get("range", (None, None)) if f.metadata else (None, None)
-    choices = f.metadata.get("choices") if f.metadata else None
+    choices = choices_of(hint, f)
     base, nullable = _allowed(hint)
     if choices:
         text = "one of " + ", ".join(map(str, choices))
@@ -381,7 +423,7 @@ def check_value(where: str, value, hint, f: dataclasses.Field) -> None:
         return
     if not isinstance(value, tuple(base)):
         raise bad
-    choices = f.metadata.get("choices") if f.metadata else None
+    choices = choices_of(hint, f)
     if choices and value not in choices:
         raise bad
 
@@ -447,6 +489,27 @@ def get_key(cfg, dotted: str):
     for part in dotted.split("."):
         cfg = getattr(cfg, part)
     return cfg
+
+
+def nested(dotted: str, value) -> dict:
+    """A dotted key as an override dict for :func:`update`: ``nested('camera.width', 256)`` is
+    ``{'camera': {'width': 256}}``."""
+    for part in reversed(dotted.split(".")):
+        value = {part: value}
+    return value
+
+
+def parse_assignment(text: str) -> tuple[str, Any]:
+    """``'fusion.method=mesh'`` -> ``('fusion.method', 'mesh')`` (``--set``). The value is read as JSON when it
+    parses (numbers, true/false, null, "quoted strings", lists, objects), else it is the raw string."""
+    key, eq, raw = text.partition("=")
+    key = key.strip()
+    if not eq or not all(part.isidentifier() for part in key.split(".")):
+        raise ConfigError(f"config: expected SECTION.KEY=VALUE (e.g. fusion.method=mesh), got {text!r}")
+    try:
+        return key, json.loads(raw)
+    except json.JSONDecodeError:
+        return key, raw
 
 
 def read_config_file(path: str | Path) -> dict:

@@ -1,13 +1,23 @@
 """The errors text2room raises on purpose. Anything else that escapes is a bug.
 
-- :class:`Text2RoomError`: a user error (a bad prompt, setting, path or file). Its message is one actionable
-  line; the CLI prints it and exits with ``exit_code`` (2).
-- :class:`ConfigError`: a setting out of its range or of the wrong type, named by its dotted key.
-- :class:`PortContractError`: a model adapter (yours or ours) broke the :mod:`text2room.ports` contract,
-  e.g. returned the wrong shape; exit code 4.
+Every one derives from :class:`Text2RoomError`, whose message is one actionable line and whose ``exit_code``
+the CLI exits with after printing it:
 
-They derive from ``ValueError`` so that code catching the built-in keeps working; the CLI, though, treats
-only these (and errors that carry an ``exit_code``) as expected: any other exception exits 1 as a bug.
+- :class:`Text2RoomError` (2): a user error (a bad prompt, setting, path or file).
+- :class:`ConfigError` (2): a setting out of its range or of the wrong type, named by its dotted key, or a
+  name that no registry holds (an unknown backend, alignment or fusion method).
+- ``trajectories.TrajectoryError`` (2): a trajectory file, entry or preset that is invalid.
+- ``models.StartImageError`` (2): a start image that cannot be read.
+- ``models.DeviceNotAvailableError`` (2): a compute device this machine does not have.
+- ``models.ModelNotAvailableError`` (3): a model whose weights cannot be loaded.
+- ``evaluate.MetricUnavailable`` (3): a metric's model or package is missing (``text2room eval`` records
+  the metric as skipped).
+- :class:`PortContractError` (4): a model adapter (yours or ours) broke the :mod:`text2room.ports` contract,
+  e.g. returned the wrong shape.
+
+They derive from ``ValueError`` so that code catching the built-in keeps working (the model and metric errors
+from ``RuntimeError`` too, as they did before); the CLI, though, treats only these (and errors that carry an
+``exit_code``) as expected: any other exception exits 1 as a bug.
 """
 
 from __future__ import annotations

@@ -51,8 +51,11 @@ PSNR_CAP_DB = 100.0
 """Per-view PSNR is capped at this many dB before averaging (identical views would give inf)."""
 
 
-class MetricUnavailable(RuntimeError):
-    """A metric cannot be computed here (a model or package is missing); ``reason`` is one line."""
+class MetricUnavailable(Text2RoomError, RuntimeError):
+    """A metric cannot be computed here (a model or package is missing); ``reason`` is one line.
+    :func:`evaluate_run` records it as the metric's ``skipped`` reason."""
+
+    exit_code = 3
 
     def __init__(self, reason: str):
         reason = " ".join(str(reason).split()) or "unavailable"

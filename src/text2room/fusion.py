@@ -9,16 +9,22 @@ surface at the mask border with no seam gap.
 Filters (Fig. 5b): a face is dropped if any edge is longer than δ_edge (metres) or if ``n·v <= δ_sn``, with
 ``n`` its unit normal and ``v`` the unit direction from the face centroid to the camera centre — a face seen
 head-on has ``n·v = 1``, one seen edge-on ``0``.
+
+``fusion.method`` names the frame-fusion function of :data:`FUSION_METHODS` (:func:`register_fusion_method`
+adds one).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
 from .camera import View, project, unproject
+from .config import FusionConfig
 from .mesh import Mesh
+from .registry import lookup, register
 from .render import Render
 
 
@@ -236,18 +242,25 @@ def fuse_frame(
     image: np.ndarray,
     depth: np.ndarray,
     fusion_mask: np.ndarray,
-    edge_threshold: float = 0.1,
-    normal_threshold: float = 0.1,
-    stretch_removal: bool = True,
+    config: FusionConfig | None = None,
+    *,
+    edge_threshold: float | None = None,
+    normal_threshold: float | None = None,
+    stretch_removal: bool | None = None,
     replace_tolerance: float | None = 0.05,
     candidate_faces: np.ndarray | None = None,
     camera_points: np.ndarray | None = None,
 ) -> FusionResult:
-    """What :func:`fuse` adds and removes, without touching ``mesh`` (arguments as there;
-    ``edge_threshold`` δ_edge in metres, ``normal_threshold`` δ_sn, see the module docstring): the new vertices, colours and faces
-    (``result.new_*``) and the replaced faces (``result.replaced``); ``result.mesh`` is None. Costs the
-    frame's pixels and ``candidate_faces``, not the mesh's size. ``camera_points``: see
+    """What :func:`fuse` adds and removes, without touching ``mesh`` (arguments as there): the new vertices,
+    colours and faces (``result.new_*``) and the replaced faces (``result.replaced``); ``result.mesh`` is None.
+    Costs the frame's pixels and ``candidate_faces``, not the mesh's size. ``config``: the ``fusion`` settings
+    (None: the defaults); ``edge_threshold`` (δ_edge in metres), ``normal_threshold`` (δ_sn, see the module
+    docstring) and ``stretch_removal``, when not None, replace its values. ``camera_points``: see
     :func:`faces_to_replace`."""
+    c = config if config is not None else FusionConfig()
+    edge_threshold = c.edge_threshold if edge_threshold is None else edge_threshold
+    normal_threshold = c.surface_normal_threshold if normal_threshold is None else normal_threshold
+    stretch_removal = c.stretch_removal if stretch_removal is None else stretch_removal
     H, W = fusion_mask.shape
     fusion_mask = fusion_mask | render.mask
     # 1. vertex index per pixel: new vertices inside the mask, existing ones outside
@@ -292,3 +305,20 @@ def fuse_frame(
     faces[new] = remap[faces[new] - n_old]
     return FusionResult(None, len(faces), int(used.sum()), n_removed, n_candidates - len(faces),
                         np.flatnonzero(new_px)[used], points[used], colors[used], faces, drop)
+
+
+FUSION_METHODS: dict[str, Callable[..., FusionResult]] = {"consensus": fuse_frame, "mesh": fuse_frame}
+"""``fusion.method`` -> the function that fuses a frame (called as :func:`fuse_frame`). Both built-in methods fuse
+with :func:`fuse_frame`; with 'consensus' the pipeline also moves the vertices that later frames see again
+towards their predictions (:mod:`text2room.consensus`), and other names fuse as 'mesh' does."""
+
+
+def register_fusion_method(name: str, fuse: Callable[..., FusionResult]) -> None:
+    """Make ``fusion.method = name`` fuse each frame with ``fuse`` (the arguments and result of
+    :func:`fuse_frame`). A name registered again replaces the earlier function."""
+    register(FUSION_METHODS, name, fuse, "fusion method")
+
+
+def fusion_method(name: str) -> Callable[..., FusionResult]:
+    """The frame-fusion function of ``fusion.method = name`` (a one-line ConfigError for an unknown name)."""
+    return lookup(FUSION_METHODS, name, "fusion method")

@@ -26,10 +26,10 @@ from .completion import sample_candidates
 from .config import Text2RoomConfig, check_config, to_dict
 from .export import pose_record, transforms_json, write_depth, write_json, write_mask, write_rgb
 from .consensus import observation_weights, refine_vertices
-from .fusion import FusedMesh, fuse_frame
+from .fusion import FusedMesh, fusion_method
 from .masks import clean_mask
 from .mesh import Mesh
-from .ports import DepthEstimator, Inpainter, check_depth, check_inpainted
+from .ports import DepthEstimator, Inpainter, Resettable, check_depth, check_inpainted
 from .postprocess import finalize_mesh
 from .render import MeshRenderer, RasterRenderer, frustum_faces
 
@@ -117,9 +117,8 @@ class Text2RoomPipeline:
         cfg, t = self.config, self.state.timings
         mesh = renderer.mesh
         for model in (self.inpainter, self.depth_estimator):  # optional hook: per-frame seeding (resume)
-            reset = getattr(model, "reset", None)
-            if callable(reset):
-                reset(len(self.state.records))
+            if isinstance(model, Resettable):
+                model.reset(len(self.state.records))
         # 1. render
         t0 = time.perf_counter()
         rendered = renderer.render(view)
@@ -150,8 +149,7 @@ class Text2RoomPipeline:
         # 5. align
         t0 = time.perf_counter()
         a = cfg.alignment
-        aligned = align_depth(predicted, rendered.depth, fusion_mask, a.method, a.smooth_kernel, a.smooth_band,
-                              a.min_observed_pixels, a.shift_prior)
+        aligned = align_depth(predicted, rendered.depth, fusion_mask, a)
         t["align"].append(time.perf_counter() - t0)
         if aligned.fitted:
             self.state.stats["seam_error"].append(seam_error(aligned.depth, rendered.depth, fusion_mask))
@@ -174,13 +172,9 @@ class Text2RoomPipeline:
                                               observation_weights(stiff, view, f.edge_radius), observed,
                                               f.max_weight, renderer.face_index, inplace=True, camera_points=points)
                 self.state.stats["refined_vertices"].append(moved)
-        result = fuse_frame(
-            mesh, rendered, view, image, aligned.depth, fusion_mask,
-            edge_threshold=f.edge_threshold,
-            normal_threshold=f.surface_normal_threshold if normal_threshold is None else normal_threshold,
-            stretch_removal=f.stretch_removal,
-            replace_tolerance=cfg.completion.removal_depth_tolerance,
-            candidate_faces=renderer.face_index,
+        result = fusion_method(f.method)(
+            mesh, rendered, view, image, aligned.depth, fusion_mask, f, normal_threshold=normal_threshold,
+            replace_tolerance=cfg.completion.removal_depth_tolerance, candidate_faces=renderer.face_index,
             camera_points=points,
         )
         fused.add(result, pixel_w.ravel()[result.new_vertex_pixels] if consensus else None)

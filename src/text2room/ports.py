@@ -9,7 +9,9 @@ Arrays (all numpy):
 * ``view``: :class:`text2room.camera.View` — intrinsics and the 4x4 world-to-camera pose (OpenCV frame,
   world +y up). Real models ignore it; the synthetic world uses it.
 
-The pipeline never asks which implementation it holds.
+The pipeline never asks which implementation it holds. A port may also have the optional hooks
+:class:`Resettable` (``reset(frame)``) and :class:`Closeable` (``close()``); the pipeline calls them when a
+port has them.
 """
 
 from __future__ import annotations
@@ -41,6 +43,26 @@ class DepthEstimator(Protocol):
         The scale need not be right: the pipeline aligns the prediction to ``known_depth`` (0 = unknown).
         Models that can condition on ``known_depth`` (depth inpainting) may use it.
         """
+        ...
+
+
+@runtime_checkable
+class Resettable(Protocol):
+    """Optional hook of either port: models that draw random numbers per frame."""
+
+    def reset(self, frame: int) -> None:
+        """Called by the pipeline before every frame, with the frame's index (the number of frames fused so
+        far): draw that frame's randomness from it, so that a resumed run repeats an uninterrupted one."""
+        ...
+
+
+@runtime_checkable
+class Closeable(Protocol):
+    """Optional hook of either port: models that hold memory (weights, GPU buffers)."""
+
+    def close(self) -> None:
+        """Called once by :func:`text2room.generate` after the last frame (the completion stage), before
+        Poisson reconstruction: free the model's memory. The port is not called again."""
         ...
 
 

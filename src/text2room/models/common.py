@@ -21,7 +21,7 @@ logger = logging.getLogger("text2room")
 EXTRA_HINT = 'pip install "text2room[models]"'
 
 
-class ModelNotAvailableError(RuntimeError):
+class ModelNotAvailableError(Text2RoomError, RuntimeError):
     """A model's weights could not be loaded (not downloaded, offline, wrong id or folder).
 
     ``str(err)`` is one line that names the model and says how to fetch it or point the CLI at a local folder.
@@ -37,7 +37,7 @@ class ModelNotAvailableError(RuntimeError):
         super().__init__(message or _missing_message(self.model_id, flag, reason))
 
 
-class DeviceNotAvailableError(RuntimeError):
+class DeviceNotAvailableError(Text2RoomError, RuntimeError):
     """The requested compute device does not exist on this machine (one-line message)."""
 
     exit_code = 2

@@ -16,6 +16,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from ..ports import Closeable, Resettable
 from .common import (
     Releasable,
     StartImageError,
@@ -388,30 +389,33 @@ class StartFrameInpainter:
                 return out
         return self.inner.inpaint(image, mask, prompt, negative_prompt, view)
 
+    @property
+    def model_id(self) -> str:
+        """The inner inpainting model's id or folder."""
+        return self.inner.model_id
+
+    @property
+    def frame(self) -> int:
+        """The inner inpainter's frame counter (see :meth:`DiffusersInpainter.reset`)."""
+        return self.inner.frame
+
     def reset(self, frame: int = 0) -> None:
         """Per-frame seeding (see :meth:`DiffusersInpainter.reset`); frames after the first never ask for a
         start frame again (a resumed run)."""
         if frame > 0:
             self.started = True
-        inner_reset = getattr(self.inner, "reset", None)
-        if callable(inner_reset):
-            inner_reset(frame)
+        if isinstance(self.inner, Resettable):
+            self.inner.reset(frame)
 
     def _close_t2i(self):
         t2i, self.t2i = self.t2i, None
-        close = getattr(t2i, "close", None)
-        if close is not None:
-            close()
+        if isinstance(t2i, Closeable):
+            t2i.close()
 
     def close(self) -> None:
+        """Close the text-to-image model (if still open) and the inner inpainter."""
         self._close_t2i()
-        close = getattr(self.inner, "close", None)
-        if close is not None:
-            close()
+        if isinstance(self.inner, Closeable):
+            self.inner.close()
 
     release = close
-
-    def __getattr__(self, name):  # frame counter, model_id, ... of the inner inpainter
-        if name == "inner":
-            raise AttributeError(name)
-        return getattr(self.inner, name)

@@ -12,7 +12,8 @@ whole pipeline runs offline without model weights, and its output can be compare
 
 The first frame's scale error ``s`` fixes the scale of the whole scene, as it does with a real model: the
 mesh becomes the GT room scaled by ``s`` about the first camera centre ``c0``. The synthetic world then *is*
-that scaled room (a :class:`WorldFrame` both ports share): a pipeline camera at ``c`` sees the GT room from
+that scaled room (a :class:`WorldFrame` that the world, :func:`synthetic_backend`, makes and hands to both
+ports; neither port changes what the other reads): a pipeline camera at ``c`` sees the GT room from
 ``c0 + (c - c0) / s`` — the picture the scaled room gives at ``c`` — so what the oracle paints continues what
 the frame already shows, as a real inpainter's content does. (Painting the unscaled room from the metric
 trajectory poses into a mesh of another scale adds a parallax error that no real inpainter makes.)
@@ -43,11 +44,17 @@ MIN_DISPARITY = 0.02
 class WorldFrame:
     """Where the GT room sits in the pipeline's world: scaled by ``scale`` about ``anchor`` (world coords).
 
-    ``anchor`` is the first camera centre; ``None`` until the first frame sets it (the identity until then,
-    which is exact for the first frame's own view)."""
+    ``anchor`` is the first camera centre, set once by :meth:`anchor_at`: by the world when it knows the first
+    camera in advance (every :func:`text2room.generate` run, resumed or not), else at the first frame (see
+    :class:`SyntheticDepth`). ``None`` until then: the identity, which is exact for the first frame's own view."""
 
     scale: float = 1.0
     anchor: np.ndarray | None = None
+
+    def anchor_at(self, center) -> None:
+        """Put the anchor at ``center``, the first camera centre, unless it is already set (the first stays)."""
+        if self.anchor is None:
+            self.anchor = np.asarray(center, np.float64)
 
     def gt_view(self, view: View) -> View:
         """The GT camera that sees, in the GT room, what ``view`` sees in the pipeline's world (same
@@ -110,8 +117,8 @@ def filled_depth(render: Render) -> np.ndarray:
 class OracleInpainter:
     """Inpainter port: masked pixels become the ground-truth render of ``view``; the rest is kept exactly.
 
-    ``frame``: the :class:`WorldFrame` of the run (share the depth estimator's, as :func:`synthetic_backend`
-    does); by default the GT room as it is."""
+    ``frame``: the run's :class:`WorldFrame` (the one the depth estimator is given too, as
+    :func:`synthetic_backend` does); it is only read. By default the GT room as it is."""
 
     def __init__(self, room: SyntheticRoom, renderer: MeshRenderer | GroundTruthRenderer | None = None,
                  frame: WorldFrame | None = None):
@@ -146,22 +153,26 @@ class SyntheticDepth:
     (no known depth anywhere) gets an absolute scale error; later frames a random affine change in disparity.
     Every frame also gets the smooth warp, the smearing across depth edges and the noise. With
     ``severity == 0`` the output is the exact GT depth.
+
+    ``frame``: the run's :class:`WorldFrame`, whose scale must be :func:`first_frame_scale` (the world,
+    :func:`synthetic_backend`, makes it); by default one of its own, anchored at ``anchor`` if given. An
+    unanchored frame is anchored at the first frame's camera, the frame whose depth fixes the scene's scale.
     """
 
     def __init__(self, room: SyntheticRoom, config: SyntheticConfig | None = None, seed: int = 0,
-                 renderer: MeshRenderer | GroundTruthRenderer | None = None, anchor=None):
+                 renderer: MeshRenderer | GroundTruthRenderer | None = None, anchor=None,
+                 frame: WorldFrame | None = None):
         self.gt = _as_gt(room, renderer)
         self.room = self.gt.room
         self.config = (config or SyntheticConfig()).resolved()
         self.seed = int(seed)
         self.calls = 0
         self.last_params: dict = {}
-        sev = float(self.config.severity)
-        sign = 1.0 if np.random.default_rng([self.seed & 0xFFFFFFFF, 7919]).random() < 0.5 else -1.0
-        self.first_frame_scale = 1.0 + sign * float(self.config.first_frame_scale_error) * sev
-        # the scene takes the first frame's scale (module docstring); ``anchor``: the first camera centre when
-        # known in advance (a resumed run), else the first frame's
-        self.frame = WorldFrame(self.first_frame_scale, None if anchor is None else np.asarray(anchor, np.float64))
+        self.first_frame_scale = first_frame_scale(self.config, self.seed)
+        # the scene takes the first frame's scale (module docstring)
+        self.frame = frame if frame is not None else WorldFrame(self.first_frame_scale)
+        if anchor is not None:
+            self.frame.anchor_at(anchor)
 
     def reset(self, frame: int = 0) -> None:
         """Draw the next frame's corruption as frame ``frame`` (the pipeline calls this before each frame,
@@ -175,8 +186,8 @@ class SyntheticDepth:
         self.calls += 1
         rng = np.random.default_rng([self.seed & 0xFFFFFFFF, call])
         first = known_depth is None or not np.any(np.asarray(known_depth) > 0)
-        if first and self.frame.anchor is None:
-            self.frame.anchor = np.asarray(view.center, np.float64)
+        if first:
+            self.frame.anchor_at(view.center)
         gt_render = self.gt.render(self.frame.gt_view(view), H, W)
         depth = filled_depth(gt_render)  # GT metres
         if not first:
@@ -227,6 +238,12 @@ class SyntheticDepth:
         self.last_params = params
         depth = np.nan_to_num(depth, nan=MISS_DEPTH, posinf=1.0 / MIN_DISPARITY, neginf=1e-3)
         return np.maximum(depth, 1e-3).astype(np.float32)
+
+
+def first_frame_scale(config: SyntheticConfig, seed: int) -> float:
+    """The scale error of the first frame's depth (``config``: resolved), which the whole scene takes."""
+    sign = 1.0 if np.random.default_rng([int(seed) & 0xFFFFFFFF, 7919]).random() < 0.5 else -1.0
+    return 1.0 + sign * float(config.first_frame_scale_error) * float(config.severity)
 
 
 def low_frequency_field(H: int, W: int, rng: np.random.Generator, n_waves: int = 4) -> np.ndarray:
@@ -281,5 +298,7 @@ def synthetic_backend(prompt: str, config: SyntheticConfig | None = None, seed: 
     depth estimator takes it from its first frame)."""
     room = build_room(prompt, seed)
     gt = GroundTruthRenderer(room)
-    depth = SyntheticDepth(room, config, seed, gt, anchor=anchor)
-    return room, OracleInpainter(room, gt, frame=depth.frame), depth
+    frame = WorldFrame(first_frame_scale((config or SyntheticConfig()).resolved(), seed))
+    if anchor is not None:
+        frame.anchor_at(anchor)
+    return room, OracleInpainter(room, gt, frame=frame), SyntheticDepth(room, config, seed, gt, frame=frame)
