@@ -11,14 +11,17 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from ..errors import error_line
+from ..errors import Text2RoomError, error_line
 from ..models.common import ModelNotAvailableError, load_cached_first
 
 DEFAULT_CLIP_MODEL = "openai/clip-vit-base-patch16"
 
 
-class MetricUnavailable(RuntimeError):
-    """A metric cannot be computed here (a model or package is missing); ``reason`` is one line."""
+class MetricUnavailable(Text2RoomError, RuntimeError):
+    """A metric cannot be computed here (a model or package is missing); ``reason`` is one line.
+    :func:`~text2room.evaluate.evaluate_run` records it as the metric's ``skipped`` reason."""
+
+    exit_code = 3
 
     def __init__(self, reason: str):
         reason = " ".join(str(reason).split()) or "unavailable"
