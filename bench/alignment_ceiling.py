@@ -63,7 +63,7 @@ def stage1(prompt: str, cfg, oracle: bool):
     room, inpainter, depth = synthetic_backend(prompt, cfg.synthetic, seed=cfg.seed)
     frames = traj.frames_for(traj.resolve_trajectory("bedroom", prompt), prompt, cfg.negative_prompt,
                              cfg.trajectory.n_images, cfg.trajectory.max_trajectories)
-    pipe = Text2RoomPipeline(cfg, inpainter, depth, None, progress=False)
+    pipe = Text2RoomPipeline(cfg, inpainter, depth, progress=False)
     original = alignment.fit_scale_shift
     if oracle:
         alignment.fit_scale_shift = OracleFit(depth)

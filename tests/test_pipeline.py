@@ -104,3 +104,20 @@ def test_a_run_without_transforms_views_writes_no_transforms(tmp_path):
     assert res.mesh.n_faces > 0 and "transforms" not in res.paths
     assert not (tmp_path / "run" / "transforms.json").exists()
     assert json.loads((tmp_path / "run" / "run.json").read_text())["frames"] >= 1
+
+
+def test_every_fused_frame_goes_to_the_on_frame_callbacks():
+    """The pipeline writes no files: each fused frame goes to its callbacks, with its record, image, fusion mask
+    and aligned depth."""
+    from text2room import trajectories as traj
+
+    cfg = small_config()
+    seen, count = [], []
+    frames = traj.frames_for(traj.resolve_trajectory("living_room", "a round room"), "a round room",
+                             cfg.negative_prompt, cfg.trajectory.n_images, cfg.trajectory.max_trajectories)
+    pipe = text2room.Text2RoomPipeline(cfg, ConstantInpainter(), SphereDepth(), progress=False, on_frame=[
+        lambda record, image, mask, depth: seen.append((record, image.shape, mask.dtype, depth.shape)),
+        lambda *frame: count.append(1)])
+    pipe.run_generation(frames)
+    assert seen and [r for r, *_ in seen] == pipe.state.records and len(count) == len(seen)
+    assert seen[0][1:] == ((48, 48, 3), np.dtype(bool), (48, 48))

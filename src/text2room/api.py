@@ -1,17 +1,15 @@
 """``text2room.generate``: the Python API behind ``text2room generate``.
 
 It resolves the trajectory and the model backend, runs :class:`~text2room.pipeline.Text2RoomPipeline`,
-checkpoints after every trajectory (``resume=True`` continues a run that died) and writes the outputs.
+checkpoints after every trajectory (``resume=True`` continues a run that died, :mod:`text2room.checkpoint`)
+and writes the outputs (:mod:`text2room.outputs`).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import json
 import logging
 import os
-import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,15 +17,16 @@ from pathlib import Path
 import numpy as np
 
 from . import trajectories as traj
-from .camera import Intrinsics, View
-from .config import Text2RoomConfig, check_config, default_config, fast_config, to_dict, update
+from .checkpoint import (CHECKPOINT, STAGING, clear, load_checkpoint, prepare_out_dir, publish,  # noqa: F401
+                         run_fingerprint, save_checkpoint)
+from .config import Text2RoomConfig, check_config, default_config, fast_config, update
 from .errors import Text2RoomError
-from .export import atomic_path, write_json, write_ply
+from .export import frame_writer, write_ply
 from .mesh import Mesh
-from .pipeline import FrameRecord, PipelineState, Text2RoomPipeline, records_json, write_transforms
+from .outputs import write_outputs
+from .pipeline import Text2RoomPipeline
 from .fusion import FusedMesh
 from .postprocess import finalize_mesh, is_watertight
-from .preview import plot_poses, record_groups
 
 log = logging.getLogger("text2room")
 
@@ -92,122 +91,6 @@ def make_backend(name: str, prompt: str, config: Text2RoomConfig, options: dict 
     if name == "diffusers":
         return diffusers_backend(config, options or {})
     raise Text2RoomError(f"unknown backend '{name}' (choose synthetic or diffusers)")
-
-
-STAGING = ".text2room-partial"
-"""The folder inside ``out_dir`` where a run writes until it is finished (checkpoint, frames, outputs); the
-finished set is then moved into ``out_dir``, ``run.json`` last."""
-CHECKPOINT = "checkpoint.npz"
-
-
-def run_fingerprint(prompt: str, config: Text2RoomConfig) -> str:
-    """The run id: a hash of everything the result depends on (prompt and the resolved config, which holds the
-    trajectory, the backend and the model options). Two runs with the same id give the same files."""
-    blob = json.dumps({"prompt": prompt, "config": to_dict(config)}, sort_keys=True)
-    return hashlib.sha256(blob.encode()).hexdigest()[:16]
-
-
-def _describe_folder(out: Path) -> str:
-    if (out / STAGING).is_dir():
-        return "an unfinished run"
-    if (out / "run.json").is_file():
-        return "a finished run"
-    return "files that are not a text2room run"
-
-
-def prepare_out_dir(out: Path, *, resume: bool = False, overwrite: bool = False) -> Path:
-    """Make ``out`` ready for a run and return its staging folder (see :data:`STAGING`).
-
-    An empty or missing folder is used as it is. A non-empty one is refused unless ``resume`` (it must hold
-    an unfinished run: its checkpoint is used) or ``overwrite`` (it must hold a text2room run, finished or
-    not: it is cleared first; other folders are never cleared)."""
-    if str(out) in ("", "."):
-        raise Text2RoomError("the output folder is empty or '.': name a new folder, e.g. --out outputs/room")
-    if out.exists() and not out.is_dir():
-        raise Text2RoomError(f"output folder '{out}' is a file: choose another --out")
-    entries = sorted(out.iterdir()) if out.is_dir() else []
-    staging = out / STAGING
-    if entries:
-        what = _describe_folder(out)
-        if overwrite:
-            if what.startswith("files"):
-                raise Text2RoomError(f"output folder '{out}' holds {what}: --overwrite clears only a text2room "
-                                     f"output folder; choose another --out")
-            _clear(out)
-        elif resume:
-            if not staging.is_dir():
-                raise Text2RoomError(f"cannot resume in '{out}': it holds {what}, no unfinished run "
-                                     f"(--overwrite to redo it, or another --out)")
-        else:
-            raise Text2RoomError(f"output folder '{out}' is not empty (it holds {what}): --resume continues an "
-                                 f"unfinished run, --overwrite replaces it, or choose another --out")
-    try:
-        staging.mkdir(parents=True, exist_ok=True)
-        probe = staging / ".write_test"
-        probe.write_text("ok")
-        probe.unlink()
-    except OSError as err:
-        raise Text2RoomError(f"output folder '{out}' cannot be written: {err.strerror or err}") from None
-    return staging
-
-
-def _clear(folder: Path) -> None:
-    """Remove everything inside ``folder`` (links themselves, never what they point to)."""
-    for e in folder.iterdir():
-        shutil.rmtree(e) if e.is_dir() and not e.is_symlink() else e.unlink()
-
-
-def publish(staging: Path, out: Path) -> None:
-    """Move the finished outputs from ``staging`` into ``out`` (``run.json`` last, so that a folder with a
-    ``run.json`` holds a complete run), then remove ``staging``."""
-    names = sorted(p.name for p in staging.iterdir() if p.name != CHECKPOINT and not p.name.startswith("."))
-    names.sort(key=lambda n: n == "run.json")
-    for name in names:
-        target = out / name
-        if target.is_dir() and not target.is_symlink():  # left by a publish that died (resume redoes it)
-            shutil.rmtree(target)
-        os.replace(staging / name, target)
-    shutil.rmtree(staging)
-
-
-def _save_checkpoint(staging: Path, state: PipelineState, fingerprint: str) -> None:
-    """One file, replaced atomically: the mesh, its weights and the state as JSON."""
-    meta = json.dumps({"fingerprint": fingerprint, "next_frame": state.next_frame, "records": records_json(state.records),
-                       "timings": {k: list(v) for k, v in state.timings.items()},
-                       "stats": {k: list(v) for k, v in state.stats.items()}})
-    with atomic_path(staging / CHECKPOINT) as tmp:
-        with open(tmp, "wb") as fh:
-            mesh = state.mesh
-            np.savez(fh, vertices=mesh.vertices, colors=mesh.colors, faces=mesh.faces,
-                     weights=state.weights, state=np.frombuffer(meta.encode(), np.uint8))
-
-
-def _load_checkpoint(staging: Path, fingerprint: str) -> PipelineState | None:
-    path = staging / CHECKPOINT
-    if not path.exists():
-        return None
-    try:
-        with np.load(path) as arrays:
-            data = json.loads(arrays["state"].tobytes().decode())
-            mesh = Mesh(arrays["vertices"], arrays["colors"], arrays["faces"])
-            weights = arrays["weights"]
-        records = [FrameRecord(r["index"], r["stage"], View(Intrinsics(**r["intrinsics"]), np.array(r["world_to_camera"])),
-                               r["prompt"], r["new_faces"], r["removed_faces"], r["unobserved_pixels"],
-                               r.get("trajectory", -1))
-                   for r in data["records"]]
-        next_frame = int(data["next_frame"])
-    except Exception as err:  # noqa: BLE001 - any damage: truncated zip, missing key, bad JSON
-        raise Text2RoomError(f"checkpoint {path} is damaged ({type(err).__name__}): start over with --overwrite") from None
-    if data.get("fingerprint") != fingerprint:
-        raise Text2RoomError(f"cannot resume in '{staging.parent}': it holds a run with another prompt, trajectory or "
-                             f"settings (--overwrite to replace it, or another --out)")
-    state = PipelineState(mesh=mesh, next_frame=next_frame, weights=weights)
-    state.records.extend(records)
-    for k, v in data["timings"].items():
-        state.timings[k] = list(v)
-    for k, v in data.get("stats", {}).items():
-        state.stats[k] = list(v)
-    return state
 
 
 def estimate_run(config: Text2RoomConfig, n_frames: int) -> dict:
@@ -310,7 +193,7 @@ def generate(
     fingerprint = run_fingerprint(prompt, config)
     out = Path(out_dir) if out_dir is not None else None
     staging = prepare_out_dir(out, resume=resume, overwrite=overwrite) if out is not None else None
-    state = _load_checkpoint(staging, fingerprint) if staging is not None and resume else None
+    state = load_checkpoint(staging, fingerprint) if staging is not None and resume else None
 
     # 2. models
     t0 = time.perf_counter()
@@ -318,29 +201,35 @@ def generate(
     be = make_backend(backend, prompt, config, dataclasses.asdict(config.models), first_center) if (inpainter is None or depth_estimator is None) else Backend(None, None)
     be.inpainter = inpainter or be.inpainter
     be.depth_estimator = depth_estimator or be.depth_estimator
-    load_time = time.perf_counter() - t0
+    timings = {"models": time.perf_counter() - t0}
 
-    # 3. run, resuming where the checkpoint says
-    pipe = Text2RoomPipeline(config, be.inpainter, be.depth_estimator, staging, progress)
+    # 3. resume where the checkpoint says, or start
+    on_frame = frame_writer(staging / "frames") if staging is not None and config.output.save_frames else None
+    pipe = Text2RoomPipeline(config, be.inpainter, be.depth_estimator, progress=progress, on_frame=on_frame)
     if state is not None:
         pipe.state = state
         log.info("resuming at frame %d of %d", state.next_frame, len(frames))
     elif staging is not None:  # an unfinished run that died before its first checkpoint: start it afresh
-        _clear(staging)
-    save = (lambda s: _save_checkpoint(staging, s, fingerprint)) if staging is not None else None
+        clear(staging)
+    save = (lambda s: save_checkpoint(staging, s, fingerprint)) if staging is not None else None
+
+    # 4. stage 1: the trajectories
     t0 = time.perf_counter()
     pipe.run_generation(frames, checkpoint=save)
-    stage1_time = time.perf_counter() - t0
+    timings["stage1_generation"] = time.perf_counter() - t0
     paths: dict = {}
     stage1 = pipe.state.mesh
-    n_stage1 = stage1.n_faces
+    faces = {"stage1": stage1.n_faces}
     if staging is not None:  # written now, so that its copy need not be kept through stage 2 and Poisson
         paths["mesh_stage1"] = write_ply(stage1.compact(), staging / "mesh_stage1.ply", fingerprint)
     del stage1
+
+    # 5. stage 2: completion
     t0 = time.perf_counter()
     n_completion = pipe.run_completion(prompt, config.negative_prompt, config.seed)
-    stage2_time = time.perf_counter() - t0
+    timings["stage2_completion"] = time.perf_counter() - t0
     stage2 = pipe.state.mesh
+    faces["stage2"] = stage2.n_faces
     pipe.state.fused = FusedMesh()  # the fusion buffers are done with: free them before Poisson
     for model in (be.inpainter, be.depth_estimator):  # free model memory before Poisson
         release = getattr(model, "close", None)
@@ -348,57 +237,18 @@ def generate(
             release()
     if staging is not None:
         paths["mesh_stage2"] = write_ply(stage2.compact(), staging / "mesh_stage2.ply", fingerprint)
+
+    # 6. finalize: Poisson and cleanup
     t0 = time.perf_counter()
     final = finalize_mesh(stage2, config.postprocess, config.seed)
-    post_time = time.perf_counter() - t0
+    timings["postprocess"] = time.perf_counter() - t0
     watertight = is_watertight(final)
 
-    timings = {"models": load_time, "stage1_generation": stage1_time, "stage2_completion": stage2_time,
-               "postprocess": post_time}
+    # 7. outputs, into the staging folder, then moved into place as one set
     if staging is not None:
-        # 4. outputs, into the staging folder, then moved into place as one set
-        paths = {"mesh": write_ply(final, staging / "mesh.ply", fingerprint), **paths}
-        if config.output.glb:
-            t0 = time.perf_counter()
-            from .texture import textured_mesh, write_glb
-
-            o = config.output
-            paths["glb"] = write_glb(textured_mesh(final, o.glb_faces, o.texture_size), staging / "mesh.glb",
-                                     o.texture_format)
-            timings["glb"] = time.perf_counter() - t0
-        for name, m in be.extra_meshes.items():
-            paths[name] = write_ply(m, staging / f"{name}.ply", fingerprint)
-        paths["poses"] = write_json(pipe.records_json(), staging / "poses.json")
-        paths["trajectory_plot"] = plot_poses(record_groups(pipe.state.records), staging / "trajectory.png",
-                                              pipe.intrinsics, f"{len(pipe.state.records)} poses used — {prompt}")
-        paths["config"] = write_json(pipe.config_json(), staging / "config.json")
-        views = [r.view for r in pipe.state.records]
-        stride = max(1, len(views) // max(1, config.output.transforms_views))
-        if config.output.transforms_views and views:
-            paths["transforms"] = write_transforms(final, views[::stride][: config.output.transforms_views], staging)
-        if config.output.save_frames:
-            paths["frames"] = staging / "frames"
-        if config.output.video:
-            from .video import make_flythrough
-
-            paths["video"] = make_flythrough(staging, progress=progress)
-        timings["total"] = time.perf_counter() - started
-        first = pipe.state.records[0].view.center.tolist() if pipe.state.records else [0.0, 0.0, 0.0]
-        run = {
-            "run_id": fingerprint, "prompt": prompt, "seed": config.seed, "backend": config.backend,
-            "first_camera_center": first,
-            "frames": len(pipe.state.records), "completion_frames": n_completion,
-            "discarded_frames": len(pipe.state.stats["discarded_frames"]),
-            "faces": {"stage1": n_stage1, "stage2": stage2.n_faces, "final": final.n_faces},
-            "watertight": watertight, "timings_s": timings,
-            "per_frame_ms": {k: 1000 * float(np.median(v)) for k, v in pipe.state.timings.items() if v},
-            "seam_error_median": float(np.nanmedian(pipe.state.stats["seam_error"])) if pipe.state.stats["seam_error"] else None,
-            "resolution": [config.camera.width, config.camera.height],
-            **be.info,
-        }
-        paths["run"] = write_json(run, staging / "run.json")
-        publish(staging, out)
-        paths = {k: out / Path(v).relative_to(staging) for k, v in paths.items()}
+        paths = write_outputs(staging, out, pipe, final, prompt=prompt, fingerprint=fingerprint, paths=paths,
+                              timings=timings, faces=faces, n_completion=n_completion, watertight=watertight,
+                              extra_meshes=be.extra_meshes, info=be.info, started=started, progress=progress)
     else:
         timings["total"] = time.perf_counter() - started
     return GenerationResult(final, {k: Path(v) for k, v in paths.items()}, timings, len(pipe.state.records), watertight)

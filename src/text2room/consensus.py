@@ -28,6 +28,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from .alignment import MIN_DISPARITY
 from .camera import View, project, unproject
 from .mesh import Mesh
 from .render import Render
@@ -138,3 +139,35 @@ def refine_vertices(
     weights = weights if inplace else weights.copy()
     weights[cand] = np.minimum(W_v + w, max_weight)
     return (mesh if inplace else Mesh(vertices, mesh.colors, mesh.faces)), weights, len(cand)
+
+
+def refine_from_frame(
+    mesh: Mesh,
+    weights: np.ndarray,
+    render: Render,
+    view: View,
+    predicted: np.ndarray,
+    scale: float,
+    shift: float,
+    new_region: np.ndarray,
+    edge_radius: float,
+    max_weight: float,
+    candidate_faces: np.ndarray | None = None,
+    camera_points: np.ndarray | None = None,
+) -> int:
+    """One frame's consensus update (the pipeline's step 6a), in place: its own prediction of the pixels it
+    observed, aligned by the two-number fit only, refines the vertices they see (:func:`refine_vertices`).
+
+    ``predicted``: (H, W) the depth model's z-depth in metres; ``scale``, ``shift``: the frame's fit in
+    disparity (γ, β in 1/m; aligned depth ``1 / (γ / d̂ + β)``); ``new_region``: (H, W) bool, the pixels whose
+    depth came from the prediction (observed: neither those nor the render's holes). The fit, least squares
+    in disparity, is centred in log-depth on the rendered depth of the observed pixels. ``mesh.vertices``,
+    ``weights`` and ``camera_points`` (see :func:`refine_vertices`) are updated; returns the vertices moved."""
+    stiff = 1.0 / np.maximum(scale / predicted.astype(np.float64) + shift, MIN_DISPARITY)
+    observed = ~new_region & ~render.mask
+    # the fit is least squares in disparity, biased in depth for a multiplicative error: centre it
+    # in log-depth (a bias repeated over hundreds of updates would shrink the scene)
+    stiff = stiff * np.exp(np.median(np.log(render.depth[observed] / stiff[observed])))
+    _, _, moved = refine_vertices(mesh, weights, render, view, stiff, observation_weights(stiff, view, edge_radius),
+                                  observed, max_weight, candidate_faces, inplace=True, camera_points=camera_points)
+    return moved

@@ -11,6 +11,7 @@ import os
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Callable
 
 import cv2
 import numpy as np
@@ -144,3 +145,30 @@ def transforms_json(views: list[View], image_paths: list[str]) -> dict:
             for v, p in zip(views, image_paths)
         ],
     }
+
+
+def write_transforms(mesh: Mesh, views: list[View], out_dir: Path) -> Path:
+    """Render the final mesh from ``views`` into ``renders/`` and write nerfstudio's ``transforms.json``."""
+    from .render import MeshRenderer
+
+    renderer = MeshRenderer(mesh)
+    paths = []
+    for k, v in enumerate(views):
+        rel = f"renders/{k:04d}.png"
+        write_rgb(renderer.render(v).rgb, out_dir / rel)
+        paths.append(rel)
+    return write_json(transforms_json(views, paths), out_dir / "transforms.json")
+
+
+def frame_writer(folder: Path) -> Callable:
+    """A pipeline ``on_frame`` callback that writes each fused frame as ``folder/NNNN_rgb.png`` (the inpainted
+    image), ``NNNN_mask.png`` (its fusion mask) and ``NNNN_depth.png`` (its aligned depth), NNNN the frame's
+    index (see :func:`write_rgb`, :func:`write_mask`, :func:`write_depth`)."""
+
+    def write(record, image: np.ndarray, mask: np.ndarray, depth: np.ndarray) -> None:
+        stem = folder / f"{record.index:04d}"
+        write_rgb(image, f"{stem}_rgb.png")
+        write_mask(mask, f"{stem}_mask.png")
+        write_depth(depth, f"{stem}_depth.png")
+
+    return write

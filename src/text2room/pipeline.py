@@ -2,11 +2,14 @@
 
 For every pose: ``# 1. render`` the current mesh, ``# 2. clean the mask``, ``# 3. inpaint``,
 ``# 4. predict depth``, ``# 5. align`` it to the rendered depth, ``# 6. fuse`` the frame into the mesh.
-Stage 1 walks the predefined trajectories (with adaptive observation distance); stage 2 (completion) picks
-poses that see the remaining holes and inpaints them with dilated masks; then Poisson.
+Stage 1 walks the predefined trajectories (with adaptive observation distance, :mod:`text2room.adaptive`);
+stage 2 (:mod:`text2room.completion`) picks poses that see the remaining holes and inpaints them with dilated
+masks; then Poisson (:mod:`text2room.postprocess`).
 
 The pipeline holds an :class:`~text2room.ports.Inpainter` and a :class:`~text2room.ports.DepthEstimator`
-and never asks which implementation they are.
+and never asks which implementation they are. It writes no files: each fused frame goes to its ``on_frame``
+callbacks (e.g. :func:`text2room.export.frame_writer`), each finished trajectory to ``run_generation``'s
+``checkpoint``.
 """
 
 from __future__ import annotations
@@ -15,22 +18,23 @@ import logging
 import time
 from collections import defaultdict
 from dataclasses import dataclass
-from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
-from . import trajectories as traj
-from .alignment import MIN_DISPARITY, align_depth, seam_error
+from .adaptive import adapt_pose
+from .alignment import align_depth, seam_error
 from .camera import Intrinsics, View
-from .completion import sample_candidates
+from .completion import completion_rounds
 from .config import Text2RoomConfig, check_config, to_dict
-from .export import pose_record, transforms_json, write_depth, write_json, write_mask, write_rgb
-from .consensus import observation_weights, refine_vertices
+from .export import pose_record
+from .consensus import observation_weights, refine_from_frame
 from .fusion import FusedMesh, fuse_frame
 from .masks import clean_mask
 from .mesh import Mesh
 from .ports import DepthEstimator, Inpainter, check_depth, check_inpainted
 from .postprocess import finalize_mesh
+from .progress import progress_bar
 from .render import MeshRenderer, RasterRenderer, frustum_faces
 
 log = logging.getLogger("text2room")
@@ -77,13 +81,21 @@ class PipelineState:
 
 
 class Text2RoomPipeline:
+    """The two stages over a config and the two model ports; its :attr:`state` is the run so far.
+
+    ``progress``: show progress bars. ``on_frame``: a callable, or a list of them, called after each fused
+    frame as ``on_frame(record, image, mask, depth)`` with its :class:`FrameRecord`, the inpainted (H, W, 3)
+    float RGB image in [0, 1], the (H, W) bool fusion mask (True: filled from this frame) and the (H, W)
+    float32 aligned z-depth in metres."""
+
     def __init__(
         self,
         config: Text2RoomConfig,
         inpainter: Inpainter,
         depth_estimator: DepthEstimator,
-        out_dir: str | Path | None = None,
+        *,
         progress: bool = True,
+        on_frame: Callable | list[Callable] | None = None,
     ):
         if not callable(getattr(inpainter, "inpaint", None)):
             raise TypeError("inpainter must have an inpaint(image, mask, prompt, negative_prompt, view) method")
@@ -93,8 +105,9 @@ class Text2RoomPipeline:
         self.config = config
         self.inpainter = inpainter
         self.depth_estimator = depth_estimator
-        self.out_dir = Path(out_dir) if out_dir is not None else None
         self.progress = progress
+        callbacks = [] if on_frame is None else on_frame if isinstance(on_frame, (list, tuple)) else [on_frame]
+        self.on_frame: list[Callable] = list(callbacks)
         c = config.camera
         self.intrinsics = Intrinsics.from_fov(c.fov_deg, c.width, c.height)
         self.state = PipelineState()
@@ -111,7 +124,8 @@ class Text2RoomPipeline:
         stage: str = "generation",
         upkeep: float = 0.0,
     ) -> FrameRecord | None:
-        """Render, inpaint, predict, align and fuse one view into the state's mesh. ``renderer``: one of the
+        """Render, inpaint, predict, align and fuse one view into the state's mesh, then hand the frame to the
+        ``on_frame`` callbacks; None (nothing fused) if the view sees no hole. ``renderer``: one of the
         state's mesh as it is now (:meth:`renderer_for`). ``upkeep``: seconds spent making it (and on the
         pose), counted into the frame's ``non_model`` timing: everything but the two models."""
         cfg, t = self.config, self.state.timings
@@ -165,15 +179,9 @@ class Text2RoomPipeline:
         if consensus:  # 6a. the observed pixels' prediction, with its own error, refines what they see
             pixel_w = observation_weights(aligned.depth, view, f.edge_radius)
             if aligned.fitted:
-                stiff = 1.0 / np.maximum(aligned.scale / predicted.astype(np.float64) + aligned.shift, MIN_DISPARITY)
-                observed = ~fusion_mask & ~rendered.mask
-                # the fit is least squares in disparity, biased in depth for a multiplicative error: centre it
-                # in log-depth (a bias repeated over hundreds of updates would shrink the scene)
-                stiff = stiff * np.exp(np.median(np.log(rendered.depth[observed] / stiff[observed])))
-                _, _, moved = refine_vertices(mesh, fused.weights, rendered, view, stiff,
-                                              observation_weights(stiff, view, f.edge_radius), observed,
-                                              f.max_weight, renderer.face_index, inplace=True, camera_points=points)
-                self.state.stats["refined_vertices"].append(moved)
+                self.state.stats["refined_vertices"].append(refine_from_frame(
+                    mesh, fused.weights, rendered, view, predicted, aligned.scale, aligned.shift, fusion_mask,
+                    f.edge_radius, f.max_weight, renderer.face_index, points))
         result = fuse_frame(
             mesh, rendered, view, image, aligned.depth, fusion_mask,
             edge_threshold=f.edge_threshold,
@@ -189,11 +197,8 @@ class Text2RoomPipeline:
         t["non_model"].append(upkeep + sum(t[k][-1] for k in ("render", "masks", "align", "fuse")))
         record = FrameRecord(len(self.state.records), stage, view, prompt, result.n_new_faces, result.n_removed_faces, n_holes)
         self.state.records.append(record)
-        if self.out_dir is not None and cfg.output.save_frames:
-            stem = self.out_dir / "frames" / f"{record.index:04d}"
-            write_rgb(image, f"{stem}_rgb.png")
-            write_mask(fusion_mask, f"{stem}_mask.png")
-            write_depth(aligned.depth, f"{stem}_depth.png")
+        for callback in self.on_frame:
+            callback(record, image, fusion_mask, aligned.depth)
         return record
 
     def renderer_for(self, view: View | None) -> MeshRenderer | RasterRenderer:
@@ -211,52 +216,11 @@ class Text2RoomPipeline:
         return MeshRenderer(mesh, frustum_faces(mesh, view, frustum_margin(f)) & fused.alive)
 
     # ------------------------------------------------------------------ stage 1
-    def _mean_depth(self, renderer: MeshRenderer | RasterRenderer, E: np.ndarray) -> float:
-        small = self.intrinsics.scaled(48, max(2, round(48 * self.intrinsics.height / self.intrinsics.width)))
-        r = renderer.render(View(small, E))
-        return float(r.depth[~r.mask].mean()) if (~r.mask).any() else 0.0
-
-    def adapt_pose(self, renderer: MeshRenderer | RasterRenderer, frame) -> np.ndarray | None:
-        """Adaptive observation distance (§3.4): step back while the view is too close and the mean
-        rendered depth keeps growing; ``None`` (discard) if still too close after the last step."""
-        tc = self.config.trajectory
-        E = np.asarray(frame.world_to_camera, np.float64)
-        if not tc.adaptive_distance or self.state.fused.n_faces == 0:
-            return E
-        d = self._mean_depth(renderer, E)
-        if d == 0.0 or d >= tc.adaptive_min_depth:
-            return E
-        if renderer.n_scene_faces < self.state.fused.n_faces:  # stepping back looks behind the view: the whole
-            renderer = self.renderer_for(None)                  # mesh is needed
-        args = traj.adaptive_values(frame) if frame.adaptive else None
-        for _ in range(tc.adaptive_max_steps):
-            if args is not None:  # the trajectory names the args to step (e.g. a sphere's radius)
-                args = traj.advance_adaptive(frame, args)
-                if args is None:
-                    break
-                E_new = traj.pose_with_adaptive(frame, args)
-            else:  # T <- T - step * L
-                c2w = np.linalg.inv(E)
-                c2w[:3, 3] -= tc.adaptive_step * c2w[:3, 2]
-                E_new = np.linalg.inv(c2w)
-            c_old, c_new = np.linalg.inv(E)[:3, 3], np.linalg.inv(E_new)[:3, 3]
-            move = c_new - c_old
-            dist = float(np.linalg.norm(move))
-            if dist < 1e-9:
-                break
-            hit = renderer.cast(c_old[None], (move / dist)[None])["t_hit"][0]
-            if hit < dist + 0.1:  # would pass through (or end at) existing geometry
-                break
-            d_new = self._mean_depth(renderer, E_new)
-            if d_new <= d:
-                break
-            E, d = E_new, d_new
-            if d >= tc.adaptive_min_depth:
-                return E
-        return E if d >= tc.adaptive_min_depth else None
-
     def run_generation(self, frames: list, checkpoint=None) -> None:
-        bar = _progress_bar(total=len(frames), initial=self.state.next_frame, desc="stage 1: trajectories",
+        """Stage 1: fuse ``frames`` (:class:`~text2room.trajectories.Frame`) from ``state.next_frame`` on, each
+        pose first moved back if too close (:func:`~text2room.adaptive.adapt_pose`). ``checkpoint(state)``:
+        called after each finished trajectory."""
+        bar = progress_bar(total=len(frames), initial=self.state.next_frame, desc="stage 1: trajectories",
                             unit="frame", disable=not self.progress)
         for k in range(self.state.next_frame, len(frames)):
             frame = frames[k]
@@ -265,7 +229,8 @@ class Text2RoomPipeline:
             renderer = self.renderer_for(View(self.intrinsics, start))
             self.state.timings["scene_build"].append(time.perf_counter() - t0)
             t0 = time.perf_counter()
-            E = self.adapt_pose(renderer, frame)
+            E = adapt_pose(renderer, frame, self.config.trajectory, self.intrinsics, self.state.fused.n_faces,
+                           lambda: self.renderer_for(None))
             if E is not None and not np.array_equal(E, start):  # moved back: the frustum changed
                 renderer = self.renderer_for(View(self.intrinsics, E))
             self.state.timings["adapt"].append(time.perf_counter() - t0)
@@ -287,30 +252,13 @@ class Text2RoomPipeline:
 
     # ------------------------------------------------------------------ stage 2
     def run_completion(self, prompt: str, negative_prompt: str, seed: int) -> int:
-        cc = self.config.completion
-        done = 0
-        if not cc.enabled or self.state.fused.n_faces == 0:
+        """Stage 2 (:func:`~text2room.completion.completion_rounds`) on the mesh of stage 1; returns the number
+        of completion frames fused."""
+        if not self.config.completion.enabled or self.state.fused.n_faces == 0:
             return 0
-        rng = np.random.default_rng([seed, 2])
-        for round_index in range(cc.rounds):
-            t0 = time.perf_counter()
-            candidates = sample_candidates(MeshRenderer(self.state.mesh), self.intrinsics, cc, rng)
-            self.state.timings["completion_select"].append(time.perf_counter() - t0)
-            if not candidates:
-                break
-            for cand in _progress_bar(candidates, desc=f"stage 2: completion {round_index + 1}/{cc.rounds}", unit="pose",
-                             disable=not self.progress):
-                t0 = time.perf_counter()
-                renderer = self.renderer_for(cand.view)
-                holes = renderer.render(View(self.intrinsics.scaled(cc.score_resolution, cc.score_resolution), cand.view.world_to_camera)).mask
-                upkeep = time.perf_counter() - t0
-                if holes.sum() * (self.intrinsics.width / cc.score_resolution) ** 2 < cc.min_unobserved_pixels:
-                    continue  # an earlier completion pose already filled it
-                p, n = traj.prompt_for_view(cand.view.world_to_camera, prompt, negative_prompt)
-                if self.step(renderer, cand.view, p, n, dilate_iterations=cc.dilate_iterations, stage="completion",
-                             upkeep=upkeep):
-                    done += 1
-        return done
+        return completion_rounds(self.step, self.renderer_for, lambda: self.state.mesh, self.intrinsics,
+                                 self.config.completion, prompt, negative_prompt, seed, self.state.timings,
+                                 self.progress)
 
     # ------------------------------------------------------------------ final mesh
     def finalize(self) -> Mesh:
@@ -331,30 +279,8 @@ def frustum_margin(fusion) -> float:
     return 1.01 * fusion.edge_threshold + 1e-3
 
 
-def _progress_bar(iterable=None, **kwargs):
-    """tqdm, redrawn at most every 30 s when stderr is not a terminal (a log file gets a line now and then,
-    not one per frame)."""
-    import sys
-
-    from tqdm.auto import tqdm
-
-    interactive = hasattr(sys.stderr, "isatty") and sys.stderr.isatty()
-    return tqdm(iterable, mininterval=0.1 if interactive else 30.0, **kwargs)
-
-
 def records_json(records: list[FrameRecord]) -> list[dict]:
     """JSON-ready poses of the frames (see :func:`text2room.export.pose_record`)."""
     return [pose_record(r.view, index=r.index, stage=r.stage, trajectory=r.trajectory, prompt=r.prompt,
                         new_faces=r.new_faces, removed_faces=r.removed_faces, unobserved_pixels=r.unobserved_pixels)
             for r in records]
-
-
-def write_transforms(mesh: Mesh, views: list[View], out_dir: Path) -> Path:
-    """Render the final mesh from ``views`` into ``renders/`` and write nerfstudio's ``transforms.json``."""
-    renderer = MeshRenderer(mesh)
-    paths = []
-    for k, v in enumerate(views):
-        rel = f"renders/{k:04d}.png"
-        write_rgb(renderer.render(v).rgb, out_dir / rel)
-        paths.append(rel)
-    return write_json(transforms_json(views, paths), out_dir / "transforms.json")

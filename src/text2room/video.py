@@ -95,7 +95,7 @@ def make_flythrough(run_dir: str | Path, out: str | Path | None = None, *, fps: 
     """Render ``run_dir/mesh.ply`` along :func:`flythrough_poses` of ``run_dir/poses.json`` into
     ``out`` (default ``run_dir/flythrough.mp4``)."""
     from .evaluate import load_mesh
-    from .pipeline import _progress_bar
+    from .progress import progress_bar
     from .render import MeshRenderer
 
     run_dir = Path(run_dir)
@@ -115,7 +115,7 @@ def make_flythrough(run_dir: str | Path, out: str | Path | None = None, *, fps: 
     views = [View(Intrinsics.from_fov(fov_deg, width, height), E)
              for E in flythrough_poses(gen, fps, path_seconds, turn_seconds)]
     renderer = MeshRenderer(mesh)
-    bar = _progress_bar(total=len(views), desc="video", unit="frame", disable=not progress)
+    bar = progress_bar(total=len(views), desc="video", unit="frame", disable=not progress)
     path = encode_h264((renderer.render(v).rgb for v in views), out or run_dir / "flythrough.mp4",
                        (width, height), fps, bar)
     bar.close()

@@ -1,0 +1,141 @@
+"""A run's output folder and its checkpoint: what lets a run that died resume exactly.
+
+A run writes into a staging folder inside its output folder (:data:`STAGING`) until it is finished, then
+moves the finished set into place (:func:`publish`). After every trajectory of stage 1 it replaces one
+checkpoint file there (:data:`CHECKPOINT`): the fused mesh, its consensus weights and the pipeline state;
+``resume`` continues from it if the run's fingerprint (:func:`run_fingerprint`) is the same.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from .camera import Intrinsics, View
+from .config import Text2RoomConfig, to_dict
+from .errors import Text2RoomError
+from .export import atomic_path
+from .mesh import Mesh
+from .pipeline import FrameRecord, PipelineState, records_json
+
+STAGING = ".text2room-partial"
+"""The folder inside ``out_dir`` where a run writes until it is finished (checkpoint, frames, outputs); the
+finished set is then moved into ``out_dir``, ``run.json`` last."""
+CHECKPOINT = "checkpoint.npz"
+
+
+def run_fingerprint(prompt: str, config: Text2RoomConfig) -> str:
+    """The run id: a hash of everything the result depends on (prompt and the resolved config, which holds the
+    trajectory, the backend and the model options). Two runs with the same id give the same files."""
+    blob = json.dumps({"prompt": prompt, "config": to_dict(config)}, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def _describe_folder(out: Path) -> str:
+    if (out / STAGING).is_dir():
+        return "an unfinished run"
+    if (out / "run.json").is_file():
+        return "a finished run"
+    return "files that are not a text2room run"
+
+
+def prepare_out_dir(out: Path, *, resume: bool = False, overwrite: bool = False) -> Path:
+    """Make ``out`` ready for a run and return its staging folder (see :data:`STAGING`).
+
+    An empty or missing folder is used as it is. A non-empty one is refused unless ``resume`` (it must hold
+    an unfinished run: its checkpoint is used) or ``overwrite`` (it must hold a text2room run, finished or
+    not: it is cleared first; other folders are never cleared)."""
+    if str(out) in ("", "."):
+        raise Text2RoomError("the output folder is empty or '.': name a new folder, e.g. --out outputs/room")
+    if out.exists() and not out.is_dir():
+        raise Text2RoomError(f"output folder '{out}' is a file: choose another --out")
+    entries = sorted(out.iterdir()) if out.is_dir() else []
+    staging = out / STAGING
+    if entries:
+        what = _describe_folder(out)
+        if overwrite:
+            if what.startswith("files"):
+                raise Text2RoomError(f"output folder '{out}' holds {what}: --overwrite clears only a text2room "
+                                     f"output folder; choose another --out")
+            clear(out)
+        elif resume:
+            if not staging.is_dir():
+                raise Text2RoomError(f"cannot resume in '{out}': it holds {what}, no unfinished run "
+                                     f"(--overwrite to redo it, or another --out)")
+        else:
+            raise Text2RoomError(f"output folder '{out}' is not empty (it holds {what}): --resume continues an "
+                                 f"unfinished run, --overwrite replaces it, or choose another --out")
+    try:
+        staging.mkdir(parents=True, exist_ok=True)
+        probe = staging / ".write_test"
+        probe.write_text("ok")
+        probe.unlink()
+    except OSError as err:
+        raise Text2RoomError(f"output folder '{out}' cannot be written: {err.strerror or err}") from None
+    return staging
+
+
+def clear(folder: Path) -> None:
+    """Remove everything inside ``folder`` (links themselves, never what they point to)."""
+    for e in folder.iterdir():
+        shutil.rmtree(e) if e.is_dir() and not e.is_symlink() else e.unlink()
+
+
+def publish(staging: Path, out: Path) -> None:
+    """Move the finished outputs from ``staging`` into ``out`` (``run.json`` last, so that a folder with a
+    ``run.json`` holds a complete run), then remove ``staging``."""
+    names = sorted(p.name for p in staging.iterdir() if p.name != CHECKPOINT and not p.name.startswith("."))
+    names.sort(key=lambda n: n == "run.json")
+    for name in names:
+        target = out / name
+        if target.is_dir() and not target.is_symlink():  # left by a publish that died (resume redoes it)
+            shutil.rmtree(target)
+        os.replace(staging / name, target)
+    shutil.rmtree(staging)
+
+
+def save_checkpoint(staging: Path, state: PipelineState, fingerprint: str) -> None:
+    """One file, replaced atomically: the mesh, its weights and the state as JSON."""
+    meta = json.dumps({"fingerprint": fingerprint, "next_frame": state.next_frame, "records": records_json(state.records),
+                       "timings": {k: list(v) for k, v in state.timings.items()},
+                       "stats": {k: list(v) for k, v in state.stats.items()}})
+    with atomic_path(staging / CHECKPOINT) as tmp:
+        with open(tmp, "wb") as fh:
+            mesh = state.mesh
+            np.savez(fh, vertices=mesh.vertices, colors=mesh.colors, faces=mesh.faces,
+                     weights=state.weights, state=np.frombuffer(meta.encode(), np.uint8))
+
+
+def load_checkpoint(staging: Path, fingerprint: str) -> PipelineState | None:
+    """The state saved by :func:`save_checkpoint` in ``staging`` (None: there is none); refused
+    (Text2RoomError) if damaged or written by a run with another fingerprint."""
+    path = staging / CHECKPOINT
+    if not path.exists():
+        return None
+    try:
+        with np.load(path) as arrays:
+            data = json.loads(arrays["state"].tobytes().decode())
+            mesh = Mesh(arrays["vertices"], arrays["colors"], arrays["faces"])
+            weights = arrays["weights"]
+        records = [FrameRecord(r["index"], r["stage"], View(Intrinsics(**r["intrinsics"]), np.array(r["world_to_camera"])),
+                               r["prompt"], r["new_faces"], r["removed_faces"], r["unobserved_pixels"],
+                               r.get("trajectory", -1))
+                   for r in data["records"]]
+        next_frame = int(data["next_frame"])
+    except Exception as err:  # noqa: BLE001 - any damage: truncated zip, missing key, bad JSON
+        raise Text2RoomError(f"checkpoint {path} is damaged ({type(err).__name__}): start over with --overwrite") from None
+    if data.get("fingerprint") != fingerprint:
+        raise Text2RoomError(f"cannot resume in '{staging.parent}': it holds a run with another prompt, trajectory or "
+                             f"settings (--overwrite to replace it, or another --out)")
+    state = PipelineState(mesh=mesh, next_frame=next_frame, weights=weights)
+    state.records.extend(records)
+    for k, v in data["timings"].items():
+        state.timings[k] = list(v)
+    for k, v in data.get("stats", {}).items():
+        state.stats[k] = list(v)
+    return state

@@ -1,0 +1,82 @@
+"""A finished run's outputs: the final mesh (PLY, GLB), the poses and their preview, the config, nerfstudio's
+``transforms.json``, the fly-through video and ``run.json`` (the run's summary, written last).
+
+Everything is written into the run's staging folder and then moved into its output folder as one set
+(:func:`text2room.checkpoint.publish`).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .checkpoint import publish
+from .export import write_json, write_ply, write_transforms
+from .mesh import Mesh
+from .pipeline import Text2RoomPipeline
+from .preview import plot_poses, record_groups
+
+
+def write_outputs(staging: Path, out: Path, pipe: Text2RoomPipeline, final: Mesh, *, prompt: str, fingerprint: str,
+                  paths: dict, timings: dict, faces: dict, n_completion: int, watertight: bool,
+                  extra_meshes: dict, info: dict, started: float, progress: bool = True) -> dict:
+    """Write the outputs of the run ``pipe`` made (``final``: its final mesh) into ``staging``, then publish
+    them into ``out``; returns output name -> path in ``out``.
+
+    ``paths``: what the run wrote already (the stage meshes); ``timings``: stage -> seconds, gets ``glb`` and
+    ``total`` (since ``started``, a ``time.perf_counter()``); ``faces``: faces after stage 1 and 2;
+    ``extra_meshes``: name -> Mesh, written as ``<name>.ply``; ``info``: merged into ``run.json``."""
+    config = pipe.config
+    paths = {"mesh": write_ply(final, staging / "mesh.ply", fingerprint), **paths}
+    if config.output.glb:
+        t0 = time.perf_counter()
+        from .texture import textured_mesh, write_glb
+
+        o = config.output
+        paths["glb"] = write_glb(textured_mesh(final, o.glb_faces, o.texture_size), staging / "mesh.glb",
+                                 o.texture_format)
+        timings["glb"] = time.perf_counter() - t0
+    for name, m in extra_meshes.items():
+        paths[name] = write_ply(m, staging / f"{name}.ply", fingerprint)
+    paths["poses"] = write_json(pipe.records_json(), staging / "poses.json")
+    paths["trajectory_plot"] = plot_poses(record_groups(pipe.state.records), staging / "trajectory.png",
+                                          pipe.intrinsics, f"{len(pipe.state.records)} poses used — {prompt}")
+    paths["config"] = write_json(pipe.config_json(), staging / "config.json")
+    views = [r.view for r in pipe.state.records]
+    stride = max(1, len(views) // max(1, config.output.transforms_views))
+    if config.output.transforms_views and views:
+        paths["transforms"] = write_transforms(final, views[::stride][: config.output.transforms_views], staging)
+    if config.output.save_frames:
+        paths["frames"] = staging / "frames"
+    if config.output.video:
+        from .video import make_flythrough
+
+        paths["video"] = make_flythrough(staging, progress=progress)
+    timings["total"] = time.perf_counter() - started
+    run = run_record(pipe, prompt, fingerprint, {**faces, "final": final.n_faces}, n_completion, watertight,
+                     timings, info)
+    paths["run"] = write_json(run, staging / "run.json")
+    publish(staging, out)
+    return {k: out / Path(v).relative_to(staging) for k, v in paths.items()}
+
+
+def run_record(pipe: Text2RoomPipeline, prompt: str, fingerprint: str, faces: dict, n_completion: int,
+               watertight: bool, timings: dict, info: dict) -> dict:
+    """``run.json``: the run id, its inputs, frame and face counts, timings (seconds; per frame: median
+    milliseconds), the median seam error of the alignment, and the backend's ``info``."""
+    config, state = pipe.config, pipe.state
+    first = state.records[0].view.center.tolist() if state.records else [0.0, 0.0, 0.0]
+    return {
+        "run_id": fingerprint, "prompt": prompt, "seed": config.seed, "backend": config.backend,
+        "first_camera_center": first,
+        "frames": len(state.records), "completion_frames": n_completion,
+        "discarded_frames": len(state.stats["discarded_frames"]),
+        "faces": faces,
+        "watertight": watertight, "timings_s": timings,
+        "per_frame_ms": {k: 1000 * float(np.median(v)) for k, v in state.timings.items() if v},
+        "seam_error_median": float(np.nanmedian(state.stats["seam_error"])) if state.stats["seam_error"] else None,
+        "resolution": [config.camera.width, config.camera.height],
+        **info,
+    }
