@@ -67,7 +67,7 @@ def stage1(prompt: str, cfg, oracle: bool):
     if oracle:  # the oracle's fit where the default method has its own
         register_alignment_method("oracle", OracleFit(depth), harmonic=ALIGNMENT_METHODS[cfg.alignment.method].harmonic)
         cfg = update(cfg, {"alignment": {"method": "oracle"}})
-    pipe = Text2RoomPipeline(cfg, inpainter, depth, None, progress=False)
+    pipe = Text2RoomPipeline(cfg, inpainter, depth, progress=False)
     t0 = time.perf_counter()
     pipe.run_generation(frames)
     return pipe.state.mesh.compact(), room, pipe.state.records[0].view.center, time.perf_counter() - t0
