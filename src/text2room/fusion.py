@@ -23,6 +23,7 @@ import numpy as np
 
 from .camera import View, project, unproject
 from .config import FusionConfig
+from .geometry import edge_lengths, face_crosses
 from .mesh import Mesh
 from .registry import lookup, register
 from .render import Render
@@ -165,11 +166,9 @@ def stretch_filter(
 def _stretch_filter_corners(tri: np.ndarray, camera_center: np.ndarray, edge_threshold: float,
                             normal_threshold: float) -> np.ndarray:
     """:func:`stretch_filter` of faces given by their (F, 3, 3) float64 corners."""
-    e0, e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 1], tri[:, 0] - tri[:, 2]
-    longest = np.sqrt(np.maximum.reduce([(e0**2).sum(1), (e1**2).sum(1), (e2**2).sum(1)]))
-    keep = longest <= edge_threshold
+    keep = edge_lengths(tri).max(1) <= edge_threshold
     if normal_threshold > -1:
-        n = np.cross(e0, tri[:, 2] - tri[:, 0])
+        n = face_crosses(tri)
         v = camera_center[None] - tri.mean(1)
         denom = np.linalg.norm(n, axis=1) * np.linalg.norm(v, axis=1)
         cos = np.divide((n * v).sum(1), denom, out=np.full(len(n), -1.0), where=denom > 0)

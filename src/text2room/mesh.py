@@ -50,10 +50,9 @@ class Mesh:
     def face_normals(self, index: np.ndarray | None = None) -> np.ndarray:
         """(M, 3) float64 unit normals by the right-hand rule (zero for degenerate faces); of the faces
         ``index`` (K,) only, if given."""
-        tri = self.vertices[self.faces if index is None else self.faces[index]].astype(np.float64)
-        n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-        norm = np.linalg.norm(n, axis=1, keepdims=True)
-        return np.divide(n, norm, out=np.zeros_like(n), where=norm > 0)
+        from .geometry import face_normals, triangles
+
+        return face_normals(triangles(self.vertices, self.faces if index is None else self.faces[index]))
 
     def bounds(self) -> np.ndarray:
         """(2, 3) min and max corner of the vertices that faces use."""

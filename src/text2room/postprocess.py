@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .geometry import face_crosses, triangles
 from .mesh import Mesh
 
 
@@ -17,8 +18,7 @@ def clean_mesh(mesh: Mesh, min_component_faces: int = 50) -> Mesh:
     if not mesh.n_faces:
         return mesh.compact()
     faces = mesh.faces
-    tri = mesh.vertices[faces].astype(np.float64)
-    area2 = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    area2 = np.linalg.norm(face_crosses(triangles(mesh.vertices, faces)), axis=1)
     distinct = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
     faces = faces[distinct & (area2 > 1e-12)]
     _, first = np.unique(np.sort(faces, axis=1), axis=0, return_index=True)
@@ -47,8 +47,7 @@ def face_components(mesh: Mesh) -> np.ndarray:
 
 def vertex_normals(mesh: Mesh) -> np.ndarray:
     """(N, 3) area-weighted unit vertex normals (zero for unused vertices)."""
-    tri = mesh.vertices[mesh.faces].astype(np.float64)
-    fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])  # length = 2 * area
+    fn = face_crosses(triangles(mesh.vertices, mesh.faces))  # length = 2 * area
     vn = np.zeros((mesh.n_vertices, 3))
     for k in range(3):
         np.add.at(vn, mesh.faces[:, k], fn)

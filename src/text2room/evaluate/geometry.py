@@ -11,6 +11,8 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from ..config import FusionConfig
+from ..geometry import edge_lengths, triangles
+from ..geometry import face_areas as triangle_areas
 from ..mesh import Mesh
 
 DISTANCE_METHOD = "exact point-to-triangle (open3d RaycastingScene.compute_distance)"
@@ -18,8 +20,7 @@ DISTANCE_METHOD = "exact point-to-triangle (open3d RaycastingScene.compute_dista
 
 def face_areas(mesh: Mesh) -> np.ndarray:
     """(M,) float64 triangle areas in m²."""
-    tri = mesh.vertices[mesh.faces].astype(np.float64)
-    return 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    return triangle_areas(triangles(mesh.vertices, mesh.faces))
 
 
 def sample_surface(mesh: Mesh, n: int, rng: np.random.Generator | int | None = None,
@@ -200,8 +201,7 @@ def stretched_face_ratio(mesh: Mesh, edge_threshold: float = FusionConfig.edge_t
     """
     if not mesh.n_faces:
         return 0.0
-    tri = mesh.vertices[mesh.faces].astype(np.float64)
-    edges = np.linalg.norm(tri - np.roll(tri, -1, axis=1), axis=-1)  # (M, 3)
+    edges = edge_lengths(triangles(mesh.vertices, mesh.faces))  # (M, 3)
     bad = (edges > edge_threshold).any(1)
     if view_dirs is not None:
         v = np.asarray(view_dirs, np.float64)

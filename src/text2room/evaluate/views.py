@@ -11,26 +11,10 @@ from typing import Callable, Sequence
 import numpy as np
 
 from ..camera import Intrinsics, View, pose_from_yaw_pitch
+from ..geometry import inside_polygon, polygon_distance
 from ..mesh import Mesh
 from ..render import MeshRenderer, Render
 from .geometry import _Surface
-
-
-def _points_in_polygon(xz: np.ndarray, poly: np.ndarray) -> np.ndarray:
-    """Even-odd rule: (n,) bool, points (n, 2) inside the polygon (m, 2)."""
-    x, z = xz[:, :1], xz[:, 1:]
-    a, b = poly, np.roll(poly, -1, axis=0)
-    crosses = (a[:, 1] > z) != (b[:, 1] > z)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x_at = a[:, 0] + (z - a[:, 1]) * (b[:, 0] - a[:, 0]) / (b[:, 1] - a[:, 1])
-    return (crosses & (x < x_at)).sum(1) % 2 == 1
-
-
-def _distance_to_polygon_edges(xz: np.ndarray, poly: np.ndarray) -> np.ndarray:
-    a, b = poly[None], np.roll(poly, -1, axis=0)[None]
-    ab = b - a
-    t = np.clip(((xz[:, None] - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12), 0, 1)
-    return np.linalg.norm(xz[:, None] - (a + t[..., None] * ab), axis=-1).min(1)
 
 
 def room_free_point_sampler(floor_y: float, ceiling_y: float, footprint, margin: float = 0.3
@@ -50,8 +34,8 @@ def room_free_point_sampler(floor_y: float, ceiling_y: float, footprint, margin:
         out, have = [], 0
         for _ in range(200):
             xz = lo + rng.random((max(4 * n, 64), 2)) * (hi - lo)
-            xz = xz[_points_in_polygon(xz, poly)]
-            xz = xz[_distance_to_polygon_edges(xz, poly) > margin]
+            xz = xz[inside_polygon(xz, poly)]
+            xz = xz[polygon_distance(xz, poly) > margin]
             y = rng.uniform(y0, y1, len(xz))
             out.append(np.stack([xz[:, 0], y, xz[:, 1]], -1))
             have += len(xz)

@@ -11,6 +11,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from ..geometry import inside_polygon
 from ..mesh import Mesh
 from .textures import SHADERS
 
@@ -108,32 +109,6 @@ class _Geometry:
             sel = mat == k
             colors[sel] = SHADERS[name](S[sel], T[sel], c1[sel], c2[sel], pid[sel], ds[sel], dt[sel], self.seed)
         return Mesh(P, np.clip(colors, 0, 1), faces)
-
-
-def inside_polygon(xz: np.ndarray, poly: np.ndarray) -> np.ndarray:
-    """(n,) True where points (n, 2) in (x, z) lie inside the polygon (K, 2) (even-odd rule)."""
-    xz = np.asarray(xz, float).reshape(-1, 2)
-    x, z = xz[:, 0], xz[:, 1]
-    inside = np.zeros(len(xz), bool)
-    for (x1, z1), (x2, z2) in zip(poly, np.roll(poly, -1, axis=0)):
-        if z1 == z2:
-            continue
-        cross = (z1 > z) != (z2 > z)
-        xint = x1 + (z - z1) * (x2 - x1) / (z2 - z1)
-        inside ^= cross & (x < xint)
-    return inside
-
-
-def polygon_distance(xz: np.ndarray, poly: np.ndarray) -> np.ndarray:
-    """(n,) distance of points (n, 2) in (x, z) to the nearest edge of the polygon (K, 2) (ignores
-    inside/outside)."""
-    xz = np.asarray(xz, float).reshape(-1, 2)
-    best = np.full(len(xz), np.inf)
-    for a, b in zip(poly, np.roll(poly, -1, axis=0)):
-        ab = b - a
-        t = np.clip(((xz - a) @ ab) / max(float(ab @ ab), 1e-12), 0, 1)
-        best = np.minimum(best, np.linalg.norm(xz - (a + t[:, None] * ab), axis=1))
-    return best
 
 
 HIDDEN_TOLERANCE = 0.008
