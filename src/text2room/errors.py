@@ -61,3 +61,15 @@ def error_line(err: BaseException) -> str:
     """An exception in one line: ``TypeName: first line of its message`` (just ``TypeName`` without one)."""
     text = str(err).strip().splitlines()
     return f"{type(err).__name__}: {text[0] if text else ''}".strip().rstrip(":")
+
+
+def parse_json(text: str, where: str = "", error: type[Text2RoomError] = Text2RoomError, *, lines: bool = True):
+    """``json.loads(text)``, or ``error`` with one line ``{where}not valid JSON: {what} at line L, column C``
+    (``lines`` False: ``at column C``, for a text of one line)."""
+    import json
+
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as err:
+        at = f"line {err.lineno}, column {err.colno}" if lines else f"column {err.colno}"
+        raise error(f"{where}not valid JSON: {err.msg} at {at}") from None

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from ..api import resolve_run, run_fingerprint
 from ..config import Text2RoomConfig, default_config, fast_config, read_config_file, update
-from ..errors import Text2RoomError, read_user_text
+from ..errors import Text2RoomError, parse_json, read_user_text
 from ..trajectories import list_presets
 
 FIELDS = ("prompt", "seed", "trajectory", "config", "backend", "name")
@@ -94,10 +94,7 @@ def _parse_line(no: int, text: str, jsonl: bool, folder: Path, base: Text2RoomCo
     if not jsonl:
         fields = {"prompt": text}
     else:
-        try:
-            fields = json.loads(text)
-        except json.JSONDecodeError as err:
-            raise Text2RoomError(f"not valid JSON: {err.msg} at column {err.colno}") from None
+        fields = parse_json(text, lines=False)
         if not isinstance(fields, dict):
             raise Text2RoomError(f"a line must be a JSON object with a \"prompt\", got {_type_name(fields)}")
     unknown = [k for k in fields if k not in FIELDS]

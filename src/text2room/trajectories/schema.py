@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import Text2RoomError, read_user_text
+from ..errors import Text2RoomError, parse_json, read_user_text
 from .functions import TRAJECTORY_FUNCTIONS, _is_number, function_parameters
 
 DEFAULT_N_IMAGES = 10
@@ -218,10 +218,7 @@ def load_trajectory(path_or_list: str | Path | list) -> list[TrajectoryEntry]:
         path = Path(path_or_list)
         where = f"{path}: "
         text = read_user_text(path, "trajectory file", TrajectoryError)
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as e:
-            raise TrajectoryError(f"{path}: invalid JSON: {e.msg} at line {e.lineno}, column {e.colno}") from None
+        data = parse_json(text, f"{path}: ", TrajectoryError)
     if not isinstance(data, list):
         raise TrajectoryError(f"{where}a trajectory must be a JSON list of entries, got {_type_name(data)}")
     if not data:

@@ -1,22 +1,15 @@
-"""One config tree of dataclasses. Defaults are the paper's values, with the section they come from.
-
-A run saves its resolved config as ``config.json``; ``--config FILE`` loads a (partial) JSON of the same
-shape over the defaults. Variants are ``dataclasses.replace`` edits of :func:`default_config`.
-"""
+"""The sections of the config tree, one dataclass per pipeline stage, with the paper's defaults and the section
+of the paper (or supplement) each comes from. Ranges are declared with :func:`~text2room.config.fields.setting`."""
 
 from __future__ import annotations
 
 import dataclasses
-import importlib
-import json
-import math
-import types
 import typing
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any, Literal
+from typing import Literal
 
-from .errors import ConfigError, read_user_text
+from ..errors import ConfigError
+from .fields import registered, setting
 
 FrameRenderer = Literal["raster", "raycast"]
 """``render.frame_renderer`` values."""
@@ -28,23 +21,6 @@ DepthOutput = Literal["auto", "depth", "disparity"]
 """``models.depth_output`` values."""
 DEVICES = typing.get_args(Device)
 DEPTH_OUTPUTS = typing.get_args(DepthOutput)
-
-
-def registered(module: str, name: str, *extra: str):
-    """Choices that a registry holds: the keys of the dict ``name`` of ``text2room.<module>`` (and ``extra``),
-    read when a value is checked, so that names registered later are valid too."""
-    def names() -> tuple:
-        return (*vars(importlib.import_module(f"{__package__}.{module}"))[name], *extra)
-
-    return names
-
-
-def setting(default, lo=None, hi=None, *, choices=None, odd: bool = False):
-    """A config field with its valid range: numbers in ``lo..hi`` (inclusive; ``odd``: odd integers only),
-    strings in ``choices`` (a tuple, or a function that returns them, e.g. :func:`registered`; None: the
-    values of the field's ``Literal[...]`` type, if it has one). :func:`check_config` enforces it; ``None``
-    is valid only if it is the default."""
-    return field(default=default, metadata={"range": (lo, hi), "choices": choices, "odd": odd})
 
 
 @dataclass
@@ -327,203 +303,3 @@ class Text2RoomConfig:
     negative_prompt: str = "blurry, bad art, blurred, text, watermark, plant, nature"
     """Default negative prompt for trajectory entries that give none (reference implementation)."""
 
-
-def check_config(cfg: Text2RoomConfig) -> None:
-    """Check every setting of the tree against its type and declared range (:func:`setting`) before any work
-    starts; raise :class:`~text2room.errors.ConfigError` with one line naming the first bad one::
-
-        config: postprocess.poisson_depth = 40, must be an integer in 5..12
-    """
-    _check_tree(cfg, "")
-
-
-def _check_tree(cfg, path: str) -> None:
-    hints = typing.get_type_hints(type(cfg))
-    for f in dataclasses.fields(cfg):
-        value, where = getattr(cfg, f.name), f"{path}{f.name}"
-        if dataclasses.is_dataclass(hints[f.name]):
-            if not dataclasses.is_dataclass(value):
-                raise ConfigError(f"config: {where} must be an object, got {value!r}")
-            _check_tree(value, where + ".")
-        else:
-            check_value(where, value, hints[f.name], f)
-
-
-def _members(hint) -> tuple:
-    """The members of a type hint: the types of a union (``int | None``), else the hint itself."""
-    union = isinstance(hint, types.UnionType) or typing.get_origin(hint) is typing.Union
-    return typing.get_args(hint) if union else (hint,)
-
-
-def _allowed(hint) -> tuple[set, bool]:
-    """The base types a type hint allows (a ``Literal``'s: the types of its values), and whether it allows None."""
-    args = _members(hint)
-    base = set()
-    for a in args:
-        if typing.get_origin(a) is Literal:
-            base |= {type(v) for v in typing.get_args(a)}
-        elif a is not type(None):
-            base.add(typing.get_origin(a) or a)
-    return base, type(None) in args
-
-
-def choices_of(hint, f: dataclasses.Field) -> tuple | None:
-    """The values a field allows by name, if it is a choice: its ``setting(choices=...)`` (a function's
-    result: the names registered now), else the values of its ``Literal[...]`` type; None if neither."""
-    choices = f.metadata.get("choices") if f.metadata else None
-    if callable(choices):
-        return tuple(choices())
-    if choices is not None:
-        return tuple(choices)
-    literal = [v for a in _members(hint) if typing.get_origin(a) is Literal for v in typing.get_args(a)]
-    return tuple(literal) or None
-
-
-def _describe(hint, f) -> str:
-    lo, hi = f.metadata.get("range", (None, None)) if f.metadata else (None, None)
-    choices = choices_of(hint, f)
-    base, nullable = _allowed(hint)
-    if choices:
-        text = "one of " + ", ".join(map(str, choices))
-    elif int in base and float not in base:
-        text = ("an odd integer" if f.metadata.get("odd") else "an integer") + (f" in {lo}..{hi}" if lo is not None else "")
-    elif float in base:
-        text = "a number" + (f" in {lo:g}..{hi:g}" if lo is not None else "")
-    elif base == {bool}:
-        text = "true or false"
-    elif base == {str, list}:
-        text = "a preset name, a file path or a list of trajectory entries"
-    else:
-        text = " or ".join(sorted(t.__name__ for t in base))
-    return text + (" or null" if nullable else "")
-
-
-def check_value(where: str, value, hint, f: dataclasses.Field) -> None:
-    """Raise ConfigError unless ``value`` fits the field ``f`` (type hint ``hint``) at dotted key ``where``."""
-    base, nullable = _allowed(hint)
-    bad = ConfigError(f"config: {where} = {value!r}, must be {_describe(hint, f)}")
-    if value is None:
-        if nullable:
-            return
-        raise bad
-    if isinstance(value, bool):
-        if bool not in base:
-            raise bad
-        return
-    if isinstance(value, (int, float)) and (int in base or float in base):
-        if float not in base and not isinstance(value, int):
-            raise bad
-        if not math.isfinite(value):
-            raise bad
-        lo, hi = f.metadata.get("range", (None, None)) if f.metadata else (None, None)
-        if (lo is not None and value < lo) or (hi is not None and value > hi):
-            raise bad
-        if f.metadata.get("odd") and value % 2 != 1:
-            raise bad
-        return
-    if not isinstance(value, tuple(base)):
-        raise bad
-    choices = choices_of(hint, f)
-    if choices and value not in choices:
-        raise bad
-
-
-def default_config() -> Text2RoomConfig:
-    return Text2RoomConfig()
-
-
-def fast_config(cfg: Text2RoomConfig | None = None) -> Text2RoomConfig:
-    """`--fast`: fewer and smaller frames, for a quick try."""
-    cfg = cfg or default_config()
-    return dataclasses.replace(
-        cfg,
-        camera=dataclasses.replace(cfg.camera, width=128, height=128),
-        trajectory=dataclasses.replace(cfg.trajectory, n_images=cfg.trajectory.n_images or 4),
-        completion=dataclasses.replace(cfg.completion, samples_per_cell=6, max_poses=20, score_resolution=64,
-                                       min_unobserved_pixels=20),
-        postprocess=dataclasses.replace(cfg.postprocess, poisson_depth=8),
-        output=dataclasses.replace(cfg.output, transforms_views=8, glb_faces=min(cfg.output.glb_faces, 20_000),
-                                   texture_size=min(cfg.output.texture_size, 512)),
-    )
-
-
-def to_dict(cfg) -> dict:
-    return dataclasses.asdict(cfg)
-
-
-def update(cfg, overrides: dict[str, Any], _path: str = ""):
-    """Return ``cfg`` with a (nested, partial) dict of overrides applied. Unknown keys, wrong types and values
-    out of range raise :class:`~text2room.errors.ConfigError` naming the dotted key."""
-    if not isinstance(overrides, dict):
-        raise ConfigError(f"config{' ' + _path if _path else ''}: expected an object, got {type(overrides).__name__}")
-    fields = {f.name: f for f in dataclasses.fields(cfg)}
-    hints = typing.get_type_hints(type(cfg))
-    changes = {}
-    for key, value in overrides.items():
-        where = f"{_path}.{key}" if _path else key
-        if key not in fields:
-            raise ConfigError(f"config: unknown setting '{where}' (known: {', '.join(sorted(fields))})")
-        current = getattr(cfg, key)
-        if dataclasses.is_dataclass(current):
-            changes[key] = update(current, value, where)
-            continue
-        base, _ = _allowed(hints[key])
-        if float in base and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)  # JSON writes 1.0 as 1
-        check_value(where, value, hints[key], fields[key])
-        changes[key] = value
-    return dataclasses.replace(cfg, **changes)
-
-
-def set_keys(overrides: dict, _path: str = "") -> list[str]:
-    """The dotted keys a (nested, partial) override dict sets, e.g. ``['camera.width']``."""
-    keys = []
-    for key, value in overrides.items():
-        where = f"{_path}.{key}" if _path else key
-        keys += set_keys(value, where) if isinstance(value, dict) else [where]
-    return keys
-
-
-def get_key(cfg, dotted: str):
-    """The value at a dotted key, e.g. ``get_key(cfg, 'camera.width')``."""
-    for part in dotted.split("."):
-        cfg = getattr(cfg, part)
-    return cfg
-
-
-def nested(dotted: str, value) -> dict:
-    """A dotted key as an override dict for :func:`update`: ``nested('camera.width', 256)`` is
-    ``{'camera': {'width': 256}}``."""
-    for part in reversed(dotted.split(".")):
-        value = {part: value}
-    return value
-
-
-def parse_assignment(text: str) -> tuple[str, Any]:
-    """``'fusion.method=mesh'`` -> ``('fusion.method', 'mesh')`` (``--set``). The value is read as JSON when it
-    parses (numbers, true/false, null, "quoted strings", lists, objects), else it is the raw string."""
-    key, eq, raw = text.partition("=")
-    key = key.strip()
-    if not eq or not all(part.isidentifier() for part in key.split(".")):
-        raise ConfigError(f"config: expected SECTION.KEY=VALUE (e.g. fusion.method=mesh), got {text!r}")
-    try:
-        return key, json.loads(raw)
-    except json.JSONDecodeError:
-        return key, raw
-
-
-def read_config_file(path: str | Path) -> dict:
-    """The JSON object of a ``--config`` file (a one-line ConfigError if it cannot be read)."""
-    path = Path(path)
-    text = read_user_text(path, "config file", ConfigError)
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise ConfigError(f"config file {path} is not valid JSON: {err.msg} at line {err.lineno}") from None
-    if not isinstance(data, dict):
-        raise ConfigError(f"config file {path} must hold a JSON object, got {type(data).__name__}")
-    return data
-
-
-def load_config(path: str | Path, base: Text2RoomConfig | None = None) -> Text2RoomConfig:
-    return update(base or default_config(), read_config_file(path))
