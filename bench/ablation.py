@@ -27,12 +27,16 @@ from pathlib import Path
 import numpy as np
 
 import text2room
-from text2room.config import default_config, update
+from text2room.config import default_config, fast_config, update
 from text2room.evaluate import (
-    geometry_metrics, hole_ratio, load_mesh, random_views_inside, room_free_point_sampler, scale_mesh_about,
+    geometry_metrics,
+    hole_ratio,
+    load_mesh,
+    random_views_inside,
+    room_free_point_sampler,
+    scale_mesh_about,
     stretched_face_ratio,
 )
-from text2room.config import fast_config
 from text2room.export import write_ply
 from text2room.postprocess import finalize_mesh
 
@@ -43,7 +47,8 @@ PAPER = {"alignment": {"method": "least_squares", "shift_prior": 0.0}, "fusion":
 VARIANTS = {
     "Ours w/o alignment": {"alignment": {"method": "none"}, "fusion": {"method": "mesh"}},
     "Ours w/o stretch removal": {**PAPER, "fusion": {"stretch_removal": False, "method": "mesh"}},
-    "Ours (harmonic alignment)": {"alignment": {"method": "harmonic", "shift_prior": 0.0}, "fusion": {"method": "mesh"}},
+    "Ours (harmonic alignment)": {"alignment": {"method": "harmonic", "shift_prior": 0.0},
+                                  "fusion": {"method": "mesh"}},
     "Ours (harmonic + shift prior)": {"alignment": {"method": "harmonic"}, "fusion": {"method": "mesh"}},
     "Ours (consensus fusion)": {},  # the package default: harmonic + shift prior, consensus fusion
     "Ours": PAPER,
@@ -98,7 +103,8 @@ def main():
                             measure(out / "mesh_no_completion.ply", out / "mesh_stage1.ply", run, gt, args.views, seed))
                     print(f"  {prompt[:28]:<28} seed {seed} {name:<26} F@5cm {rows[name][-1]['F@5cm']:.3f}", flush=True)
     n = len(ROOMS) * len(args.seeds)
-    print(f"\nAblation (paper Table 1 layout), {args.profile} depth profile — {len(ROOMS)} synthetic rooms x {len(args.seeds)} seeds = {n} scenes, "
+    print(f"\nAblation (paper Table 1 layout), {args.profile} depth profile — {len(ROOMS)} synthetic rooms x "
+          f"{len(args.seeds)} seeds = {n} scenes, "
           f"{'default' if args.full else '--fast'} settings, mean over scenes; geometry after the best scale about "
           f"the first camera; holes of the fused mesh before Poisson from {args.views} novel views; "
           f"{time.perf_counter() - t_start:.0f} s")
@@ -107,7 +113,8 @@ def main():
     for name in ["Ours w/o alignment", "Ours w/o stretch removal", "Ours w/o completion", "Ours"]:
         vals = {c: np.mean([r[c] for r in rows[name]]) for c in cols}
         print(f"{name:<28}" + "".join(f"{vals[c]:>13.4f}" for c in cols))
-    print("\nAlignment: the paper's least squares vs. ours, harmonic correction and shift prior (same scenes, same run)")
+    print("\nAlignment: the paper's least squares vs. ours, harmonic correction and shift prior "
+          "(same scenes, same run)")
     print(f"{'alignment':<28}{'seam error':>13}{'F@5cm':>13}{'chamfer':>13}")
     for name, label in [("Ours", "least squares (paper)"), ("Ours (harmonic alignment)", "+ harmonic"),
                         ("Ours (harmonic + shift prior)", "+ harmonic + shift prior"),

@@ -72,8 +72,10 @@ def main():
         print(f"{k:<22}{v:>16.1f}")
     t = run["timings_s"]
     print(f"completion stage      {t['stage2_completion']:.1f} s ({run['completion_frames']} poses)")
-    print(f"stage 1 (trajectories) {t['stage1_generation']:.1f} s, postprocess {t['postprocess']:.1f} s, wall {wall:.1f} s")
-    print(f"faces: stage1 {run['faces']['stage1']:,}, stage2 {run['faces']['stage2']:,}, final {run['faces']['final']:,}")
+    print(f"stage 1 (trajectories) {t['stage1_generation']:.1f} s, postprocess {t['postprocess']:.1f} s, "
+          f"wall {wall:.1f} s")
+    faces = run["faces"]
+    print(f"faces: stage1 {faces['stage1']:,}, stage2 {faces['stage2']:,}, final {faces['final']:,}")
     f, c = float(np.median(full)), float(np.median(culled))
     print(f"scene build + render on the fused mesh ({mesh.n_faces:,} faces, {len(views)} of the run's poses): "
           f"whole mesh {f:.0f} ms, frustum-culled {c:.0f} ms (median; {f / c:.1f}x; {100 * kept:.0f} % of faces kept)")

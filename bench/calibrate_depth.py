@@ -16,7 +16,6 @@ This script measures each component alone, then finds the one multiplier of the 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 
 from text2room.config import SYNTHETIC_PROFILES, SyntheticConfig
 from text2room.synthetic.calibration import measure_absrel
@@ -61,8 +60,9 @@ def main():
     for prompt, v in res.items():
         print(f"  {prompt:<16} {v:.4f}")
     current = SyntheticConfig().resolved()
+    frozen = measure_absrel(current, views_per_room=args.views, resolution=args.resolution, seeds=tuple(args.seeds))
     print("the frozen realistic profile:", {n: getattr(current, n) for n in SYNTHETIC_PROFILES["realistic"]},
-          f"-> AbsRel {measure_absrel(current, views_per_room=args.views, resolution=args.resolution, seeds=tuple(args.seeds))['mean']:.4f}")
+          f"-> AbsRel {frozen['mean']:.4f}")
 
 
 if __name__ == "__main__":

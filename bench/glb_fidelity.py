@@ -4,18 +4,27 @@ figures; asserts nothing. Needs a synthetic run (its run.json room and ground_tr
 
     python bench/glb_fidelity.py RUN_DIR
 """
-import json, sys, os, numpy as np
+import json
+import os
+import sys
+
+import numpy as np
+
 import text2room
 from text2room.evaluate import load_mesh, psnr, random_views_inside, room_free_point_sampler
 from text2room.mesh import Mesh
 from text2room.render import MeshRenderer
 from text2room.texture import read_glb
+
 run = sys.argv[1]
-full = load_mesh(f"{run}/mesh.ply"); g = read_glb(f"{run}/mesh.glb")
+full = load_mesh(f"{run}/mesh.ply")
+g = read_glb(f"{run}/mesh.glb")
 room = json.load(open(f"{run}/run.json"))["room"]
 views = random_views_inside(room_free_point_sampler(room["floor_y"], room["ceiling_y"], room["footprint"]), n=10,
-                            intrinsics=text2room.Intrinsics.from_fov(55, 256, 256), seed=0, avoid=load_mesh(f"{run}/ground_truth.ply"))
-rt = MeshRenderer(Mesh(g.vertices, np.zeros_like(g.vertices), g.faces), uvs=g.uvs, texture=g.texture); rf = MeshRenderer(full)
+                            intrinsics=text2room.Intrinsics.from_fov(55, 256, 256), seed=0,
+                            avoid=load_mesh(f"{run}/ground_truth.ply"))
+rt = MeshRenderer(Mesh(g.vertices, np.zeros_like(g.vertices), g.faces), uvs=g.uvs, texture=g.texture)
+rf = MeshRenderer(full)
 ps = [psnr(a.rgb, b.rgb, mask=~a.mask & ~b.mask) for a, b in ((rf.render(v), rt.render(v)) for v in views)]
 print("faces glb", g.n_faces, "full", full.n_faces, "texture", g.texture.shape)
 print("PSNR per view", np.round(ps, 1), "mean", round(float(np.mean(ps)), 2), "min", round(float(np.min(ps)), 2))

@@ -22,7 +22,12 @@ from pathlib import Path
 import text2room
 from text2room.config import load_config
 from text2room.evaluate import (
-    geometry_metrics, hole_ratio, load_mesh, random_views_inside, room_free_point_sampler, scale_mesh_about,
+    geometry_metrics,
+    hole_ratio,
+    load_mesh,
+    random_views_inside,
+    room_free_point_sampler,
+    scale_mesh_about,
 )
 from text2room.export import write_ply
 from text2room.postprocess import finalize_mesh
@@ -50,12 +55,14 @@ def main():
     gt = load_mesh(out / "ground_truth.ply")
     room = run["room"]
     views = random_views_inside(room_free_point_sampler(room["floor_y"], room["ceiling_y"], room["footprint"]),
-                                n=args.views, intrinsics=text2room.Intrinsics.from_fov(55, args.resolution, args.resolution),
+                                n=args.views,
+                                intrinsics=text2room.Intrinsics.from_fov(55, args.resolution, args.resolution),
                                 seed=0, avoid=gt)
     no_completion = finalize_mesh(load_mesh(out / "mesh_stage1.ply"), cfg.postprocess, cfg.seed)
     write_ply(no_completion, out / "mesh_no_completion.ply")
     rows = [("final mesh (Poisson)", out / "mesh.ply"), ("fused, before Poisson", out / "mesh_stage2.ply"),
-            ("w/o completion: final", out / "mesh_no_completion.ply"), ("w/o completion: fused", out / "mesh_stage1.ply")]
+            ("w/o completion: final", out / "mesh_no_completion.ply"),
+            ("w/o completion: fused", out / "mesh_stage1.ply")]
     print(f"run: {out}  frames {run['frames']} (completion {run['completion_frames']}), faces {run['faces']}, "
           f"resolution {run.get('resolution')}, time {run['timings_s']['total']:.0f} s")
     print(f"{'mesh':<24}{'holes':>8}{'recall@5cm':>12}{'raw':>8}{'F@5cm':>8}{'F@10cm':>8}{'chamfer':>9}{'scale':>7}")

@@ -42,7 +42,7 @@ def main():
         jobs = [(p, s, REALISTIC_ABSREL, "consensus", args.full, args.views, tmp, {"render": {"frame_renderer": r}})
                 for p in ROOMS for s in args.seeds for r in RENDERERS]
         rows = list(pool.map(run_one, jobs))
-    for job, r in zip(jobs, rows):
+    for job, r in zip(jobs, rows, strict=True):
         r["renderer"] = job[-1]["render"]["frame_renderer"]
     print(f"frame renderers, {len(ROOMS)} rooms x {len(args.seeds)} seeds, {'default' if args.full else '--fast'} "
           f"settings; fused surface, geometry after the best scale; {time.perf_counter() - t0:.0f} s")
@@ -55,7 +55,7 @@ def main():
         means[name] = {c: float(np.mean([r[c] for r in rows if r["renderer"] == name])) for c in COLS}
         print(f"{'mean':<34}{name:<9}" + "".join(
             f"{means[name][c]:>12.0f}" if c == "faces" else f"{means[name][c]:>12.4f}" for c in COLS))
-    diffs = [a["F@5cm"] - b["F@5cm"] for a, b in zip(rows[1::2], rows[0::2])]
+    diffs = [a["F@5cm"] - b["F@5cm"] for a, b in zip(rows[1::2], rows[0::2], strict=True)]
     print(f"raster - raycast, F@5cm per scene: {' '.join(f'{d:+.4f}' for d in diffs)}; mean {np.mean(diffs):+.4f}")
 
 

@@ -40,7 +40,12 @@ def run_one(job: tuple) -> dict:
     import text2room
     from text2room.config import default_config, update
     from text2room.evaluate import (
-        geometry_metrics, hole_ratio, load_mesh, random_views_inside, room_free_point_sampler, scale_mesh_about,
+        geometry_metrics,
+        hole_ratio,
+        load_mesh,
+        random_views_inside,
+        room_free_point_sampler,
+        scale_mesh_about,
     )
 
     cfg = update(default_config(), {"output": {"save_frames": False, "transforms_views": 1},
@@ -91,7 +96,7 @@ def main():
     with tempfile.TemporaryDirectory() as tmp, ProcessPoolExecutor(args.jobs) as pool:
         jobs = [(p, s, lv, m, args.full, args.views, tmp) for lv in args.levels for p in ROOMS for s in args.seeds
                 for m in METHODS]
-        absrel = dict(zip(args.levels, pool.map(measured_absrel, args.levels)))
+        absrel = dict(zip(args.levels, pool.map(measured_absrel, args.levels), strict=True))
         for r in pool.map(run_one, jobs):
             rows.append(r)
             print(f"  AbsRel {r['level']:.3f} {r['prompt'][:26]:<26} seed {r['seed']} {r['method']:<9} "
@@ -113,7 +118,8 @@ def main():
         d = table[(lv, "consensus")]["F@5cm"] - table[(lv, "mesh")]["F@5cm"]
         print(f"{'':>17}consensus - mesh: F@5cm {d:+.4f}")
     if args.json:
-        Path(args.json).write_text(json.dumps({"rows": rows, "absrel": {str(k): v for k, v in absrel.items()}}, indent=2))
+        Path(args.json).write_text(json.dumps({"rows": rows, "absrel": {str(k): v for k, v in absrel.items()}},
+                                              indent=2))
     try:
         import matplotlib
 

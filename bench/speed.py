@@ -85,19 +85,21 @@ def figure(result: dict, where: str, key: str) -> tuple[float | None, str]:
 def side_by_side(args) -> None:
     python = str(Path(args.baseline) / ".venv" / "bin" / "python")
     common = dict(prompt=args.prompt, trajectory=args.trajectory, seed=args.seed, fast=args.fast)
-    print(f"scene: {args.prompt!r}, preset {args.trajectory}, seed {args.seed}, {'--fast' if args.fast else 'default settings'}")
+    print(f"scene: {args.prompt!r}, preset {args.trajectory}, seed {args.seed}, "
+          f"{'--fast' if args.fast else 'default settings'}")
     print(f"running the baseline ({args.baseline}) ...", flush=True)
     keep = (lambda name: str(Path(args.keep) / name)) if args.keep else (lambda name: None)
     old = run(python, args.baseline, config={}, keep=keep("baseline"), **common)
     print("running this checkout ...", flush=True)
     new = run(sys.executable, None, config={}, keep=keep("new"), **common)
-    print(f"\n| stage | baseline | this checkout | ratio |\n|---|---|---|---|")
+    print("\n| stage | baseline | this checkout | ratio |\n|---|---|---|---|")
     for label, where, key in ROWS:
         a, sa = figure(old, where, key)
         b, sb = figure(new, where, key)
         ratio = f"{b / a:.2f}" if a and b is not None else "-"
         print(f"| {label} | {sa} | {sb} | {ratio} |")
-    print(f"| peak RSS | {old['peak_rss_gb']:.2f} GB | {new['peak_rss_gb']:.2f} GB | {new['peak_rss_gb'] / old['peak_rss_gb']:.2f} |")
+    print(f"| peak RSS | {old['peak_rss_gb']:.2f} GB | {new['peak_rss_gb']:.2f} GB | "
+          f"{new['peak_rss_gb'] / old['peak_rss_gb']:.2f} |")
     for name, r in (("baseline", old), ("this checkout", new)):
         print(f"{name}: {r['frames']} frames, fused {r['faces']['stage2']:,} faces, final {r['faces']['final']:,}")
 
@@ -117,7 +119,8 @@ def scaling(args) -> None:
         r = run(sys.executable, None, args.prompt, args.trajectory, args.seed, False, config)
         rows.append((r["frames"], r["per_frame_ms"]["non_model"], r["timings_s"]["stage1_generation"] / r["frames"],
                      r["peak_rss_gb"], r["faces"]["stage1"]))
-    print(f"\n| frames | non-model per frame (median) | stage 1 per frame (mean, all) | fused faces | peak RSS |\n|---|---|---|---|---|")
+    print("\n| frames | non-model per frame (median) | stage 1 per frame (mean, all) | fused faces | peak RSS |"
+          "\n|---|---|---|---|---|")
     for frames, med, mean, rss, faces in rows:
         print(f"| {frames} | {med:.0f} ms | {1000 * mean:.0f} ms | {faces:,} | {rss:.2f} GB |")
     print(f"growth of the median non-model time per frame, {rows[0][0]} -> {rows[-1][0]} frames: "

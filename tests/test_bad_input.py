@@ -11,17 +11,10 @@ import numpy as np
 import pytest
 
 import text2room
-from text2room.cli import main
 from text2room.config import check_config, default_config, update
 from text2room.errors import ConfigError, PortContractError, Text2RoomError
 
 FINISHED = ("mesh.ply", "mesh_stage1.ply", "mesh_stage2.ply", "run.json", "config.json", "poses.json")
-
-
-def cli(args, capsys):
-    code = main(args)
-    cap = capsys.readouterr()
-    return code, cap.err
 
 
 def assert_one_line(code, err, needle, expected_code=2):
@@ -69,12 +62,13 @@ BAD_SETTINGS = [
 ]
 
 
-@pytest.mark.parametrize("overrides,needle", BAD_SETTINGS, ids=[n.split(" =")[0].split(",")[0] for _, n in BAD_SETTINGS])
-def test_bad_setting_in_config_file(overrides, needle, tmp_path, capsys):
+@pytest.mark.parametrize("overrides,needle", BAD_SETTINGS,
+                         ids=[n.split(" =")[0].split(",")[0] for _, n in BAD_SETTINGS])
+def test_bad_setting_in_config_file(overrides, needle, tmp_path, run_cli):
     cfg = tmp_path / "cfg.json"
     cfg.write_text(json.dumps(overrides))
     out = tmp_path / "out"
-    code, err = cli(["generate", "a bedroom", "--fast", "--config", str(cfg), "--out", str(out), "--quiet"], capsys)
+    code, _, err = run_cli(["generate", "a bedroom", "--fast", "--config", str(cfg), "--out", str(out), "--quiet"])
     assert_one_line(code, err, needle)
     assert not out.exists()  # checked before anything is made
 
@@ -110,18 +104,19 @@ def test_a_config_built_by_hand_is_checked_before_work(tmp_path):
         ("--trajectory", b"[]", "at least one entry"),
     ],
 )
-def test_bad_config_or_trajectory_file(flag, content, needle, tmp_path, capsys):
+def test_bad_config_or_trajectory_file(flag, content, needle, tmp_path, run_cli):
     path = tmp_path / "file.json"
     path.write_bytes(content)
-    code, err = cli(["generate", "a bedroom", flag, str(path), "--out", str(tmp_path / "o")], capsys)
+    code, _, err = run_cli(["generate", "a bedroom", flag, str(path), "--out", str(tmp_path / "o")])
     assert_one_line(code, err, needle)
     assert not (tmp_path / "o").exists()
 
 
-def test_config_file_missing_or_a_folder(tmp_path, capsys):
-    code, err = cli(["generate", "a bedroom", "--config", str(tmp_path / "nope.json"), "--out", str(tmp_path / "o")], capsys)
+def test_config_file_missing_or_a_folder(tmp_path, run_cli):
+    code, _, err = run_cli(["generate", "a bedroom", "--config", str(tmp_path / "nope.json"),
+                            "--out", str(tmp_path / "o")])
     assert_one_line(code, err, "config file not found")
-    code, err = cli(["generate", "a bedroom", "--config", str(tmp_path), "--out", str(tmp_path / "o")], capsys)
+    code, _, err = run_cli(["generate", "a bedroom", "--config", str(tmp_path), "--out", str(tmp_path / "o")])
     assert_one_line(code, err, "is a folder")
 
 
@@ -136,27 +131,27 @@ def test_config_file_missing_or_a_folder(tmp_path, capsys):
         (["eval", "/nonexistent/run"], "run folder not found"),
     ],
 )
-def test_bad_command_line(args, needle, tmp_path, capsys):
+def test_bad_command_line(args, needle, tmp_path, run_cli):
     out = tmp_path / "o"
-    code, err = cli(args + (["--out", str(out)] if args[0] == "generate" else []), capsys)
+    code, _, err = run_cli(args + (["--out", str(out)] if args[0] == "generate" else []))
     assert_one_line(code, err, needle)
     assert not out.exists()
 
 
-def test_empty_out_and_out_that_is_a_file(tmp_path, capsys, monkeypatch):
+def test_empty_out_and_out_that_is_a_file(tmp_path, run_cli, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    code, err = cli(["generate", "a bedroom", "--fast", "--out", ""], capsys)
+    code, _, err = run_cli(["generate", "a bedroom", "--fast", "--out", ""])
     assert_one_line(code, err, "the output folder is empty")
     assert list(tmp_path.iterdir()) == []  # nothing written into the current folder
     (tmp_path / "f").write_text("x")
-    code, err = cli(["generate", "a bedroom", "--fast", "--out", str(tmp_path / "f")], capsys)
+    code, _, err = run_cli(["generate", "a bedroom", "--fast", "--out", str(tmp_path / "f")])
     assert_one_line(code, err, "is a file")
 
 
-def test_a_run_that_cannot_fit_is_refused_before_work(tmp_path, capsys):
+def test_a_run_that_cannot_fit_is_refused_before_work(tmp_path, run_cli):
     cfg = tmp_path / "cfg.json"
     cfg.write_text(json.dumps({"trajectory": {"n_images": 1000}, "camera": {"width": 4096, "height": 4096}}))
-    code, err = cli(["generate", "a bedroom", "--config", str(cfg), "--out", str(tmp_path / "o")], capsys)
+    code, _, err = run_cli(["generate", "a bedroom", "--config", str(cfg), "--out", str(tmp_path / "o")])
     assert_one_line(code, err, "--force")
     assert "GB" in err and not (tmp_path / "o").exists()
 
@@ -208,8 +203,8 @@ def tiny_config():
 
 
 def test_uint8_inpainter_output_is_read_as_0_to_255():
-    res = text2room.generate("a room", None, config=tiny_config(), inpainter=Inpainter("uint8"), depth_estimator=Depth(),
-                             fast=True, progress=False)
+    res = text2room.generate("a room", None, config=tiny_config(), inpainter=Inpainter("uint8"),
+                             depth_estimator=Depth(), fast=True, progress=False)
     colors = res.mesh.colors
     assert len(colors) and np.allclose(colors, 128 / 255, atol=1 / 255)  # not clipped to white
 
@@ -234,7 +229,7 @@ def test_port_contract_violations_get_their_own_error(inpainter, depth, needle, 
 
 
 # ---------------------------------------------------------------------------------------- bugs vs user errors
-def test_a_bug_is_exit_1_with_a_hint_and_its_traceback_under_verbose(tmp_path, capsys, monkeypatch):
+def test_a_bug_is_exit_1_with_a_hint_and_its_traceback_under_verbose(tmp_path, run_cli, monkeypatch):
     from text2room import pipeline
 
     def broken(*a, **k):
@@ -242,43 +237,43 @@ def test_a_bug_is_exit_1_with_a_hint_and_its_traceback_under_verbose(tmp_path, c
 
     monkeypatch.setattr(pipeline, "fuse_frame", broken)
     args = ["generate", "a bedroom", "--fast", "--quiet", "--out", str(tmp_path / "o")]
-    code, err = cli(args, capsys)
+    code, _, err = run_cli(args)
     assert code == 1 and "Traceback" not in err
     assert "internal error: ValueError: operands could not be broadcast" in err and "--verbose" in err
     for name in FINISHED:
         assert not (tmp_path / "o" / name).exists()
-    code, err = cli(["--verbose"] + args[:-2] + ["--out", str(tmp_path / "o2")], capsys)
+    code, _, err = run_cli(["--verbose"] + args[:-2] + ["--out", str(tmp_path / "o2")])
     assert code == 1 and "Traceback" in err
 
 
-def test_a_full_disk_is_one_line(tmp_path, capsys, monkeypatch):
+def test_a_full_disk_is_one_line(tmp_path, run_cli, monkeypatch):
     import cv2
 
     monkeypatch.setattr(cv2, "imwrite", lambda *a, **k: False)  # what cv2 does when the write fails
-    code, err = cli(["generate", "a bedroom", "--fast", "--quiet", "--out", str(tmp_path / "o")], capsys)
+    code, _, err = run_cli(["generate", "a bedroom", "--fast", "--quiet", "--out", str(tmp_path / "o")])
     assert_one_line(code, err, "cannot write image")
     for name in FINISHED:
         assert not (tmp_path / "o" / name).exists()
 
 
 # ---------------------------------------------------------------------------------------- eval
-def test_eval_bad_views_and_tau_fail_at_once(tmp_path, capsys):
-    code, err = cli(["eval", str(tmp_path), "--views", "0"], capsys)
+def test_eval_bad_views_and_tau_fail_at_once(tmp_path, run_cli):
+    code, _, err = run_cli(["eval", str(tmp_path), "--views", "0"])
     assert_one_line(code, err, "--views must be at least 1")
-    code, err = cli(["eval", str(tmp_path), "--tau", "-1"], capsys)
+    code, _, err = run_cli(["eval", str(tmp_path), "--tau", "-1"])
     assert_one_line(code, err, "--tau must be positive")
 
 
-def test_eval_of_a_mesh_with_nan_vertices(tmp_path, capsys):
+def test_eval_of_a_mesh_with_nan_vertices(tmp_path, run_cli):
     import trimesh
 
     v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], float)
     v[1, 0] = np.nan
     trimesh.Trimesh(v, [[0, 1, 2]], process=False).export(tmp_path / "mesh.ply")
-    code, err = cli(["eval", str(tmp_path)], capsys)
+    code, _, err = run_cli(["eval", str(tmp_path)])
     assert_one_line(code, err, "1 vertices that are NaN or inf")
 
 
-def test_eval_of_a_folder_without_a_mesh(tmp_path, capsys):
-    code, err = cli(["eval", str(tmp_path)], capsys)
+def test_eval_of_a_folder_without_a_mesh(tmp_path, run_cli):
+    code, _, err = run_cli(["eval", str(tmp_path)])
     assert_one_line(code, err, "mesh file not found")

@@ -50,17 +50,6 @@ def table(out):
     return {r["name"]: r for r in json.loads((out / "batch.json").read_text())["scenes"]}
 
 
-def assert_same_meshes(a, b):
-    for name in MESHES:
-        assert (a / name).read_bytes() == (b / name).read_bytes(), (a, name)
-
-
-def cli(args, capsys):
-    code = main(args)
-    cap = capsys.readouterr()
-    return code, cap.out, cap.err
-
-
 def assert_one_error(code, err, needle, expected_code=2):
     errors = [ln for ln in err.strip().splitlines() if ln.startswith("text2room: error:")]
     assert code == expected_code, err
@@ -99,7 +88,7 @@ def test_sequential_run_writes_each_scene_as_generate_does(local_run):
     assert len((local_run / "batch.csv").read_text().splitlines()) == 4
 
 
-def test_a_batch_scene_is_the_run_generate_makes(local_run, tmp_path):
+def test_a_batch_scene_is_the_run_generate_makes(local_run, tmp_path, assert_same_meshes):
     # its config.json replayed by `text2room generate` gives the same run id and the same bytes
     out = tmp_path / "one"
     cfg = str(local_run / "bedroom" / "config.json")
@@ -118,7 +107,9 @@ def _ray_available():
         pytest.skip("needs ray (pip install -e \".[ray]\")")
 
 
-def test_ray_worker_killed_mid_run_is_retried_and_resumes_byte_identical(spec, local_run, tmp_path):
+@pytest.mark.slow
+def test_ray_worker_killed_mid_run_is_retried_and_resumes_byte_identical(spec, local_run, tmp_path,
+                                                                         assert_same_meshes):
     _ray_available()
     env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}  # --ray auto: a new local instance
     out = tmp_path / "ray"
@@ -208,20 +199,21 @@ def test_second_invocation_skips_every_finished_scene_in_under_5_s(spec, local_r
     assert {n: (local_run / n / "mesh.ply").stat().st_mtime_ns for n in names()} == before
 
 
-def test_a_failing_scene_does_not_stop_the_others(tmp_path, capsys):
+def test_a_failing_scene_does_not_stop_the_others(tmp_path, run_cli):
     spec = write_spec(tmp_path / "mixed.jsonl", [
         {"prompt": "a cathedral", "config": HUGE, "name": "huge"},  # passes the spec, fails when it runs
         {"prompt": "a bathroom with a bathtub", "config": SMALL, "name": "bath"},
     ])
     out = tmp_path / "out"
-    code, stdout, err = cli(["batch", spec, "--out", str(out), "--ray", "local", "--fast", "--quiet"], capsys)
+    code, stdout, err = run_cli(["batch", spec, "--out", str(out), "--ray", "local", "--fast", "--quiet"])
     assert code == SCENES_FAILED, err
     assert "Traceback" not in err
     rows = table(out)
     assert rows["huge"]["status"] == "failed" and rows["bath"]["status"] == "done"
     assert "GB" in rows["huge"]["error"] and "\n" not in rows["huge"]["error"]
     assert "1 done, 0 skipped, 1 failed" in stdout
-    assert [ln for ln in err.splitlines() if "failed" in ln] == [f"text2room: scene huge failed: {rows['huge']['error']}"]
+    failed = [ln for ln in err.splitlines() if "failed" in ln]
+    assert failed == [f"text2room: scene huge failed: {rows['huge']['error']}"]
     import csv
 
     with open(out / "batch.csv", newline="") as fh:
@@ -229,11 +221,11 @@ def test_a_failing_scene_does_not_stop_the_others(tmp_path, capsys):
     assert csv_rows["huge"]["status"] == "failed" and csv_rows["huge"]["error"] == rows["huge"]["error"]
     assert csv_rows["bath"]["status"] == "done" and int(csv_rows["bath"]["faces"]) > 0
     # run again: the finished scene is skipped, the failed one is tried (and fails) again
-    code, stdout, err = cli(["batch", spec, "--out", str(out), "--ray", "local", "--fast", "--quiet"], capsys)
+    code, stdout, err = run_cli(["batch", spec, "--out", str(out), "--ray", "local", "--fast", "--quiet"])
     assert code == SCENES_FAILED and "0 done, 1 skipped, 1 failed" in stdout
 
 
-def test_a_bug_in_one_scene_is_its_row(tmp_path, capsys, monkeypatch):
+def test_a_bug_in_one_scene_is_its_row(tmp_path, run_cli, monkeypatch):
     from text2room import batch
 
     def broken(*a, **k):
@@ -243,29 +235,29 @@ def test_a_bug_in_one_scene_is_its_row(tmp_path, capsys, monkeypatch):
     spec = tmp_path / "s.txt"
     spec.write_text("a bedroom\n# a comment\n\na kitchen\n")
     out = tmp_path / "out"
-    code, _, err = cli(["batch", str(spec), "--out", str(out), "--ray", "local", "--quiet"], capsys)
+    code, _, err = run_cli(["batch", str(spec), "--out", str(out), "--ray", "local", "--quiet"])
     assert code == SCENES_FAILED and "Traceback" not in err
     rows = table(out)
     assert sorted(rows) == ["a-bedroom-0", "a-kitchen-0"]
     assert all(r["error"] == "internal error: RuntimeError: boom" for r in rows.values())
 
 
-def test_without_ray_auto_runs_here_with_one_line(tmp_path, capsys, caplog, monkeypatch):
+def test_without_ray_auto_runs_here_with_one_line(tmp_path, run_cli, caplog, monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray -> ImportError
     spec = write_spec(tmp_path / "s.jsonl", [{"prompt": "a cathedral", "config": HUGE}])
     with caplog.at_level("INFO", logger="text2room"):
-        code, _, err = cli(["batch", spec, "--out", str(tmp_path / "out"), "--quiet"], capsys)
+        code, _, err = run_cli(["batch", spec, "--out", str(tmp_path / "out"), "--quiet"])
     assert code == SCENES_FAILED
     notes = [r.getMessage() for r in caplog.records if "Ray is not installed" in r.getMessage()]
     assert len(notes) == 1 and "one after another" in notes[0]
     assert json.loads((tmp_path / "out" / "batch.json").read_text())["mode"] == "local"
     # an explicit cluster address without Ray is an error, before anything is written
-    code, _, err = cli(["batch", spec, "--out", str(tmp_path / "out2"), "--ray", "10.0.0.1:6379"], capsys)
+    code, _, err = run_cli(["batch", spec, "--out", str(tmp_path / "out2"), "--ray", "10.0.0.1:6379"])
     assert_one_error(code, err, "needs Ray")
     assert not (tmp_path / "out2").exists()
 
 
-def test_eval_puts_the_metrics_in_the_tables(local_run, tmp_path, capsys, monkeypatch):
+def test_eval_puts_the_metrics_in_the_tables(local_run, tmp_path, run_cli, monkeypatch):
     from text2room import evaluate
 
     real, calls = evaluate.evaluate_run, []
@@ -280,41 +272,42 @@ def test_eval_puts_the_metrics_in_the_tables(local_run, tmp_path, capsys, monkey
     shutil.copytree(local_run / "bedroom", out / "bedroom")  # finished, no metrics yet: only eval runs
     spec = write_spec(tmp_path / "s.jsonl", SCENES[:1])
     args = ["batch", spec, "--out", str(out), "--ray", "local", "--fast", "--eval", "--eval-views", "2", "--quiet"]
-    code, _, err = cli(args, capsys)
+    code, _, err = run_cli(args)
     assert code == 0, err
     assert len(calls) == 1
     row = table(out)["bedroom"]
     assert row["status"] == "skipped"
-    assert 0 <= row["metrics"]["hole_ratio"] <= 1 and row["metrics"]["geometry.chamfer_l1"] > 0
+    on_disk = json.loads((out / "bedroom" / "metrics.json").read_text())  # what eval wrote, flattened
+    assert row["metrics"]["hole_ratio"] == on_disk["hole_ratio"]
+    assert row["metrics"]["geometry.chamfer_l1"] == on_disk["geometry"]["chamfer_l1"] > 0
     header = (out / "batch.csv").read_text().splitlines()[0].split(",")
     assert "geometry.chamfer_l1" in header and "hole_ratio" in header
-    assert (out / "bedroom" / "metrics.json").is_file()
-    code, _, err = cli(args, capsys)  # its metrics.json is read, not recomputed
+    code, _, err = run_cli(args)  # its metrics.json is read, not recomputed
     assert code == 0 and len(calls) == 1
     assert table(out)["bedroom"]["metrics"] == row["metrics"]
 
 
-def test_overwrite_redoes_a_scene_of_another_spec(local_run, tmp_path, capsys):
+def test_overwrite_redoes_a_scene_of_another_spec(local_run, tmp_path, run_cli):
     out = tmp_path / "out"
     out.mkdir()
     shutil.copytree(local_run / "bedroom", out / "bedroom")
     spec = write_spec(tmp_path / "s.jsonl", [{**SCENES[0], "seed": 5}])
-    code, _, err = cli(["batch", spec, "--out", str(out), "--ray", "local", "--fast", "--quiet"], capsys)
+    code, _, err = run_cli(["batch", spec, "--out", str(out), "--ray", "local", "--fast", "--quiet"])
     assert_one_error(code, err, "holds a finished run of another prompt or settings: --overwrite redoes it")
     assert not (out / "batch.json").exists()
-    code, _, err = cli(["batch", spec, "--out", str(out), "--ray", "local", "--fast", "--quiet", "--overwrite"], capsys)
+    code, _, err = run_cli(["batch", spec, "--out", str(out), "--ray", "local", "--fast", "--quiet", "--overwrite"])
     assert code == 0, err
     assert json.loads((out / "bedroom" / "run.json").read_text())["seed"] == 5
     assert table(out)["bedroom"]["status"] == "done"
 
 
-def test_a_folder_that_is_not_a_run_is_never_touched(tmp_path, capsys):
+def test_a_folder_that_is_not_a_run_is_never_touched(tmp_path, run_cli):
     out = tmp_path / "out"
     (out / "bedroom").mkdir(parents=True)
     (out / "bedroom" / "thesis.tex").write_text("precious")
     spec = write_spec(tmp_path / "s.jsonl", SCENES[:1])
     for extra in ([], ["--overwrite"]):
-        code, _, err = cli(["batch", spec, "--out", str(out), "--ray", "local", "--quiet"] + extra, capsys)
+        code, _, err = run_cli(["batch", spec, "--out", str(out), "--ray", "local", "--quiet"] + extra)
         assert_one_error(code, err, "holds files that are not a text2room run")
     assert (out / "bedroom" / "thesis.tex").read_text() == "precious"
     assert sorted(p.name for p in out.iterdir()) == ["bedroom"]
@@ -352,11 +345,11 @@ BAD_SPECS = [
 
 
 @pytest.mark.parametrize("lines,needle", BAD_SPECS, ids=[n.split(": ", 1)[-1][:40] for _, n in BAD_SPECS])
-def test_bad_spec_exits_2_naming_the_line_and_writes_nothing(lines, needle, tmp_path, capsys):
+def test_bad_spec_exits_2_naming_the_line_and_writes_nothing(lines, needle, tmp_path, run_cli):
     spec = tmp_path / "s.jsonl"
     spec.write_text("\n".join(lines) + "\n")
     out = tmp_path / "out"
-    code, _, err = cli(["batch", str(spec), "--out", str(out), "--ray", "local"], capsys)
+    code, _, err = run_cli(["batch", str(spec), "--out", str(out), "--ray", "local"])
     assert_one_error(code, err, needle)
     assert not out.exists()
 
@@ -368,16 +361,16 @@ def test_bad_spec_exits_2_naming_the_line_and_writes_nothing(lines, needle, tmp_
     (["--eval-views", "0"], "--eval-views must be at least 1"),
     (["--config", "nope.json"], "config file not found"),
 ])
-def test_bad_option_exits_2_and_writes_nothing(args, needle, tmp_path, capsys):
+def test_bad_option_exits_2_and_writes_nothing(args, needle, tmp_path, run_cli):
     spec = write_spec(tmp_path / "s.jsonl", SCENES[:1])
     out = tmp_path / "out"
-    code, _, err = cli(["batch", spec, "--out", str(out)] + args, capsys)
+    code, _, err = run_cli(["batch", spec, "--out", str(out)] + args)
     assert_one_error(code, err, needle)
     assert not out.exists()
 
 
-def test_missing_spec_and_spec_paths(tmp_path, capsys):
-    code, _, err = cli(["batch", str(tmp_path / "nope.txt"), "--out", str(tmp_path / "out")], capsys)
+def test_missing_spec_and_spec_paths(tmp_path, run_cli):
+    code, _, err = run_cli(["batch", str(tmp_path / "nope.txt"), "--out", str(tmp_path / "out")])
     assert_one_error(code, err, "spec file not found")
     # a line's config and trajectory files are relative to the spec file, not to the current folder
     (tmp_path / "sub").mkdir()

@@ -4,8 +4,17 @@ import numpy as np
 import pytest
 
 from text2room.camera import (
-    Intrinsics, View, camera_center, invert_pose, look_at, opencv_to_opengl, opengl_to_opencv,
-    pose_from_yaw_pitch, project, unproject, yaw_pitch_of,
+    Intrinsics,
+    View,
+    camera_center,
+    invert_pose,
+    look_at,
+    opencv_to_opengl,
+    opengl_to_opencv,
+    pose_from_yaw_pitch,
+    project,
+    unproject,
+    yaw_pitch_of,
 )
 
 

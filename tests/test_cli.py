@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,23 +11,8 @@ import trimesh
 
 from text2room.cli import main
 
-# a short run: 3 trajectories of the preset at the --fast settings
-SHORT = {"trajectory": {"max_trajectories": 3}, "completion": {"max_poses": 4}}
 
-
-def run_cli(args, capsys):
-    code = main(args)
-    out = capsys.readouterr()
-    return code, out.out, out.err
-
-
-@pytest.fixture(scope="module")
-def short_config(tmp_path_factory):
-    p = tmp_path_factory.mktemp("cfg") / "short.json"
-    p.write_text(json.dumps(SHORT))
-    return str(p)
-
-
+@pytest.mark.slow
 def test_fast_run_writes_a_watertight_mesh_and_all_outputs(fast_run):
     tm = trimesh.load(fast_run / "mesh.ply", process=False)
     assert tm.is_watertight and len(tm.faces) > 1000
@@ -55,9 +41,9 @@ def test_fast_run_writes_a_watertight_mesh_and_all_outputs(fast_run):
     assert cfg["camera"]["width"] == 128 and cfg["trajectory"]["n_images"] == 4
 
 
-def test_summary_is_printed(tmp_path, short_config, capsys):
+def test_summary_is_printed(tmp_path, short_config, run_cli):
     code, out, err = run_cli(["generate", "a small office with a desk", "--fast", "--no-frames", "--no-completion",
-                              "--out", str(tmp_path / "o"), "--config", short_config, "--quiet"], capsys)
+                              "--out", str(tmp_path / "o"), "--config", short_config, "--quiet"])
     assert code == 0
     assert "faces" in out and "mesh.ply" in out and "time per stage" in out
     assert not (tmp_path / "o" / "frames").exists()
@@ -71,31 +57,31 @@ def test_summary_is_printed(tmp_path, short_config, capsys):
         (["generate", "a bedroom", "--config", "/nonexistent/cfg.json"], "config file not found"),
     ],
 )
-def test_bad_input_one_line_error(args, needle, capsys, tmp_path):
-    code, out, err = run_cli(args + ["--out", str(tmp_path / "x")], capsys)
+def test_bad_input_one_line_error(args, needle, run_cli, tmp_path):
+    code, out, err = run_cli(args + ["--out", str(tmp_path / "x")])
     assert code == 2
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("text2room: error:") and needle in lines[0]
 
 
-def test_malformed_trajectory_names_entry_and_field(tmp_path, capsys):
+def test_malformed_trajectory_names_entry_and_field(tmp_path, run_cli):
     bad = tmp_path / "t.json"
     bad.write_text(json.dumps([{"fn_name": "rot_left", "fn_args": {}}, {"fn_name": "rot_left", "n_images": "ten"}]))
-    code, _, err = run_cli(["generate", "a bedroom", "--trajectory", str(bad), "--out", str(tmp_path / "o")], capsys)
+    code, _, err = run_cli(["generate", "a bedroom", "--trajectory", str(bad), "--out", str(tmp_path / "o")])
     assert code == 2 and "entry 1" in err and "n_images" in err and len(err.strip().splitlines()) == 1
     bad.write_text('[{"fn_name": "rot_left",}]')
-    code, _, err = run_cli(["generate", "a bedroom", "--trajectory", str(bad), "--out", str(tmp_path / "o")], capsys)
+    code, _, err = run_cli(["generate", "a bedroom", "--trajectory", str(bad), "--out", str(tmp_path / "o")])
     assert code == 2 and "line 1" in err
     bad.write_text(json.dumps([{"fn_name": "teleport"}]))
-    code, _, err = run_cli(["generate", "a bedroom", "--trajectory", str(bad), "--out", str(tmp_path / "o")], capsys)
+    code, _, err = run_cli(["generate", "a bedroom", "--trajectory", str(bad), "--out", str(tmp_path / "o")])
     assert code == 2 and "entry 0" in err and "fn_name" in err and "teleport" in err
     assert not (tmp_path / "o" / "mesh.ply").exists()
 
 
-def test_unwritable_output_dir(tmp_path, capsys):
+def test_unwritable_output_dir(tmp_path, run_cli):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
-    code, _, err = run_cli(["generate", "a bedroom", "--out", str(blocker / "out")], capsys)
+    code, _, err = run_cli(["generate", "a bedroom", "--out", str(blocker / "out")])
     assert code == 2 and "cannot be written" in err
 
 
@@ -106,42 +92,48 @@ def test_no_traceback_in_a_real_process(tmp_path):
     assert "Traceback" not in p.stderr and p.stderr.strip().startswith("text2room: error:")
 
 
-def test_presets_listed(capsys):
-    code, out, _ = run_cli(["presets"], capsys)
+def test_presets_listed(run_cli):
+    code, out, _ = run_cli(["presets"])
     names = out.split()
-    assert code == 0 and {"living_room", "bedroom", "bathroom", "office", "library", "kitchen_living_room"} <= set(names)
+    assert code == 0
+    assert {"living_room", "bedroom", "bathroom", "office", "library", "kitchen_living_room"} <= set(names)
 
 
-def test_eval_command(fast_run, capsys):
-    code, out, _ = run_cli(["eval", str(fast_run), "--views", "8", "--clip-model", str(fast_run / "no-clip")], capsys)
+@pytest.mark.slow
+def test_eval_command(fast_run, run_cli):
+    code, out, _ = run_cli(["eval", str(fast_run), "--views", "8", "--clip-model", str(fast_run / "no-clip")])
     assert code == 0 and "fscore" in out
     m = json.loads((fast_run / "metrics.json").read_text())
     flat = json.dumps(m)
     assert "fscore@0.05" in flat and "fscore@0.1" in flat  # F@5cm and F@10cm by default
     assert "skipped" in json.dumps(m["clip_score"])
-    assert 0.0 <= m["hole_ratio"] <= 1.0
+    # the result and the reference are closed surfaces around the views: every ray hits something
+    assert m["hole_ratio"] == 0.0 and m["reference_hole_ratio"] == 0.0
 
 
-def test_eval_rejects_a_bad_tau(fast_run, capsys):
-    code, _, err = run_cli(["eval", str(fast_run), "--tau", "0.05", "-1"], capsys)
-    assert code == 2 and err.strip().splitlines() == ["text2room: error: --tau must be positive distances in metres, got -1"]
+@pytest.mark.slow
+def test_eval_rejects_a_bad_tau(fast_run, run_cli):
+    code, _, err = run_cli(["eval", str(fast_run), "--tau", "0.05", "-1"])
+    assert code == 2
+    assert err.strip().splitlines() == ["text2room: error: --tau must be positive distances in metres, got -1"]
 
 
 @pytest.mark.parametrize("bad,needle", [({"fusion": {"method": "tsdf"}}, "fusion.method = 'tsdf'"),
                                         ({"synthetic": {"profile": "harsh"}}, "synthetic.profile = 'harsh'")])
-def test_a_bad_choice_setting_is_refused_before_the_output_folder_exists(tmp_path, capsys, bad, needle):
+def test_a_bad_choice_setting_is_refused_before_the_output_folder_exists(tmp_path, run_cli, bad, needle):
     cfg = tmp_path / "bad.json"
     cfg.write_text(json.dumps(bad))
-    code, _, err = run_cli(["generate", "a bedroom", "--fast", "--config", str(cfg), "--out", str(tmp_path / "o")], capsys)
+    code, _, err = run_cli(["generate", "a bedroom", "--fast", "--config", str(cfg), "--out", str(tmp_path / "o")])
     assert code == 2 and len(err.strip().splitlines()) == 1 and needle in err
     assert not (tmp_path / "o").exists()
 
 
-def test_fast_and_flags_say_what_they_replace_from_the_config(tmp_path, caplog):
+def test_fast_and_flags_say_what_they_replace_from_the_config(tmp_path, caplog, short_config):
     import logging
 
     cfg = tmp_path / "cfg.json"
-    cfg.write_text(json.dumps({**SHORT, "camera": {"width": 96, "height": 96}, "seed": 3,
+    short = json.loads(Path(short_config).read_text())
+    cfg.write_text(json.dumps({**short, "camera": {"width": 96, "height": 96}, "seed": 3,
                                "postprocess": {"poisson": False}}))
     with caplog.at_level(logging.INFO, logger="text2room"):
         code = main(["generate", "a bedroom", "--fast", "--config", str(cfg), "--seed", "4", "--no-frames",
@@ -153,6 +145,7 @@ def test_fast_and_flags_say_what_they_replace_from_the_config(tmp_path, caplog):
     assert "poisson" not in text  # --fast leaves it alone
 
 
+@pytest.mark.slow
 def test_config_json_replays_the_run_exactly(tmp_path, short_config):
     a, b = tmp_path / "a", tmp_path / "b"
     assert main(["generate", "an office with a desk", "--fast", "--trajectory", "living_room", "--config",
@@ -174,5 +167,6 @@ def test_python_dash_m_runs_the_cli():
 
     ok = subprocess.run([sys.executable, "-m", "text2room", "presets"], capture_output=True, text=True)
     assert ok.returncode == 0 and "bedroom" in ok.stdout.split()
-    bad = subprocess.run([sys.executable, "-m", "text2room", "eval", "/nonexistent/run"], capture_output=True, text=True)
+    bad = subprocess.run([sys.executable, "-m", "text2room", "eval", "/nonexistent/run"], capture_output=True,
+                         text=True)
     assert bad.returncode == 2 and bad.stderr.count("text2room: error:") == 1 and "Traceback" not in bad.stderr

@@ -48,7 +48,8 @@ def test_an_equal_weight_observation_moves_a_vertex_halfway_along_its_ray():
     centre = np.argmin(np.linalg.norm(mesh.vertices[:, :2], axis=1))
     assert out.vertices[centre, 2] == pytest.approx(2.1, abs=2e-3)
     # along the ray: the direction from the camera is unchanged
-    a, b = mesh.vertices / np.linalg.norm(mesh.vertices, axis=1, keepdims=True), out.vertices / np.linalg.norm(out.vertices, axis=1, keepdims=True)
+    a = mesh.vertices / np.linalg.norm(mesh.vertices, axis=1, keepdims=True)
+    b = out.vertices / np.linalg.norm(out.vertices, axis=1, keepdims=True)
     np.testing.assert_allclose(a, b, atol=1e-5)
     assert (w2 >= w).all() and (w2 > w).mean() > 0.95
     np.testing.assert_array_equal(mesh.vertices[centre], _wall(2.0)[0].vertices[centre])  # inputs untouched
@@ -66,8 +67,8 @@ def test_unseen_and_unobserved_vertices_stay():
     np.testing.assert_array_equal(out.vertices[right], mesh.vertices[right])
     assert 0 < moved < mesh.n_vertices
     # a frame whose render sees another surface in front (occluded vertices) moves nothing
-    front = Mesh(unproject(np.full((48, 48), 1.0), VIEW).reshape(-1, 3).astype(np.float32), np.zeros((48 * 48, 3), np.float32),
-                 mesh.faces)
+    front = Mesh(unproject(np.full((48, 48), 1.0), VIEW).reshape(-1, 3).astype(np.float32),
+                 np.zeros((48 * 48, 3), np.float32), mesh.faces)
     both = Mesh.concatenate([mesh, front])
     r = MeshRenderer(both).render(VIEW)
     out, _, moved = refine_vertices(both, np.concatenate([w, w]), r, VIEW, np.full((48, 48), 1.1), np.ones((48, 48)),
@@ -80,13 +81,15 @@ def test_independent_predictions_average_out():
     rng = np.random.default_rng(0)
     mesh, w = _wall(2.0)
     # the first frame's own error
-    noisy = Mesh(mesh.vertices * (1 + 0.02 * rng.standard_normal((mesh.n_vertices, 1))).astype(np.float32), mesh.colors, mesh.faces)
+    noisy = Mesh(mesh.vertices * (1 + 0.02 * rng.standard_normal((mesh.n_vertices, 1))).astype(np.float32),
+                 mesh.colors, mesh.faces)
     first_err = np.std(noisy.vertices[:, 2] - 2.0)
     weights = w.copy()
     for _ in range(15):
         render = MeshRenderer(noisy).render(VIEW)
         pred = 2.0 * (1 + 0.02 * rng.standard_normal((48, 48)))
-        noisy, weights, _ = refine_vertices(noisy, weights, render, VIEW, pred, observation_weights(np.full((48, 48), 2.0), VIEW),
+        noisy, weights, _ = refine_vertices(noisy, weights, render, VIEW, pred,
+                                            observation_weights(np.full((48, 48), 2.0), VIEW),
                                             np.ones((48, 48), bool), max_weight=1e9)
     err = np.std(noisy.vertices[:, 2] - 2.0)
     assert err < 0.4 * first_err  # 1 / sqrt(16) = 0.25, with some slack for the visibility test
@@ -120,7 +123,8 @@ def test_compiled_refinement_matches_the_array_one():
 
     rng = np.random.default_rng(1)
     mesh, w = _wall(2.0)
-    mesh = Mesh(mesh.vertices * (1 + 0.02 * rng.standard_normal((mesh.n_vertices, 1))).astype(np.float32), mesh.colors, mesh.faces)
+    mesh = Mesh(mesh.vertices * (1 + 0.02 * rng.standard_normal((mesh.n_vertices, 1))).astype(np.float32),
+                mesh.colors, mesh.faces)
     observed = np.ones((48, 48), bool)
     observed[:10] = False
     pred = 2.0 * (1 + 0.03 * rng.standard_normal((48, 48)))

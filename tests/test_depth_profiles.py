@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from text2room.camera import Intrinsics, View, pose_from_yaw_pitch
-from text2room.config import SYNTHETIC_PROFILES, SyntheticConfig, default_config, update
-from text2room.synthetic import GroundTruthRenderer, SyntheticDepth, build_room
+from text2room.config import SyntheticConfig, default_config, update
+from text2room.synthetic import SyntheticDepth
 from text2room.synthetic.calibration import ROOM_TYPE_PROMPTS, affine_absrel, measure_absrel
 
 K = Intrinsics.from_fov(55.0, 96, 96)
@@ -15,16 +15,11 @@ ZERO = dict(first_frame_scale_error=0.0, scale_range=0.0, shift_range=0.0, warp_
             object_offset=0.0, smear_pixels=0.0, smear_fraction=0.0, noise=0.0)
 
 
-@pytest.fixture(scope="module")
-def bedroom():
-    room = build_room("a bedroom with a bed and a wardrobe", seed=0)
-    return room, GroundTruthRenderer(room)
-
-
 def _view(yaw, pitch=-15.0):
     return View(K, pose_from_yaw_pitch(np.zeros(3), yaw, pitch))
 
 
+@pytest.mark.slow
 def test_realistic_profile_is_calibrated_to_published_error():
     """AbsRel after the best per-frame affine fit in disparity, over random views of every room type: 4.5 % ±
     0.3 % (Depth Anything: 4.3 % relative / 5.6 % metric indoor on NYUv2; Marigold ~5.5 %)."""
@@ -39,7 +34,8 @@ def test_realistic_profile_is_calibrated_to_published_error():
 def test_default_profile_is_realistic_and_mild_keeps_the_old_values():
     assert default_config().synthetic.profile == "realistic"
     mild = SyntheticConfig(profile="mild").resolved()
-    assert (mild.scale_range, mild.shift_range, mild.warp_amplitude, mild.smear_pixels, mild.noise) == (0.5, 0.05, 0.015, 2.0, 0.003)
+    assert (mild.scale_range, mild.shift_range, mild.warp_amplitude, mild.smear_pixels, mild.noise) == (
+        0.5, 0.05, 0.015, 2.0, 0.003)
     assert mild.object_offset == 0.0 and mild.warp_multiscale == 0.0 and mild.same_surface_tolerance == 0.0
     # a field set by hand wins over the profile
     assert SyntheticConfig(profile="mild", noise=0.01).resolved().noise == 0.01
@@ -61,8 +57,8 @@ def test_affine_absrel_is_zero_for_an_affine_disparity_and_positive_otherwise():
     assert affine_absrel(ref * (1 + 0.05 * rng.standard_normal(ref.shape)), ref) > 0.02
 
 
-def test_objects_are_misplaced_against_the_shell_differently_in_each_frame(bedroom):
-    room, gt = bedroom
+def test_objects_are_misplaced_against_the_shell_differently_in_each_frame(bedroom, bedroom_gt):
+    room, gt = bedroom, bedroom_gt
     cfg = SyntheticConfig(profile="realistic", **{**ZERO, "object_offset": 0.1})
     liar = SyntheticDepth(room, cfg, seed=0, renderer=gt)
 
@@ -85,10 +81,10 @@ def test_objects_are_misplaced_against_the_shell_differently_in_each_frame(bedro
     assert ratios[0] != ratios[1]  # drawn anew each frame
 
 
-def test_the_model_predicts_the_content_the_picture_shows(bedroom):
+def test_the_model_predicts_the_content_the_picture_shows(bedroom, bedroom_gt):
     """Realistic profile: where the picture shows the true surface (the known depth within 20 % of it), the
     prediction follows the truth, not the mesh; where the mesh shows something else, the mesh."""
-    room, gt = bedroom
+    room, gt = bedroom, bedroom_gt
     exact = SyntheticDepth(room, SyntheticConfig(profile="realistic", **ZERO), seed=0, renderer=gt)
     view = _view(40.0)
     image = np.zeros((96, 96, 3), np.float32)
@@ -105,7 +101,7 @@ def test_the_model_predicts_the_content_the_picture_shows(bedroom):
     np.testing.assert_allclose(mild.predict(image, view, known)[:, :40], known[:, :40], rtol=1e-5)
 
 
-def test_multiscale_warp_is_smooth_and_varies_per_frame(bedroom):
+def test_multiscale_warp_is_smooth_and_varies_per_frame():
     from text2room.synthetic.backend import multiscale_field
 
     rng = np.random.default_rng(0)

@@ -248,7 +248,18 @@ def test_clip_scorer_with_tiny_model(tiny_clip):
     rng = np.random.default_rng(0)
     images = [rng.random((40, 48, 3)).astype(np.float32) for _ in range(3)]
     s = scorer.score(images, "a cozy living room")
-    assert math.isfinite(s) and -100 <= s <= 100
+    # independently: CLIPModel's own forward, whose logits are logit_scale · cos(image, text)
+    import torch
+    from transformers import AutoImageProcessor, AutoTokenizer, CLIPModel
+
+    model = CLIPModel.from_pretrained(tiny_clip).eval()
+    ids = AutoTokenizer.from_pretrained(tiny_clip)(["a cozy living room"], return_tensors="pt")["input_ids"]
+    pixels = AutoImageProcessor.from_pretrained(tiny_clip)(
+        images=[(im * 255).round().astype(np.uint8) for im in images], return_tensors="pt")["pixel_values"]
+    with torch.no_grad():
+        out = model(input_ids=ids, pixel_values=pixels)
+        cos = out.logits_per_image[:, 0] / model.logit_scale.exp()
+    assert s == pytest.approx(100 * float(cos.mean()), abs=1e-4)
     assert scorer.score(images, "a cozy living room") == pytest.approx(s)
 
 
@@ -276,7 +287,13 @@ def test_inception_score():
     assert inception_score_from_probs(np.eye(4)[np.arange(12) % 4]) == pytest.approx(4.0)
 
 
-def test_inception_scorer_with_tiny_classifier(tmp_path):
+IS_IMAGES = [np.random.default_rng(k).random((32, 32, 3)).astype(np.float32) for k in range(5)]
+
+
+@pytest.fixture(scope="module")
+def tiny_classifiers(tmp_path_factory):
+    """Two tiny ViT classifiers with 5 classes (a folder each): "distinct" gives image k of ``IS_IMAGES`` class k
+    with probability 1 (to float precision), "uniform" gives every image the uniform distribution."""
     pytest.importorskip("transformers")
     import torch
     from transformers import ViTConfig, ViTForImageClassification, ViTImageProcessor
@@ -284,24 +301,57 @@ def test_inception_scorer_with_tiny_classifier(tmp_path):
     torch.manual_seed(0)
     cfg = ViTConfig(image_size=32, patch_size=8, hidden_size=16, intermediate_size=32, num_hidden_layers=1,
                     num_attention_heads=2, num_labels=5)
-    ViTForImageClassification(cfg).save_pretrained(tmp_path)
-    ViTImageProcessor(size={"height": 32, "width": 32}).save_pretrained(tmp_path)
-    rng = np.random.default_rng(0)
-    s = InceptionScorer(str(tmp_path)).score([rng.random((32, 32, 3)).astype(np.float32) for _ in range(4)])
-    assert 1.0 <= s <= 5.0
+    model = ViTForImageClassification(cfg).eval()
+    processor = ViTImageProcessor(size={"height": 32, "width": 32})
+    # the classifier's input feature f_k of each image, through the scorer's preprocessing
+    feats = []
+    hook = model.classifier.register_forward_hook(lambda mod, args, out: feats.append(args[0].detach().clone()))
+    pixels = processor(images=[(im * 255).round().astype(np.uint8) for im in IS_IMAGES], return_tensors="pt")
+    with torch.no_grad():
+        model(pixel_values=pixels["pixel_values"])
+    hook.remove()
+    f = feats[0].double()
+    unit = f / f.norm(dim=1, keepdim=True)
+    # weight rows c·f_j/|f_j|: logit_kj = c·|f_k|·cos(f_k, f_j) is largest at j = k (Cauchy-Schwarz), by a
+    # margin c·|f_k|·(1 - cos) that c makes 60 (softmax then one-hot to e^-60)
+    cos = unit @ unit.T
+    gap = (f.norm(dim=1) * (1 - (cos - 2 * torch.eye(5, dtype=cos.dtype)).max(1).values)).min()
+    assert gap > 1e-3  # the five images give five different features
+    paths = {}
+    for name, weight in (("distinct", 60.0 / gap * unit), ("uniform", torch.zeros_like(unit))):
+        with torch.no_grad():
+            model.classifier.weight.copy_(weight.float())
+            model.classifier.bias.zero_()
+        paths[name] = tmp_path_factory.mktemp(name)
+        model.save_pretrained(paths[name])
+        processor.save_pretrained(paths[name])
+    return {k: str(v) for k, v in paths.items()}
+
+
+def test_inception_scorer_with_tiny_classifier(tiny_classifiers):
+    distinct = InceptionScorer(tiny_classifiers["distinct"])
+    probs = distinct.class_probabilities(IS_IMAGES)
+    np.testing.assert_allclose(probs, np.eye(5), atol=1e-9)
+    # one-hot p(y|x) over 5 distinct classes: IS = 5; two images of each of two classes: IS = 2
+    assert distinct.score(IS_IMAGES) == pytest.approx(5.0, rel=1e-9)
+    assert InceptionScorer(tiny_classifiers["distinct"], batch_size=2).score(IS_IMAGES) == pytest.approx(5.0, rel=1e-9)
+    assert distinct.score(IS_IMAGES[:2] * 2) == pytest.approx(2.0, rel=1e-9)
+    # p(y|x) = p(y) for every image: IS = 1
+    assert InceptionScorer(tiny_classifiers["uniform"]).score(IS_IMAGES) == pytest.approx(1.0, rel=1e-12)
 
 
 # ---------------------------------------------------------------------------- a run directory
 
 
-def test_evaluate_run_writes_metrics_and_views(tmp_path, tiny_clip):
+def test_evaluate_run_writes_metrics_and_views(tmp_path, tiny_clip, tiny_classifiers):
     gt = colored_room()
     c = [0.3, 1.4, 0.2]
     pred = scale_mesh_about(gt, c, 1.1)
     pred.to_trimesh().export(tmp_path / "mesh.ply")
     gt.to_trimesh().export(tmp_path / "ground_truth.ply")
     (tmp_path / "run.json").write_text(json.dumps({"prompt": "a bedroom", "first_camera_center": c}))
-    m = evaluate_run(tmp_path, n_views=4, n_points=5000, resolution=32, clip_model=tiny_clip)
+    m = evaluate_run(tmp_path, n_views=4, n_points=5000, resolution=32, clip_model=tiny_clip,
+                     inception_model=tiny_classifiers["uniform"])
     on_disk = json.loads((tmp_path / "metrics.json").read_text())
     assert on_disk == m
     g = m["geometry"]
@@ -310,12 +360,17 @@ def test_evaluate_run_writes_metrics_and_views(tmp_path, tiny_clip):
         assert key in g
     assert g["scale"] == pytest.approx(1 / 1.1, rel=0.01)
     assert m["hole_ratio"] == 0.0 and m["reference_hole_ratio"] == 0.0
-    assert 0 <= m["stretched_face_ratio"] <= 1
+    assert m["stretched_face_ratio"] == 1.0  # the box's 12 faces all have edges of metres (> δ_edge = 0.1 m)
     assert set(m["novel_view"]) >= {"psnr", "ssim"}
-    assert isinstance(m["clip_score"], float)
-    assert "skipped" in m["inception_score"] or isinstance(m["inception_score"], float)
+    assert m["inception_score"] == pytest.approx(1.0, rel=1e-12)  # the uniform classifier
     pngs = sorted((tmp_path / "eval_views").glob("view_*.png"))
     assert [p.name for p in pngs] == [f"view_{i:03d}.png" for i in range(4)]
+    # the CLIP score is that of the saved views against run.json's prompt
+    from PIL import Image
+
+    views = [np.asarray(Image.open(p).convert("RGB")) for p in pngs]
+    assert m["clip_score"] == pytest.approx(ClipScorer(tiny_clip).score(views, "a bedroom"), abs=1e-4)
+    assert m["clip_score"] != pytest.approx(ClipScorer(tiny_clip).score(views, "a zebra"), abs=1e-4)
     cams = json.loads((tmp_path / "eval_views" / "cameras.json").read_text())
     assert len(cams["views"]) == 4
     table = format_table(m)

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from text2room.camera import Intrinsics, View, look_at, unproject
+from text2room.camera import Intrinsics, View, look_at
 from text2room.fusion import fuse, stretch_filter, triangulate_grid
 from text2room.mesh import Mesh
 from text2room.render import MeshRenderer
@@ -112,7 +112,6 @@ def test_fusion_drops_grazing_floor_faces():
                      np.ones((32, 32), bool), stretch_removal=False).mesh
     filtered = fuse(Mesh(), MeshRenderer(Mesh()).render(view), view, np.zeros((32, 32, 3), np.float32), depth,
                     np.ones((32, 32), bool), edge_threshold=1e9, normal_threshold=0.1).mesh
-    pts = unproject(depth, view)
     assert filtered.n_faces < no_filter.n_faces
     cam = view.center
     tri = filtered.vertices[filtered.faces]
@@ -120,7 +119,17 @@ def test_fusion_drops_grazing_floor_faces():
     v = cam - tri.mean(1)
     cos = (n * v).sum(1) / np.linalg.norm(n, axis=1) / np.linalg.norm(v, axis=1)
     assert (cos > 0.1).all()
-    assert np.isfinite(pts).all()
+
+    # a floor face's n·v is the camera height over its distance, 0.05 / d: exactly the floor faces nearer
+    # than 0.05 / 0.1 = 0.5 m stay
+    def floor_distances(mesh):
+        t = mesh.vertices[mesh.faces].astype(np.float64)
+        on_floor = np.abs(t[..., 1]).max(1) < 1e-5
+        return np.linalg.norm(cam - t[on_floor].mean(1), axis=1)
+
+    all_floor, kept_floor = floor_distances(no_filter), floor_distances(filtered)
+    assert all_floor.max() > 1.0 and 0 < len(kept_floor) < len(all_floor)
+    assert len(kept_floor) == (all_floor < 0.5).sum() and kept_floor.max() < 0.5
 
 
 def test_triangulate_grid_counts():

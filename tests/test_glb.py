@@ -32,6 +32,7 @@ def _validator():
                 "TEXT2ROOM_GLTF_VALIDATOR=.ci/validator/node_modules")
 
 
+@pytest.mark.slow
 def test_glb_passes_the_khronos_validator(fast_run):
     node, modules = _validator()
     p = subprocess.run([node, str(VALIDATOR_JS), str(fast_run / "mesh.glb")], capture_output=True, text=True,
@@ -41,6 +42,7 @@ def test_glb_passes_the_khronos_validator(fast_run):
     assert report["errors"] == 0 and report["warnings"] == 0, report["messages"]
 
 
+@pytest.mark.slow
 def test_glb_reads_back_with_its_texture_in_trimesh_and_pygltflib(fast_run):
     import pygltflib
     import trimesh
@@ -63,6 +65,7 @@ def test_glb_reads_back_with_its_texture_in_trimesh_and_pygltflib(fast_run):
     assert "glb" in run["timings_s"]
 
 
+@pytest.mark.slow
 def test_texture_is_faithful_to_the_full_resolution_mesh(fast_run):
     full = load_mesh(fast_run / "mesh.ply")
     g = read_glb(fast_run / "mesh.glb")
@@ -94,6 +97,7 @@ def test_bake_and_sample_reproduce_a_colour_ramp_analytically():
     assert abs(tex[0, 32, 0] - 0.5) < 0.05 and tex[0, 0, 0] < 0.05
 
 
+@pytest.mark.slow
 def test_export_command_obj_and_ply(fast_run, tmp_path, capsys):
     import trimesh
 

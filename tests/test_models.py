@@ -18,7 +18,6 @@ import huggingface_hub.constants  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).parent))
 import tiny_models  # noqa: E402
-
 from text2room.models import (  # noqa: E402
     DeviceNotAvailableError,
     DiffusersInpainter,
@@ -173,7 +172,8 @@ class _BadModel(torch.nn.Module):
 
 
 def test_depth_repairs_invalid_values_and_logs(depth, caplog):
-    bad = TransformersDepth("bad-model", device="cpu", model_obj=_BadModel(depth.model), processor=depth.processor, output="depth")
+    bad = TransformersDepth("bad-model", device="cpu", model_obj=_BadModel(depth.model), processor=depth.processor,
+                            output="depth")
     img = np.random.default_rng(5).random((40, 40, 3)).astype(np.float32)
     with caplog.at_level(logging.WARNING, logger="text2room"):
         z = bad.predict(img, None, None)
@@ -225,7 +225,8 @@ def test_depth_without_processor_config_falls_back(tiny_dirs, caplog):
 def test_missing_model_id_is_one_line_error(tmp_path, flag):
     from text2room.models import DiffusersText2Image
 
-    cls = {"--inpaint-model": DiffusersInpainter, "--depth-model": TransformersDepth, "--t2i-model": DiffusersText2Image}[flag]
+    cls = {"--inpaint-model": DiffusersInpainter, "--depth-model": TransformersDepth,
+           "--t2i-model": DiffusersText2Image}[flag]
     for model in ["nonexistent-org/no-such-model", str(tmp_path / "no_such_folder")]:
         with pytest.raises(ModelNotAvailableError) as info:
             cls(model, device="cpu")
@@ -253,7 +254,8 @@ def test_missing_extra_names_install_command(monkeypatch):
 
 
 def test_models_package_import_is_light():
-    code = "import sys, text2room.models; bad = {'torch', 'diffusers', 'transformers'} & set(sys.modules); assert not bad, bad"
+    code = ("import sys, text2room.models; bad = {'torch', 'diffusers', 'transformers'} & set(sys.modules); "
+            "assert not bad, bad")
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
@@ -356,11 +358,13 @@ E2E_CONFIG = {"trajectory": {"max_trajectories": 2}, "completion": {"max_poses":
 def _generate_with_tiny_models(tiny_dirs, out, cfg_path):
     from text2room.cli import main
 
-    return main(["generate", "a bedroom with a bed", "--backend", "diffusers", "--inpaint-model", str(tiny_dirs["inpaint"]),
-                 "--depth-model", str(tiny_dirs["depth"]), "--t2i-model", str(tiny_dirs["t2i"]), "--resolution", "64",
+    return main(["generate", "a bedroom with a bed", "--backend", "diffusers",
+                 "--inpaint-model", str(tiny_dirs["inpaint"]), "--depth-model", str(tiny_dirs["depth"]),
+                 "--t2i-model", str(tiny_dirs["t2i"]), "--resolution", "64",
                  "--steps", "2", "--device", "cpu", "--fast", "--out", str(out), "--config", str(cfg_path), "--quiet"])
 
 
+@pytest.mark.slow
 def test_generate_end_to_end_with_tiny_models_is_repeatable(tiny_dirs, tmp_path):
     import json
 

@@ -3,7 +3,12 @@ import trimesh
 
 from text2room.mesh import Mesh, box_mesh
 from text2room.postprocess import (
-    clean_mesh, fill_small_holes, is_watertight, poisson_reconstruct, vertex_normals, watertight_parts,
+    clean_mesh,
+    fill_small_holes,
+    is_watertight,
+    poisson_reconstruct,
+    vertex_normals,
+    watertight_parts,
 )
 
 

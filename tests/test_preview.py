@@ -62,7 +62,8 @@ def test_a_run_plots_the_poses_it_used(tmp_path):
     cfg = tmp_path / "c.json"
     cfg.write_text(json.dumps({"trajectory": {"max_trajectories": 2}, "completion": {"max_poses": 3},
                                "postprocess": {"poisson": False}}))
-    assert main(["generate", "a bedroom", "--fast", "--no-frames", "--config", str(cfg), "--out", str(out), "--quiet"]) == 0
+    assert main(["generate", "a bedroom", "--fast", "--no-frames", "--config", str(cfg), "--out", str(out),
+                 "--quiet"]) == 0
     assert (out / "trajectory.png").is_file() and cameras_path(out / "trajectory.png").is_file()
     poses = json.loads((out / "poses.json").read_text())
     plotted = read_plotted(out / "trajectory.png")

@@ -134,7 +134,6 @@ def test_raster_leaves_no_crack_where_pixel_centres_hit_vertices_exactly():
     edge of it (the systematic tie of the pipeline). Not one pixel may fall through."""
     from text2room.camera import unproject
     from text2room.fusion import triangulate_grid
-
     from text2room.render import RasterRenderer
 
     K = Intrinsics.from_fov(60, 40, 30)

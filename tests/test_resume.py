@@ -20,15 +20,7 @@ from text2room.api import CHECKPOINT, STAGING
 from text2room.cli import main
 
 PROMPT = "a bedroom with a bed and a wardrobe"
-SHORT = {"trajectory": {"max_trajectories": 3}, "completion": {"max_poses": 4}}
 MESHES = ("mesh_stage1.ply", "mesh_stage2.ply", "mesh.ply")
-
-
-@pytest.fixture(scope="module")
-def short_config(tmp_path_factory):
-    p = tmp_path_factory.mktemp("cfg") / "short.json"
-    p.write_text(json.dumps(SHORT))
-    return str(p)
 
 
 def args_for(out, short_config):
@@ -42,18 +34,15 @@ def reference(tmp_path_factory, short_config):
     return out
 
 
-def assert_same_meshes(a, b):
-    for name in MESHES:
-        assert (a / name).read_bytes() == (b / name).read_bytes(), name
-
-
-def test_two_runs_with_the_same_seed_are_byte_identical(reference, short_config, tmp_path):
+@pytest.mark.slow
+def test_two_runs_with_the_same_seed_are_byte_identical(reference, short_config, tmp_path, assert_same_meshes):
     assert main(args_for(tmp_path / "again", short_config)) == 0
     assert_same_meshes(reference, tmp_path / "again")
     for name in ("poses.json", "config.json", "run.json"):
         assert (tmp_path / "again" / name).exists()
 
 
+@pytest.mark.slow
 def test_final_stage_twice_gives_the_same_bytes(reference, tmp_path):
     from text2room.config import default_config, fast_config
     from text2room.export import read_ply, write_ply
@@ -66,7 +55,8 @@ def test_final_stage_twice_gives_the_same_bytes(reference, tmp_path):
     assert a == b
 
 
-def test_sigkill_at_a_random_frame_then_resume(reference, short_config, tmp_path):
+@pytest.mark.slow
+def test_sigkill_at_a_random_frame_then_resume(reference, short_config, tmp_path, assert_same_meshes):
     out = tmp_path / "killed"
     kill_after = int(np.random.default_rng().integers(6, 20))  # frames written before the kill
     cmd = [sys.executable, "-m", "text2room.cli"] + args_for(out, short_config)
@@ -90,7 +80,8 @@ def test_sigkill_at_a_random_frame_then_resume(reference, short_config, tmp_path
     assert not (out / STAGING).exists()
 
 
-def test_killed_while_writing_the_checkpoint(reference, short_config, tmp_path, monkeypatch):
+@pytest.mark.slow
+def test_killed_while_writing_the_checkpoint(reference, short_config, tmp_path, monkeypatch, assert_same_meshes):
     from text2room import api
 
     out = tmp_path / "torn"
@@ -147,7 +138,8 @@ def test_resume_with_another_trajectory_is_refused(short_config, tmp_path, monke
     assert code == 2 and "another prompt, trajectory or settings" in err
 
 
-def test_the_output_folder_is_one_unit(reference, short_config, tmp_path, capsys):
+@pytest.mark.slow
+def test_the_output_folder_is_one_unit(reference, short_config, tmp_path, capsys, assert_same_meshes):
     # a finished run is refused without --overwrite, and cleared with it
     out = tmp_path / "unit"
     assert main(args_for(out, short_config) + ["--no-completion"]) == 0
@@ -182,6 +174,7 @@ def test_overwrite_never_clears_a_foreign_folder(short_config, tmp_path, capsys)
     assert (out / "thesis.tex").read_text() == "precious"
 
 
+@pytest.mark.slow
 def test_eval_refuses_a_folder_that_mixes_two_runs(reference, tmp_path, capsys):
     import shutil
 

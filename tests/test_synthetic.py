@@ -13,7 +13,6 @@ from text2room.ports import DepthEstimator, Inpainter, check_depth, check_inpain
 from text2room.render import MeshRenderer
 from text2room.synthetic import (
     FURNITURE_KINDS,
-    GroundTruthRenderer,
     OracleInpainter,
     SyntheticDepth,
     build_room,
@@ -32,16 +31,6 @@ ALL_KINDS_PROMPT = (
 K64 = Intrinsics.from_fov(55.0, 64, 64)
 
 
-@pytest.fixture(scope="module")
-def bedroom():
-    return build_room(BEDROOM, seed=0)
-
-
-@pytest.fixture(scope="module")
-def gt(bedroom):
-    return GroundTruthRenderer(bedroom)
-
-
 def _random_dirs(n, rng):
     d = rng.standard_normal((n, 3))
     return d / np.linalg.norm(d, axis=1, keepdims=True)
@@ -56,7 +45,8 @@ def _view(yaw, pitch=-10.0, pos=(0.0, 0.0, 0.0), K=K64):
 # ---------------------------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("prompt,seed", [(BEDROOM, 0), (BEDROOM, 1), ("a kitchen", 2), ("an office", 3),
-                                         ("an L-shaped living room", 4), (ALL_KINDS_PROMPT, 5)])
+                                         ("an L-shaped living room", 4),
+                                         pytest.param(ALL_KINDS_PROMPT, 5, marks=pytest.mark.slow)])
 def test_origin_inside_room_with_clearance(prompt, seed):
     room = build_room(prompt, seed)
     origin = np.zeros((1, 2))
@@ -109,6 +99,7 @@ def test_furniture_words_are_recognised():
     assert furniture_in_prompt("a bedside table and a coffee table") == {"nightstand": 1, "coffee_table": 1}
 
 
+@pytest.mark.slow
 def test_named_furniture_is_placed(bedroom):
     assert bedroom.room_type == "bedroom"
     assert sorted(bedroom.furniture) == ["bed", "wardrobe"]
@@ -147,9 +138,10 @@ def test_mesh_is_dense_and_textured(bedroom):
     assert mesh.colors[floor].std(0).max() > 0.03  # a pattern, not a flat colour
 
 
-def test_shell_is_closed_and_faces_point_into_the_room(bedroom, gt):
+def test_shell_is_closed_and_faces_point_into_the_room(bedroom, bedroom_gt):
     rng = np.random.default_rng(0)
-    for room, renderer in ((bedroom, gt.renderer), (lr := build_room("an L-shaped living room", 0), MeshRenderer(lr.mesh))):
+    lr = build_room("an L-shaped living room", 0)
+    for room, renderer in ((bedroom, bedroom_gt.renderer), (lr, MeshRenderer(lr.mesh))):
         dirs = _random_dirs(2000, rng)
         hit = renderer.cast(np.zeros_like(dirs), dirs)
         assert np.isfinite(hit["t_hit"]).all() and (hit["primitive_ids"] >= 0).all()
@@ -172,12 +164,12 @@ def test_furniture_boxes_are_closed_with_outward_normals():
     assert tm.volume == pytest.approx(np.prod(hi - lo), rel=1e-4)  # > 0: normals point outward
 
 
-def test_furniture_is_closed_seen_from_outside(bedroom, gt):
+def test_furniture_is_closed_seen_from_outside(bedroom, bedroom_gt):
     # rays from the room's free space hit furniture on faces that point back at them
     pts = bedroom.sample_free_points(200, np.random.default_rng(2), margin=0.2)
     rng = np.random.default_rng(3)
     dirs = _random_dirs(len(pts), rng)
-    hit = gt.renderer.cast(pts, dirs)
+    hit = bedroom_gt.renderer.cast(pts, dirs)
     assert (hit["primitive_ids"] >= 0).all()
     normals = bedroom.mesh.face_normals()[hit["primitive_ids"]]
     assert ((normals * dirs).sum(1) < 0).all()
@@ -207,8 +199,10 @@ def test_hidden_faces_against_the_shell_are_culled_analytically():
     from text2room.synthetic.geometry import _cull_hidden_faces, _Geometry
 
     geo = _Geometry(cell=0.05, seed=0)
-    geo.grid([0, 0, 0], [0, 0, 1], [1, 0, 0], np.linspace(0, 2, 41), np.linspace(-1, 1, 41), "paint", (1, 1, 1), None, pid=1)
-    geo.grid([-1, 0, 0], [1, 0, 0], [0, 1, 0], np.linspace(0, 2, 41), np.linspace(0, 2, 41), "paint", (1, 1, 1), None, pid=3)
+    geo.grid([0, 0, 0], [0, 0, 1], [1, 0, 0], np.linspace(0, 2, 41), np.linspace(-1, 1, 41), "paint", (1, 1, 1), None,
+             pid=1)
+    geo.grid([-1, 0, 0], [1, 0, 0], [0, 1, 0], np.linspace(0, 2, 41), np.linspace(0, 2, 41), "paint", (1, 1, 1), None,
+             pid=3)
     lo, hi = np.array([-0.25, 0.0, 0.005]), np.array([0.25, 0.5, 0.305])
     geo.box(lo, hi, "wood", (0.5, 0.4, 0.3), pid=10)
     mesh = geo.build()
@@ -231,12 +225,13 @@ def test_hidden_faces_against_the_shell_are_culled_analytically():
 def test_colour_words_colour_the_walls():
     room = build_room("a bedroom with blue walls and a bed", 0)
     v = room.mesh.vertices
-    on_wall = (room.wall_distance(v[:, [0, 2]]) < 1e-4) & (v[:, 1] > room.floor_y + 0.3) & (v[:, 1] < room.ceiling_y - 0.2)
+    on_wall = ((room.wall_distance(v[:, [0, 2]]) < 1e-4) & (v[:, 1] > room.floor_y + 0.3)
+               & (v[:, 1] < room.ceiling_y - 0.2))
     mean = room.mesh.colors[on_wall].mean(0)
     assert mean[2] > mean[0] + 0.15
 
 
-def test_contains_and_free_point_sampling(bedroom, gt):
+def test_contains_and_free_point_sampling(bedroom, bedroom_gt):
     assert bedroom.contains(np.zeros((1, 3)))[0]
     lo, hi = bedroom.bounds
     outside = np.array([[hi[0] + 0.5, 0, 0], [0, bedroom.floor_y - 0.1, 0], [0, bedroom.ceiling_y + 0.1, 0]])
@@ -246,7 +241,7 @@ def test_contains_and_free_point_sampling(bedroom, gt):
     pts = bedroom.sample_free_points(300, np.random.default_rng(0), margin=0.3)
     assert pts.shape == (300, 3)
     assert bedroom.contains(pts, margin=0.3).all()
-    assert gt.renderer.distance_to_surface(pts).min() >= 0.3 - 1e-3
+    assert bedroom_gt.renderer.distance_to_surface(pts).min() >= 0.3 - 1e-3
     again = bedroom.sample_free_points(300, np.random.default_rng(0), margin=0.3)
     np.testing.assert_array_equal(pts, again)
 
@@ -263,8 +258,8 @@ def test_build_room_is_fast():
 # Oracle inpainter
 # ---------------------------------------------------------------------------------------------------------
 
-def test_oracle_inpainter_keeps_unmasked_pixels_and_fills_with_gt(bedroom, gt):
-    inpainter = OracleInpainter(bedroom, gt)
+def test_oracle_inpainter_keeps_unmasked_pixels_and_fills_with_gt(bedroom, bedroom_gt):
+    inpainter = OracleInpainter(bedroom, bedroom_gt)
     assert isinstance(inpainter, Inpainter)
     view = _view(30.0)
     rng = np.random.default_rng(0)
@@ -281,8 +276,8 @@ def test_oracle_inpainter_keeps_unmasked_pixels_and_fills_with_gt(bedroom, gt):
     check_inpainted(full, image)
 
 
-def test_oracle_inpainter_renders_at_the_image_resolution(bedroom, gt):
-    inpainter = OracleInpainter(bedroom, gt)
+def test_oracle_inpainter_renders_at_the_image_resolution(bedroom, bedroom_gt):
+    inpainter = OracleInpainter(bedroom, bedroom_gt)
     view = View(Intrinsics.from_fov(55.0, 128, 128), pose_from_yaw_pitch(np.zeros(3), 100.0, 0.0))
     out = inpainter.inpaint(np.zeros((32, 32, 3), np.float32), np.ones((32, 32), bool), "", "", view)
     ref = MeshRenderer(bedroom.mesh).render(View(K64.scaled(32, 32), view.world_to_camera)).rgb
@@ -297,9 +292,9 @@ def _gt_depth(room, view):
     return MeshRenderer(room.mesh).render(view).depth
 
 
-def test_depth_with_severity_zero_is_the_gt(bedroom, gt):
+def test_depth_with_severity_zero_is_the_gt(bedroom, bedroom_gt):
     cfg = SyntheticConfig(severity=0.0)
-    depth = SyntheticDepth(bedroom, cfg, seed=3, renderer=gt)
+    depth = SyntheticDepth(bedroom, cfg, seed=3, renderer=bedroom_gt)
     assert isinstance(depth, DepthEstimator)
     image = np.zeros((64, 64, 3), np.float32)
     for k, yaw in enumerate((0.0, 80.0, 200.0)):
@@ -313,11 +308,11 @@ def test_depth_with_severity_zero_is_the_gt(bedroom, gt):
         np.testing.assert_array_equal(out, ref)
 
 
-def test_depth_follows_what_the_image_shows(bedroom, gt):
+def test_depth_follows_what_the_image_shows(bedroom, bedroom_gt):
     # mild profile: where the image shows the existing mesh (known depth), the model sees that surface, not
     # the truth (the realistic profile's rule is tested in test_depth_profiles.py)
     cfg = SyntheticConfig(profile="mild", severity=0.0)
-    depth = SyntheticDepth(bedroom, cfg, seed=0, renderer=gt)
+    depth = SyntheticDepth(bedroom, cfg, seed=0, renderer=bedroom_gt)
     image = np.zeros((64, 64, 3), np.float32)
     depth.predict(image, _view(0.0), np.zeros((64, 64)))
     known = np.zeros((64, 64), np.float32)
@@ -327,14 +322,14 @@ def test_depth_follows_what_the_image_shows(bedroom, gt):
     np.testing.assert_array_equal(out[:, 20:], _gt_depth(bedroom, _view(0.0))[:, 20:])
 
 
-def test_first_frame_has_an_absolute_scale_error(bedroom, gt):
+def test_first_frame_has_an_absolute_scale_error(bedroom, bedroom_gt):
     cfg = SyntheticConfig(profile="mild").resolved()
     image = np.zeros((64, 64, 3), np.float32)
     view = _view(45.0)
     ref = _gt_depth(bedroom, view).astype(np.float64)
     signs = set()
     for seed in range(6):
-        out = SyntheticDepth(bedroom, cfg, seed=seed, renderer=gt).predict(image, view, np.zeros((64, 64)))
+        out = SyntheticDepth(bedroom, cfg, seed=seed, renderer=bedroom_gt).predict(image, view, np.zeros((64, 64)))
         ratio = float(np.median(out / ref))
         assert abs(ratio - 1.0) > 0.05  # the scale is off ...
         assert abs(abs(ratio - 1.0) - cfg.first_frame_scale_error) < 0.03  # ... by about 10 %
@@ -349,8 +344,8 @@ def _disparity_fit_error(pred, ref):
     return float(np.median(np.abs(fitted / ref.ravel() - 1.0)))
 
 
-def test_later_frames_need_a_disparity_alignment(bedroom, gt):
-    depth = SyntheticDepth(bedroom, SyntheticConfig(profile="mild"), seed=0, renderer=gt)
+def test_later_frames_need_a_disparity_alignment(bedroom, bedroom_gt):
+    depth = SyntheticDepth(bedroom, SyntheticConfig(profile="mild"), seed=0, renderer=bedroom_gt)
     image = np.zeros((64, 64, 3), np.float32)
     depth.predict(image, _view(0.0), np.zeros((64, 64)))
     raw, fitted = [], []
@@ -368,24 +363,24 @@ def test_later_frames_need_a_disparity_alignment(bedroom, gt):
     assert np.mean(fitted) < 0.3 * np.mean(raw)
 
 
-def test_depth_is_deterministic_per_seed_and_call(bedroom, gt):
+def test_depth_is_deterministic_per_seed_and_call(bedroom, bedroom_gt):
     image = np.zeros((64, 64, 3), np.float32)
     views = [_view(10.0), _view(100.0)]
     known = [np.zeros((64, 64)), np.ones((64, 64))]
 
     def run(seed):
-        d = SyntheticDepth(bedroom, SyntheticConfig(), seed=seed, renderer=gt)
-        return [d.predict(image, v, k) for v, k in zip(views, known)]
+        d = SyntheticDepth(bedroom, SyntheticConfig(), seed=seed, renderer=bedroom_gt)
+        return [d.predict(image, v, k) for v, k in zip(views, known, strict=True)]
 
     a, b, c = run(5), run(5), run(6)
-    for x, y in zip(a, b):
+    for x, y in zip(a, b, strict=True):
         np.testing.assert_array_equal(x, y)
     assert not np.array_equal(a[1], c[1])
 
 
-def test_depth_stays_positive_and_finite_outside_the_room(bedroom, gt):
+def test_depth_stays_positive_and_finite_outside_the_room(bedroom, bedroom_gt):
     cfg = dataclasses.replace(SyntheticConfig(), severity=3.0)
-    depth = SyntheticDepth(bedroom, cfg, seed=1, renderer=gt)
+    depth = SyntheticDepth(bedroom, cfg, seed=1, renderer=bedroom_gt)
     lo, hi = bedroom.bounds
     outside = np.array([hi[0] + 3.0, 0.0, 0.0])
     views = [View(K64, look_at(outside, np.zeros(3))), View(K64, look_at(outside, outside + [1.0, 0, 0])),
@@ -401,12 +396,12 @@ def test_synthetic_world_shares_one_renderer():
     assert inpainter.gt is depth.gt and room.room_type == "kitchen"
 
 
-def test_the_world_takes_the_first_frames_scale(bedroom, gt):
+def test_the_world_takes_the_first_frames_scale(bedroom, bedroom_gt):
     """What the oracle paints and the depth it predicts at a moved camera are those of the GT room scaled by
     the first frame's scale about the first camera: the scene the first frame committed to."""
     from text2room.mesh import Mesh
 
-    depth = SyntheticDepth(bedroom, SyntheticConfig(profile="mild"), seed=0, renderer=gt)
+    depth = SyntheticDepth(bedroom, SyntheticConfig(profile="mild"), seed=0, renderer=bedroom_gt)
     s = depth.first_frame_scale
     assert abs(s - 1.0) > 0.05
     c0 = np.array([0.1, 0.0, -0.2])
@@ -416,17 +411,17 @@ def test_the_world_takes_the_first_frames_scale(bedroom, gt):
     # the first frame sees the scaled room: its depth is the GT's times s (up to the warp, smear, noise)
     assert abs(np.median(first / _gt_depth(bedroom, _view(30.0, pos=c0))) - s) < 0.02
     scaled = Mesh(c0 + s * (bedroom.mesh.vertices - c0), bedroom.mesh.colors, bedroom.mesh.faces)
-    oracle = OracleInpainter(bedroom, gt, frame=depth.frame)
+    oracle = OracleInpainter(bedroom, bedroom_gt, frame=depth.frame)
     moved = _view(100.0, pitch=5.0, pos=(0.6, 0.2, 0.4))
     want = MeshRenderer(scaled).render(moved)
     ok = ~want.mask
     # the GT camera that sees the same picture in the GT room
-    got = gt.render(depth.frame.gt_view(moved))
+    got = bedroom_gt.render(depth.frame.gt_view(moved))
     np.testing.assert_allclose(got.depth[ok] * s, want.depth[ok], rtol=1e-4)
     painted = oracle.inpaint(image, np.ones((64, 64), bool), "", "", moved)
     assert np.mean(np.abs(painted[ok] - want.rgb[ok]) < 1e-4) > 0.98  # same texture cells (but for ties)
     # the depth model predicts the picture's depth (GT metres); with severity 0 it is exact
-    exact = SyntheticDepth(bedroom, SyntheticConfig(severity=0.0), seed=0, renderer=gt, anchor=c0)
+    exact = SyntheticDepth(bedroom, SyntheticConfig(severity=0.0), seed=0, renderer=bedroom_gt, anchor=c0)
     exact.frame.scale = s
     out = exact.predict(image, moved, np.zeros((64, 64)))
     np.testing.assert_allclose(out[ok] * s, want.depth[ok], rtol=1e-4)

@@ -80,7 +80,7 @@ def test_round_trip_is_lossless(tmp_path):
     again = load_trajectory(path)
     assert again == entries
     assert again[1].adaptive[0].min == 0.2 and again[1].surface_normal_threshold == -1
-    for a, b in zip(entries, again):
+    for a, b in zip(entries, again, strict=True):
         for i in range(a.n_images):
             assert np.array_equal(a.pose(i), b.pose(i))
     save_trajectory(again, tmp_path / "out2.json")
@@ -316,7 +316,8 @@ def test_preset_geometry(name):
 @pytest.mark.parametrize("name", sorted(REQUIRED_PRESETS))
 def test_preset_sees_the_whole_room(name):
     frames = frames_for(load_preset(name), "a room", "blurry")
-    for room in [(-1.4, 1.4, -1.4, 1.4, -1.3, 1.2), (-2.2, 2.8, -1.4, 3.6, -1.6, 0.9), (-2.5, 2.5, -2.5, 2.5, -1.3, 1.6)]:
+    for room in [(-1.4, 1.4, -1.4, 1.4, -1.3, 1.2), (-2.2, 2.8, -1.4, 3.6, -1.6, 0.9),
+                 (-2.5, 2.5, -2.5, 2.5, -1.3, 1.6)]:
         coverage = _box_coverage(frames, *room)
         assert min(coverage.values()) > 0.99, (room, coverage)
 
@@ -406,7 +407,8 @@ def test_file_not_found(tmp_path):
     ([{"fn_name": "forward", "fn_args": [1]}], r"entry 0 \(forward\): field 'fn_args': must be an object"),
     ([{"fn_name": "rot_left", "fn_args": {"speed": 1}}],
      r"entry 0 \(rot_left\): field 'fn_args.speed': rot_left takes no argument 'speed' \(arguments: start_yaw"),
-    ([{"fn_name": "rot_left", "fn_args": {"pitch": "up"}}], r"entry 0 \(rot_left\): field 'fn_args.pitch': must be a number"),
+    ([{"fn_name": "rot_left", "fn_args": {"pitch": "up"}}],
+     r"entry 0 \(rot_left\): field 'fn_args.pitch': must be a number"),
     ([{"fn_name": "rot_left", "fn_args": {"pitch": True}}], r"field 'fn_args.pitch': must be a number"),
     ([{"fn_name": "interpolate", "fn_args": {"start": {}}}], r"entry 0 \(interpolate\): field 'fn_args.end': missing"),
     ([{"fn_name": "interpolate", "fn_args": {"start": {"position": [0, 0]}, "end": {}}}],
@@ -421,12 +423,15 @@ def test_file_not_found(tmp_path):
     ([{"fn_name": "forward", "negative_prompt": ["x"]}], r"field 'negative_prompt': must be a string or null"),
     ([{"fn_name": "forward", "colour": "red"}], r"entry 0 \(forward\): field 'colour': unknown field"),
     ([{"fn_name": "sphere_rot", "adaptive": {"arg": "radius"}}], r"field 'adaptive': must be a list"),
-    ([{"fn_name": "sphere_rot", "adaptive": [{"delta": 0.3}]}], r"entry 0 \(sphere_rot\): field 'adaptive\[0\].arg': missing"),
+    ([{"fn_name": "sphere_rot", "adaptive": [{"delta": 0.3}]}],
+     r"entry 0 \(sphere_rot\): field 'adaptive\[0\].arg': missing"),
     ([{"fn_name": "sphere_rot", "adaptive": [{"arg": "radius"}]}], r"field 'adaptive\[0\].delta': missing"),
     ([{"fn_name": "sphere_rot", "adaptive": [{"arg": "zoom", "delta": 1}]}],
      r"field 'adaptive\[0\].arg': sphere_rot takes no argument 'zoom'"),
-    ([{"fn_name": "sphere_rot", "adaptive": [{"arg": "radius", "delta": "big"}]}], r"field 'adaptive\[0\].delta': must be a number"),
-    ([{"fn_name": "sphere_rot", "adaptive": [{"arg": "radius", "delta": 0.3, "max": "2"}]}], r"field 'adaptive\[0\].max'"),
+    ([{"fn_name": "sphere_rot", "adaptive": [{"arg": "radius", "delta": "big"}]}],
+     r"field 'adaptive\[0\].delta': must be a number"),
+    ([{"fn_name": "sphere_rot", "adaptive": [{"arg": "radius", "delta": 0.3, "max": "2"}]}],
+     r"field 'adaptive\[0\].max'"),
     ([{"fn_name": "sphere_rot", "adaptive": [{"arg": "radius", "delta": 0.3, "min": 2, "max": 1}]}],
      r"field 'adaptive\[0\]': min 2 is larger than max 1"),
     ([{"fn_name": "sphere_rot", "adaptive": [3]}], r"field 'adaptive\[0\]': must be an object"),

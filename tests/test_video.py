@@ -21,12 +21,14 @@ def small_run(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_generate_video_writes_h264_yuv420p(small_run):
     info = probe(small_run / "flythrough.mp4")
     assert info["codec"] == "h264" and info["pix_fmt"].startswith("yuv420p")
     assert info["size"] == (640, 360) and info["frames"] == 24 * 8 + 24 * 6
 
 
+@pytest.mark.slow
 def test_video_command_frame_count_size_and_repeatability(small_run, tmp_path, capsys):
     a, b = tmp_path / "a.mp4", tmp_path / "b.mp4"
     for p in (a, b):
@@ -58,6 +60,7 @@ def test_path_passes_through_its_keyframes_and_the_turn_goes_round():
     assert np.all(np.diff(yaws) > 0) and abs(np.degrees(yaws[-1] - yaws[0]) - 315.0) < 1e-6
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("args,needle", [
     (["--size", "641x360"], "must be even"),
     (["--size", "big"], "--size must be WIDTHxHEIGHT"),

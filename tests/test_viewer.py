@@ -28,11 +28,6 @@ def _browser():
     return exe
 
 
-@pytest.fixture
-def run_dir(fast_run):
-    return fast_run
-
-
 def _canvas_stats(png_bytes):
     import io
 
@@ -43,12 +38,13 @@ def _canvas_stats(png_bytes):
     return room.mean(), img[room].std(axis=0).mean() if room.any() else 0.0, img
 
 
-def test_viewer_shows_the_room_from_file_url(run_dir, capsys):
+@pytest.mark.slow
+def test_viewer_shows_the_room_from_file_url(fast_run, capsys):
     exe = _browser()
     from playwright.sync_api import sync_playwright
 
-    assert main(["view", str(run_dir), "--no-open"]) == 0
-    page_path = run_dir / "viewer.html"
+    assert main(["view", str(fast_run), "--no-open"]) == 0
+    page_path = fast_run / "viewer.html"
     assert str(page_path) in capsys.readouterr().out
     html = page_path.read_text()
     assert "http://" not in html.split("<script type=\"importmap\">")[1].split("</script>")[0]  # no network
@@ -93,7 +89,7 @@ def test_view_without_a_glb_is_one_line(tmp_path, capsys):
     assert "mesh.glb not found" in err and len(err.strip().splitlines()) == 1
 
 
-def test_viewer_page_embeds_pinned_three_with_its_licence(run_dir):
+def test_viewer_page_embeds_pinned_three_with_its_licence():
     from text2room.viewer import THREE_VERSION, viewer_html
 
     html = viewer_html(b"glTF", [], "a <room>")
