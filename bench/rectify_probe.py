@@ -72,7 +72,9 @@ def rectify(depth: np.ndarray, K: tuple, up: np.ndarray | None = None, pieces_fr
     h, w = max(8, round(H * size / max(H, W))), max(8, round(W * size / max(H, W)))
     Ks = (K[0] * w / W, K[1] * h / H, K[2] * w / W, K[3] * h / H)
     small = cv2.resize(depth.astype(np.float64), (w, h), interpolation=cv2.INTER_AREA)
-    seg = small if pieces_from is None else cv2.resize(pieces_from.astype(np.float64), (w, h), interpolation=cv2.INTER_AREA)
+    seg = small
+    if pieces_from is not None:
+        seg = cv2.resize(pieces_from.astype(np.float64), (w, h), interpolation=cv2.INTER_AREA)
     labels = smooth_pieces(seg, Ks)
     if labels.max() == 0:
         return depth
@@ -134,7 +136,8 @@ def main():
         for seed in (0, 1):
             room, gt = _world(prompt, seed)
             sampler = room_free_point_sampler(room.floor_y, room.ceiling_y, room.footprint)
-            for k, view in enumerate(random_views_inside(sampler, n=args.views, intrinsics=K, seed=seed, avoid=room.mesh)):
+            views = random_views_inside(sampler, n=args.views, intrinsics=K, seed=seed, avoid=room.mesh)
+            for k, view in enumerate(views):
                 liar = SyntheticDepth(room, SyntheticConfig(), seed=1000 * seed + k, renderer=gt)
                 pred = liar.predict(np.zeros((res, res, 3), np.float32), view, np.zeros((res, res), np.float32))
                 ref = gt.render(liar.frame.gt_view(view))
@@ -148,7 +151,8 @@ def main():
     b = np.array(before)
     print(f"AbsRel after the best per-frame affine fit, realistic profile, {len(b)} views "
           f"({len(ROOM_TYPE_PROMPTS)} room types x 2 seeds x {args.views}), {res} px, {time.perf_counter() - t0:.0f} s")
-    print(f"| variant | mean | median | frames made worse |\n|---|---|---|---|\n| prediction as is | {b.mean():.2%} | {np.median(b):.2%} | |")
+    print("| variant | mean | median | frames made worse |\n|---|---|---|---|")
+    print(f"| prediction as is | {b.mean():.2%} | {np.median(b):.2%} | |")
     for name, a in after.items():
         a = np.array(a)
         print(f"| rectified, {name} | {a.mean():.2%} | {np.median(a):.2%} | {np.mean(a > b):.0%} |")

@@ -10,7 +10,7 @@ import text2room
 from text2room import alignment, api, fusion
 from text2room.camera import camera_rays
 from text2room.cli import main
-from text2room.config import (choices_of, default_config, fast_config, nested, parse_assignment, update)
+from text2room.config import choices_of, default_config, fast_config, nested, parse_assignment, update
 from text2room.errors import ConfigError, Text2RoomError
 from text2room.ports import Closeable, Resettable
 
