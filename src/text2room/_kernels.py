@@ -14,7 +14,6 @@ from types import SimpleNamespace
 
 import numpy as np
 
-
 PARALLEL_LOCK = threading.Lock()
 """Held around every call of a parallel kernel: numba's own thread pool (the ``workqueue`` layer chosen below)
 must not be entered from two threads at once, and a program may run rooms in threads."""

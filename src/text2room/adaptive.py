@@ -9,7 +9,7 @@ radius) steps those args instead. Poses are (4, 4) float64 world-to-camera matri
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 

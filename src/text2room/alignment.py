@@ -21,8 +21,8 @@ turning the prediction's warp into a wrong scale.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import cv2
 import numpy as np

@@ -11,22 +11,30 @@ import dataclasses
 import logging
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
 from . import trajectories as traj
-from .checkpoint import (CHECKPOINT, STAGING, clear, load_checkpoint, prepare_out_dir, publish,  # noqa: F401
-                         run_fingerprint, save_checkpoint)
+from .checkpoint import (  # noqa: F401
+    CHECKPOINT,
+    STAGING,
+    clear,
+    load_checkpoint,
+    prepare_out_dir,
+    publish,
+    run_fingerprint,
+    save_checkpoint,
+)
 from .config import Text2RoomConfig, check_config, default_config, fast_config, update
 from .errors import Text2RoomError
 from .export import frame_writer, write_ply
+from .fusion import FusedMesh
 from .mesh import Mesh
 from .outputs import write_outputs
 from .pipeline import Text2RoomPipeline
-from .fusion import FusedMesh
 from .ports import Closeable
 from .postprocess import finalize_mesh, is_watertight
 from .registry import lookup, register

@@ -37,7 +37,7 @@ class Intrinsics:
     height: int
 
     @classmethod
-    def from_fov(cls, fov_deg: float = 55.0, width: int = 512, height: int = 512) -> "Intrinsics":
+    def from_fov(cls, fov_deg: float = 55.0, width: int = 512, height: int = 512) -> Intrinsics:
         """Intrinsics with horizontal field of view ``fov_deg`` (degrees) and square pixels."""
         if not 1.0 < fov_deg < 179.0:
             raise ValueError(f"field of view must be between 1 and 179 degrees, got {fov_deg}")
@@ -51,7 +51,7 @@ class Intrinsics:
         """(3, 3) float64 K."""
         return np.array([[self.fx, 0, self.cx], [0, self.fy, self.cy], [0, 0, 1.0]])
 
-    def scaled(self, width: int, height: int) -> "Intrinsics":
+    def scaled(self, width: int, height: int) -> Intrinsics:
         """The same camera at another resolution."""
         sx, sy = width / self.width, height / self.height
         return Intrinsics(self.fx * sx, self.fy * sy, self.cx * sx, self.cy * sy, int(width), int(height))

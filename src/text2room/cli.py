@@ -96,8 +96,16 @@ def apply_set(cfg, items: list[str], folder: Path | None = None):
 
 def cmd_generate(args) -> int:
     from .api import generate
-    from .config import (default_config, fast_config, get_key, nested, parse_assignment, read_config_file, set_keys,
-                         update)
+    from .config import (
+        default_config,
+        fast_config,
+        get_key,
+        nested,
+        parse_assignment,
+        read_config_file,
+        set_keys,
+        update,
+    )
     from .errors import Text2RoomError
 
     cfg = default_config()
@@ -299,8 +307,7 @@ def _export_parser(sub):
 
 def cmd_export(args) -> int:
     from .errors import Text2RoomError
-    from .export import load_mesh
-    from .export import write_ply
+    from .export import load_mesh, write_ply
     from .postprocess import decimate
     from .texture import textured_mesh, write_glb, write_obj
 

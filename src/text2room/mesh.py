@@ -28,7 +28,7 @@ class Mesh:
             raise ValueError("face index out of range")
 
     @classmethod
-    def trusted(cls, vertices: np.ndarray, colors: np.ndarray, faces: np.ndarray) -> "Mesh":
+    def trusted(cls, vertices: np.ndarray, colors: np.ndarray, faces: np.ndarray) -> Mesh:
         """A mesh over the given arrays as they are (no copy, no checks): for arrays that already have the
         dtypes and shapes above and valid face indices, e.g. views into :class:`~text2room.fusion.FusedMesh`'s
         buffers, where the O(M) checks of the constructor would cost more than the frame's own work."""
@@ -44,7 +44,7 @@ class Mesh:
     def n_faces(self) -> int:
         return len(self.faces)
 
-    def copy(self) -> "Mesh":
+    def copy(self) -> Mesh:
         return Mesh(self.vertices.copy(), self.colors.copy(), self.faces.copy())
 
     def face_normals(self, index: np.ndarray | None = None) -> np.ndarray:
@@ -63,11 +63,11 @@ class Mesh:
         used = self.vertices[mark]
         return np.stack([used.min(0), used.max(0)])
 
-    def remove_faces(self, face_mask: np.ndarray) -> "Mesh":
+    def remove_faces(self, face_mask: np.ndarray) -> Mesh:
         """A mesh without the faces where ``face_mask`` (M,) is True; vertices are kept (indices stay valid)."""
         return Mesh(self.vertices, self.colors, self.faces[~np.asarray(face_mask, bool)])
 
-    def compact(self) -> "Mesh":
+    def compact(self) -> Mesh:
         """Drop vertices no face uses, renumbering faces."""
         used = np.zeros(len(self.vertices), bool)
         used[self.faces.ravel()] = True
@@ -75,7 +75,7 @@ class Mesh:
         return Mesh(self.vertices[used], self.colors[used], remap[self.faces])
 
     @staticmethod
-    def concatenate(meshes: "list[Mesh]") -> "Mesh":
+    def concatenate(meshes: list[Mesh]) -> Mesh:
         offsets = np.cumsum([0] + [m.n_vertices for m in meshes[:-1]])
         return Mesh(
             np.concatenate([m.vertices for m in meshes]) if meshes else None,
@@ -90,7 +90,7 @@ class Mesh:
         return trimesh.Trimesh(self.vertices, self.faces, vertex_colors=colors, process=False)
 
     @classmethod
-    def from_trimesh(cls, tm) -> "Mesh":
+    def from_trimesh(cls, tm) -> Mesh:
         vc = getattr(tm.visual, "vertex_colors", None)
         colors = (np.asarray(vc)[:, :3] / 255.0) if vc is not None and len(vc) == len(tm.vertices) else None
         if colors is None:
@@ -108,7 +108,7 @@ class Mesh:
         return m
 
     @classmethod
-    def from_open3d(cls, m) -> "Mesh":
+    def from_open3d(cls, m) -> Mesh:
         v = np.asarray(m.vertices)
         c = np.asarray(m.vertex_colors) if m.has_vertex_colors() else np.full((len(v), 3), 0.5)
         return cls(v, c, np.asarray(m.triangles))

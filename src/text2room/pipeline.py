@@ -17,8 +17,8 @@ from __future__ import annotations
 import logging
 import time
 from collections import defaultdict
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -27,8 +27,8 @@ from .alignment import align_depth, seam_error
 from .camera import Intrinsics, View
 from .completion import completion_rounds
 from .config import Text2RoomConfig, check_config, to_dict
-from .export import pose_record
 from .consensus import observation_weights, refine_from_frame
+from .export import pose_record
 from .fusion import FusedMesh, fusion_method
 from .masks import clean_mask
 from .mesh import Mesh

@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .camera import View, camera_rays, to_camera
 from ._kernels import PARALLEL_LOCK, kernels
+from .camera import View, camera_rays, to_camera
 from .mesh import Mesh
 
 

@@ -13,11 +13,42 @@ edits of :func:`default_config`.
 from __future__ import annotations
 
 from .fields import (  # noqa: F401
-    registered, setting, check_config, choices_of, check_value,
+    check_config,
+    check_value,
+    choices_of,
+    registered,
+    setting,
 )
 from .sections import (  # noqa: F401
-    FrameRenderer, TextureFormat, Device, DepthOutput, DEVICES, DEPTH_OUTPUTS, CameraConfig, RenderConfig, MaskConfig, AlignmentConfig, FusionConfig, TrajectoryConfig, CompletionConfig, PostprocessConfig, OutputConfig, SYNTHETIC_PROFILES, SyntheticConfig, ModelsConfig, Text2RoomConfig,
+    DEPTH_OUTPUTS,
+    DEVICES,
+    SYNTHETIC_PROFILES,
+    AlignmentConfig,
+    CameraConfig,
+    CompletionConfig,
+    DepthOutput,
+    Device,
+    FrameRenderer,
+    FusionConfig,
+    MaskConfig,
+    ModelsConfig,
+    OutputConfig,
+    PostprocessConfig,
+    RenderConfig,
+    SyntheticConfig,
+    Text2RoomConfig,
+    TextureFormat,
+    TrajectoryConfig,
 )
 from .tree import (  # noqa: F401
-    default_config, fast_config, to_dict, update, set_keys, get_key, nested, parse_assignment, read_config_file, load_config,
+    default_config,
+    fast_config,
+    get_key,
+    load_config,
+    nested,
+    parse_assignment,
+    read_config_file,
+    set_keys,
+    to_dict,
+    update,
 )

@@ -246,7 +246,7 @@ class SyntheticConfig:
     mesh's surface elsewhere (the mesh shows something the truth does not have there). 0: always the mesh's
     surface (the mild profile: a model that could see the mesh's depth errors in the picture)."""
 
-    def resolved(self) -> "SyntheticConfig":
+    def resolved(self) -> SyntheticConfig:
         """This config with every ``None`` field set from its profile."""
         if self.profile not in SYNTHETIC_PROFILES:
             raise ConfigError(f"config: synthetic.profile = {self.profile!r}, must be one of "

@@ -6,7 +6,7 @@ Points are (n, 3) float64 world coordinates in metres; meshes are :class:`text2r
 from __future__ import annotations
 
 import math
-from typing import Iterable, Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 

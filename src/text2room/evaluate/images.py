@@ -6,7 +6,7 @@ Images are (H, W[, C]) arrays, float in [0, ``data_range``] (renders: (H, W, 3) 
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 

@@ -7,7 +7,7 @@ local cache first, the hub only if it is reachable). When a model or package is 
 
 from __future__ import annotations
 
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 

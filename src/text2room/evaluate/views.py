@@ -6,7 +6,7 @@ Positions come from a free-space sampler ``sample_free_points(n, rng) -> (n, 3)`
 
 from __future__ import annotations
 
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 

@@ -12,8 +12,9 @@ import importlib
 import logging
 import os
 import warnings
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
 from ..errors import Text2RoomError, error_line
 

@@ -29,8 +29,8 @@ import cv2
 import numpy as np
 
 from ..camera import View
-from ..consensus import depth_edges
 from ..config import SyntheticConfig
+from ..consensus import depth_edges
 from ..render import MeshRenderer, Render
 from .room import SyntheticRoom, build_room
 

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .furniture import _Parts
 from ..geometry import inside_polygon, polygon_distance
+from .furniture import _Parts
 
 #: placement: 'wall' (back against a wall), 'free' (anywhere), 'corner' (against a wall, at its end)
 _PLACEMENT = {

@@ -20,9 +20,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..geometry import inside_polygon, polygon_distance
 from ..mesh import Mesh
 from .furniture import _BUILDERS, _door, _painting, _Parts, _window
-from ..geometry import inside_polygon, polygon_distance
 from .geometry import HIDDEN_TOLERANCE, _cull_hidden_faces, _Geometry, _lines
 from .layout import (
     _NEAR,
