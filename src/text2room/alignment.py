@@ -124,7 +124,9 @@ def harmonic_correction(residual: np.ndarray, known: np.ndarray, region: np.ndar
         diag[p] += 1.0
         q = idx[qi, qj]
         is_unknown = q >= 0
-        rows.append(p[is_unknown]); cols.append(q[is_unknown]); vals.append(-np.ones(is_unknown.sum()))
+        rows.append(p[is_unknown])
+        cols.append(q[is_unknown])
+        vals.append(-np.ones(is_unknown.sum()))
         kn = known[qi, qj] & ~is_unknown
         np.add.at(rhs, p[kn], c[qi[kn], qj[kn]])
         # neighbours that are neither known nor unknown (outside region): Neumann (no coupling)
@@ -226,7 +228,8 @@ def seam_error(depth: np.ndarray, rendered: np.ndarray, new_region: np.ndarray) 
     NaN when the region has no observed neighbour."""
     jumps = []
     obs = (rendered > 0) & ~new_region
-    for a, b in ((np.s_[:, 1:], np.s_[:, :-1]), (np.s_[:, :-1], np.s_[:, 1:]), (np.s_[1:], np.s_[:-1]), (np.s_[:-1], np.s_[1:])):
+    for a, b in ((np.s_[:, 1:], np.s_[:, :-1]), (np.s_[:, :-1], np.s_[:, 1:]),
+                 (np.s_[1:], np.s_[:-1]), (np.s_[:-1], np.s_[1:])):
         pair = new_region[a] & obs[b]
         if pair.any():
             r = rendered[b][pair]

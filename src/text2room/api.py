@@ -230,7 +230,8 @@ def generate(
     # 2. models
     t0 = time.perf_counter()
     first_center = np.linalg.inv(frames[0].world_to_camera)[:3, 3]  # the first frame is never moved
-    be = make_backend(backend, prompt, config, first_center) if (inpainter is None or depth_estimator is None) else Backend(None, None)
+    be = (make_backend(backend, prompt, config, first_center) if (inpainter is None or depth_estimator is None)
+          else Backend(None, None))
     be.inpainter = inpainter or be.inpainter
     be.depth_estimator = depth_estimator or be.depth_estimator
     timings = {"models": time.perf_counter() - t0}

@@ -101,7 +101,8 @@ def publish(staging: Path, out: Path) -> None:
 
 def save_checkpoint(staging: Path, state: PipelineState, fingerprint: str) -> None:
     """One file, replaced atomically: the mesh, its weights and the state as JSON."""
-    meta = json.dumps({"fingerprint": fingerprint, "next_frame": state.next_frame, "records": records_json(state.records),
+    meta = json.dumps({"fingerprint": fingerprint, "next_frame": state.next_frame,
+                       "records": records_json(state.records),
                        "timings": {k: list(v) for k, v in state.timings.items()},
                        "stats": {k: list(v) for k, v in state.stats.items()}})
     with atomic_path(staging / CHECKPOINT) as tmp:
@@ -122,13 +123,15 @@ def load_checkpoint(staging: Path, fingerprint: str) -> PipelineState | None:
             data = json.loads(arrays["state"].tobytes().decode())
             mesh = Mesh(arrays["vertices"], arrays["colors"], arrays["faces"])
             weights = arrays["weights"]
-        records = [FrameRecord(r["index"], r["stage"], View(Intrinsics(**r["intrinsics"]), np.array(r["world_to_camera"])),
+        records = [FrameRecord(r["index"], r["stage"],
+                               View(Intrinsics(**r["intrinsics"]), np.array(r["world_to_camera"])),
                                r["prompt"], r["new_faces"], r["removed_faces"], r["unobserved_pixels"],
                                r.get("trajectory", -1))
                    for r in data["records"]]
         next_frame = int(data["next_frame"])
     except Exception as err:  # noqa: BLE001 - any damage: truncated zip, missing key, bad JSON
-        raise Text2RoomError(f"checkpoint {path} is damaged ({type(err).__name__}): start over with --overwrite") from None
+        raise Text2RoomError(f"checkpoint {path} is damaged ({type(err).__name__}): "
+                             f"start over with --overwrite") from None
     if data.get("fingerprint") != fingerprint:
         raise Text2RoomError(f"cannot resume in '{staging.parent}': it holds a run with another prompt, trajectory or "
                              f"settings (--overwrite to replace it, or another --out)")

@@ -63,7 +63,8 @@ def sample_candidates(renderer: MeshRenderer, intrinsics: Intrinsics, cfg: Compl
     lo, hi = lo + margin, hi - margin
     counts = np.maximum(1, np.ceil((hi - lo) / cfg.voxel_size).astype(int))
     cell = (hi - lo) / counts
-    score_K = intrinsics.scaled(cfg.score_resolution, max(2, round(cfg.score_resolution * intrinsics.height / intrinsics.width)))
+    score_K = intrinsics.scaled(cfg.score_resolution,
+                                max(2, round(cfg.score_resolution * intrinsics.height / intrinsics.width)))
     pixel_scale = (intrinsics.width * intrinsics.height) / (score_K.width * score_K.height)
     best: list[Candidate] = []
     for ix in range(counts[0]):

@@ -160,7 +160,7 @@ def transforms_json(views: list[View], image_paths: list[str]) -> dict:
         "p2": 0.0,
         "frames": [
             {"file_path": p, "transform_matrix": opencv_to_opengl(v.camera_to_world).tolist()}
-            for v, p in zip(views, image_paths)
+            for v, p in zip(views, image_paths, strict=True)
         ],
     }
 

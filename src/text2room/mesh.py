@@ -80,7 +80,7 @@ class Mesh:
         return Mesh(
             np.concatenate([m.vertices for m in meshes]) if meshes else None,
             np.concatenate([m.colors for m in meshes]) if meshes else None,
-            np.concatenate([m.faces + o for m, o in zip(meshes, offsets)]) if meshes else None,
+            np.concatenate([m.faces + o for m, o in zip(meshes, offsets, strict=True)]) if meshes else None,
         )
 
     def to_trimesh(self):

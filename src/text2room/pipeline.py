@@ -145,14 +145,16 @@ class Text2RoomPipeline:
         t0 = time.perf_counter()
         iters = cfg.masks.dilate_iterations if dilate_iterations is None else dilate_iterations
         m = cfg.masks
-        cleaned = clean_mask(rendered.mask, rendered.rgb, m.erode_kernel, m.dilate_kernel, iters, m.telea_radius, m.keep_border)
+        cleaned = clean_mask(rendered.mask, rendered.rgb, m.erode_kernel, m.dilate_kernel, iters, m.telea_radius,
+                             m.keep_border)
         fusion_mask = cleaned.inpaint_mask | rendered.mask
         t["masks"].append(time.perf_counter() - t0)
         # 3. inpaint
         t0 = time.perf_counter()
         image = cleaned.image
         if cleaned.inpaint_mask.any():
-            out = check_inpainted(self.inpainter.inpaint(image, cleaned.inpaint_mask, prompt, negative_prompt, view), image)
+            out = check_inpainted(self.inpainter.inpaint(image, cleaned.inpaint_mask, prompt, negative_prompt, view),
+                                  image)
             image = np.where(cleaned.inpaint_mask[..., None], out, image)  # known pixels stay exactly
         t["inpaint"].append(time.perf_counter() - t0)
         # 4. predict depth
@@ -189,7 +191,8 @@ class Text2RoomPipeline:
         fused.compact_slots()
         t["fuse"].append(time.perf_counter() - t0)
         t["non_model"].append(upkeep + sum(t[k][-1] for k in ("render", "masks", "align", "fuse")))
-        record = FrameRecord(len(self.state.records), stage, view, prompt, result.n_new_faces, result.n_removed_faces, n_holes)
+        record = FrameRecord(len(self.state.records), stage, view, prompt, result.n_new_faces, result.n_removed_faces,
+                             n_holes)
         self.state.records.append(record)
         for callback in self.on_frame:
             callback(record, image, fusion_mask, aligned.depth)

@@ -76,7 +76,8 @@ def poisson_reconstruct(
     pcd.normals = o3d.utility.Vector3dVector(nrm)
     pcd.colors = o3d.utility.Vector3dVector(np.clip(cols, 0, 1).astype(np.float64))
     with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
-        out, densities = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(pcd, depth=depth, linear_fit=False, n_threads=1)
+        out, densities = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(pcd, depth=depth, linear_fit=False,
+                                                                                    n_threads=1)
     if density_quantile > 0:
         d = np.asarray(densities)
         out.remove_vertices_by_mask(d < np.quantile(d, density_quantile))

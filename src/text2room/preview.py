@@ -137,7 +137,8 @@ def preview(trajectory: str | list, prompt: str, path: str | Path = "trajectory.
     """Plot a trajectory (preset name, JSON path, 'auto' or entries) for ``prompt`` without running anything."""
     from . import trajectories as traj
 
-    entries = traj.load_trajectory(trajectory) if isinstance(trajectory, list) else traj.resolve_trajectory(trajectory, prompt)
+    entries = (traj.load_trajectory(trajectory) if isinstance(trajectory, list)
+               else traj.resolve_trajectory(trajectory, prompt))
     frames = traj.frames_for(entries, prompt, negative_prompt, n_images, max_trajectories)
     name = trajectory if isinstance(trajectory, str) else "custom"
     if name == "auto":

@@ -1,8 +1,8 @@
 """Rendering r(M, E) of the paper's Eq. (1): mesh -> RGB, z-depth, hole mask and face ids, by Embree ray casting.
 
 Uses open3d's ``RaycastingScene``. One ray per pixel centre; colours are the barycentric interpolation of
-vertex colours, or bilinear samples of a texture at the interpolated UVs (no shading), depth is z-depth in metres (0 at holes). See :mod:`text2room.camera` for the
-conventions.
+vertex colours, or bilinear samples of a texture at the interpolated UVs (no shading), depth is z-depth in
+metres (0 at holes). See :mod:`text2room.camera` for the conventions.
 """
 
 from __future__ import annotations
@@ -185,7 +185,8 @@ class RasterRenderer:
             to_camera_f64 = kernels().to_camera
             E = np.ascontiguousarray(view.world_to_camera, np.float64)
             with PARALLEL_LOCK:
-                points = to_camera_f64(self.mesh.vertices, np.ascontiguousarray(E[:3, :3]), np.ascontiguousarray(E[:3, 3]))
+                points = to_camera_f64(self.mesh.vertices, np.ascontiguousarray(E[:3, :3]),
+                                       np.ascontiguousarray(E[:3, 3]))
             self._cached = (key, points)
         return self._cached[1]
 

@@ -39,7 +39,7 @@ def path_poses(world_to_camera: list[np.ndarray], n_frames: int, n_keyframes: in
     pos = spline(t) if spline is not None else np.array([np.interp(t, t_keys, centres[:, k]) for k in range(3)]).T
     rot = slerp(t).as_matrix()
     out = []
-    for R, p in zip(rot, pos):
+    for R, p in zip(rot, pos, strict=True):
         m = np.eye(4)
         m[:3, :3], m[:3, 3] = R, p
         out.append(np.linalg.inv(m))

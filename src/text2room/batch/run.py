@@ -110,8 +110,8 @@ def _check_resources(ray, need_gpus: float, need_cpus: float) -> None:
     most_cpus = max((n.get("Resources", {}).get("CPU", 0.0) for n in nodes), default=0.0)
     if need_gpus > most_gpus:
         has = "has no GPUs" if most_gpus == 0 else f"has at most {most_gpus:g} GPUs on a node"
-        raise Text2RoomError(f"each scene asks for {need_gpus:g} GPU{'s' * (need_gpus != 1)} but the Ray cluster {has}: "
-                             f"--gpus-per-scene 0 runs the scenes without one (or --ray local)")
+        raise Text2RoomError(f"each scene asks for {need_gpus:g} GPU{'s' * (need_gpus != 1)} but the Ray cluster "
+                             f"{has}: --gpus-per-scene 0 runs the scenes without one (or --ray local)")
     if need_cpus > most_cpus:
         raise Text2RoomError(f"each scene asks for {need_cpus:g} CPUs but the largest node of the Ray cluster has "
                              f"{most_cpus:g}: lower --cpus-per-scene")

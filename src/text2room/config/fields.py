@@ -91,7 +91,8 @@ def _describe(hint, f) -> str:
     if choices:
         text = "one of " + ", ".join(map(str, choices))
     elif int in base and float not in base:
-        text = ("an odd integer" if f.metadata.get("odd") else "an integer") + (f" in {lo}..{hi}" if lo is not None else "")
+        text = (("an odd integer" if f.metadata.get("odd") else "an integer")
+                + (f" in {lo}..{hi}" if lo is not None else ""))
     elif float in base:
         text = "a number" + (f" in {lo:g}..{hi:g}" if lo is not None else "")
     elif base == {bool}:

@@ -69,7 +69,7 @@ def ssim(a: np.ndarray, b: np.ndarray, data_range: float = 1.0, sigma: float = 1
 
 def _novel_view_from_renders(pred: Sequence[Render], ref: Sequence[Render]) -> dict:
     ps, ss, dl = [], [], []
-    for p, r in zip(pred, ref):
+    for p, r in zip(pred, ref, strict=True):
         ps.append(min(psnr(p.rgb, r.rgb), PSNR_CAP_DB))
         ss.append(ssim(p.rgb, r.rgb))
         both = ~p.mask & ~r.mask

@@ -113,7 +113,7 @@ def random_views_inside(room_or_sampler, n: int = 60, intrinsics: Intrinsics | N
         raise ValueError(f"found only {len(pts)} of {n} camera positions at least {min_distance} m from the surface")
     yaw = rng.uniform(0.0, 360.0, n)
     pitch = rng.uniform(pitch_range[0], pitch_range[1], n)
-    return [View(intrinsics, pose_from_yaw_pitch(p, y, a)) for p, y, a in zip(pts, yaw, pitch)]
+    return [View(intrinsics, pose_from_yaw_pitch(p, y, a)) for p, y, a in zip(pts, yaw, pitch, strict=True)]
 
 
 def _renderer(mesh_or_renderer) -> MeshRenderer:

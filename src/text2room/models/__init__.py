@@ -106,7 +106,8 @@ def load_backend(
     ``close()``. Raises :class:`ModelNotAvailableError`, :class:`DeviceNotAvailableError` or
     :class:`StartImageError` (one-line messages) and ImportError without the model extras.
     """
-    image = load_start_image(start_image) if isinstance(start_image, (str, bytes)) or hasattr(start_image, "__fspath__") else start_image
+    is_path = isinstance(start_image, (str, bytes)) or hasattr(start_image, "__fspath__")
+    image = load_start_image(start_image) if is_path else start_image
     device = resolve_device(device)
     if not progress:  # one line per problem in our log; the libraries' own bars and notices stay quiet
         _quiet_libraries()

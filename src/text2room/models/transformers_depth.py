@@ -121,7 +121,8 @@ class TransformersDepth(Releasable):
                 processor = self._load_processor()
         self.model = model_obj.to(self.device, dtype=self.dtype).eval()
         self.processor = processor
-        self.output = detect_output_kind(getattr(model_obj, "config", None), self.model_id) if output == "auto" else output
+        self.output = (detect_output_kind(getattr(model_obj, "config", None), self.model_id) if output == "auto"
+                       else output)
         logger.info("depth model %s predicts %s", self.model_id, self.output)
 
     # ---------------------------------------------------------------------------------------------------- loading
@@ -133,7 +134,8 @@ class TransformersDepth(Releasable):
         major = int(transformers.__version__.split(".")[0])
         key = "dtype" if major >= 5 else "torch_dtype"
         auto = transformers.AutoModelForDepthEstimation
-        return load_guarded(lambda: auto.from_pretrained(self._source(), **{key: self.dtype}), self.model_id, "--depth-model")
+        return load_guarded(lambda: auto.from_pretrained(self._source(), **{key: self.dtype}), self.model_id,
+                            "--depth-model")
 
     def _load_processor(self):
         transformers = require("transformers")

@@ -272,7 +272,7 @@ def multiscale_field(H: int, W: int, rng: np.random.Generator) -> np.ndarray:
     amplitudes falling as 1/f (:data:`MULTISCALE_WEIGHTS`). Not normalised per image, so its size varies
     from frame to frame like a real model's distortion."""
     field = np.zeros((H, W))
-    for n, w in zip(MULTISCALE_NODES, MULTISCALE_WEIGHTS):
+    for n, w in zip(MULTISCALE_NODES, MULTISCALE_WEIGHTS, strict=True):
         grid = rng.standard_normal((n, n))
         field += w * cv2.resize(grid, (W, H), interpolation=cv2.INTER_CUBIC)
     return field / math.sqrt(sum(w * w for w in MULTISCALE_WEIGHTS))

@@ -32,7 +32,8 @@ class _Parts(list):
 
     def add(self, x0, x1, y0, y1, z0, z1, mat, c1, c2=None):
         self.append(_Part(np.array([x0, y0, z0], float), np.array([x1, y1, z1], float), mat,
-                          np.clip(np.asarray(c1, float), 0, 1), None if c2 is None else np.clip(np.asarray(c2, float), 0, 1)))
+                          np.clip(np.asarray(c1, float), 0, 1),
+                          None if c2 is None else np.clip(np.asarray(c2, float), 0, 1)))
         return self
 
     def legs(self, w, d, h, t, mat, col, inset=0.02, z0=0.0):

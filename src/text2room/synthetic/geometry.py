@@ -29,7 +29,8 @@ def _grid_faces(nu: int, nv: int) -> np.ndarray:
 
 def _lines(a: float, b: float, cell: float, breaks=()) -> np.ndarray:
     pts = sorted({float(a), float(b), *[float(c) for c in breaks if a + 1e-9 < c < b - 1e-9]})
-    segs = [np.linspace(p, q, max(1, int(math.ceil((q - p) / cell - 1e-6))) + 1)[:-1] for p, q in zip(pts[:-1], pts[1:])]
+    segs = [np.linspace(p, q, max(1, int(math.ceil((q - p) / cell - 1e-6))) + 1)[:-1]
+            for p, q in zip(pts[:-1], pts[1:], strict=True)]
     return np.concatenate(segs + [np.array([float(b)])])
 
 

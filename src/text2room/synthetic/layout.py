@@ -144,7 +144,7 @@ def _candidates(layout: _Layout, poly: np.ndarray, local: np.ndarray, mode: str,
     lo, hi = local
     anchors, dirs = [], []
     if mode in ("wall", "corner"):
-        for p, q in zip(poly, np.roll(poly, -1, axis=0)):
+        for p, q in zip(poly, np.roll(poly, -1, axis=0), strict=True):
             L = float(np.linalg.norm(q - p))
             a = (q - p) / L
             n = np.array([-a[1], a[0]])

@@ -310,7 +310,7 @@ def _add_shell(geo: _Geometry, layout: _Layout, poly: np.ndarray, room_h: float,
              s0=0.0, t0=0.0, keep=keep.T)
     # walls: normal inward (polygon is counter-clockwise in (x, z))
     s_acc = 0.0
-    for k, (p, q) in enumerate(zip(poly, np.roll(poly, -1, axis=0))):
+    for p, q in zip(poly, np.roll(poly, -1, axis=0), strict=True):
         L = float(np.linalg.norm(q - p))
         a = (q - p) / L
         su = np.linspace(0, L, max(1, int(math.ceil(L / cell - 1e-6))) + 1)
@@ -325,7 +325,7 @@ def _add_baseboards(geo: _Geometry, poly: np.ndarray, floor_y: float, pal: dict)
     :func:`_add_pieces` appends."""
     boxes, box_kinds, box_pids = [], [], []
     base_col = pal["white"] * 0.95
-    for p, q in zip(poly, np.roll(poly, -1, axis=0)):
+    for p, q in zip(poly, np.roll(poly, -1, axis=0), strict=True):
         L = float(np.linalg.norm(q - p))
         a = (q - p) / L
         n = np.array([-a[1], a[0]])
@@ -344,7 +344,7 @@ def _add_pieces(geo: _Geometry, pieces: list, boxes: list, box_kinds: list, box_
     pid = 10
     pid_object = {}  # part id -> piece number (1, 2, ...); the shell's ids (1-4) are object 0
     for piece, (kind, parts, world) in enumerate(pieces, start=1):
-        for part, wb in zip(parts, world):
+        for part, wb in zip(parts, world, strict=True):
             pid_object[pid] = piece
             mat = "plain" if part.mat == "dark_plain" else part.mat
             if mat == "wood" and float(np.mean(part.c1)) > 0.8:  # white-painted wood: no grain

@@ -31,7 +31,8 @@ def _vendor(name: str) -> str:
 
 def _data_url(source: str) -> str:
     # a module loaded from a data: URL has no base for relative imports: make them bare (import-mapped)
-    source = source.replace("from '../utils/BufferGeometryUtils.js'", "from 'three/addons/utils/BufferGeometryUtils.js'")
+    source = source.replace("from '../utils/BufferGeometryUtils.js'",
+                            "from 'three/addons/utils/BufferGeometryUtils.js'")
     return "data:text/javascript;base64," + base64.b64encode(source.encode("utf-8")).decode("ascii")
 
 
