@@ -35,8 +35,10 @@ def kernels() -> SimpleNamespace:
 def _compile() -> SimpleNamespace:
     import numba
 
-    if numba.config.THREADING_LAYER == "default":  # numba's own thread pool: no TBB/OpenMP version to match
-        numba.config.THREADING_LAYER = "workqueue"
+    # numba's own thread pool: no TBB/OpenMP version to match (numba.config's settings are made at import:
+    # unknown to pyright)
+    if numba.config.THREADING_LAYER == "default":  # pyright: ignore[reportPrivateImportUsage, reportAttributeAccessIssue]
+        numba.config.THREADING_LAYER = "workqueue"  # pyright: ignore[reportPrivateImportUsage, reportAttributeAccessIssue]
 
     @numba.njit(cache=True, parallel=True)
     def to_camera_f64(vertices, R, t):  # (N, 3) float32 world -> (N, 3) float64 camera

@@ -26,3 +26,9 @@ def _load():
 
 
 o3d = _load()
+
+
+def tensor(array):
+    """``o3d.core.Tensor(array)``: a copy of the numpy ``array``, with its dtype, on the CPU. (open3d's stubs
+    declare ``dtype`` and ``device`` required; they are optional.)"""
+    return o3d.core.Tensor(array)  # pyright: ignore[reportCallIssue]

@@ -23,6 +23,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import cast
 
 import cv2
 import numpy as np
@@ -136,7 +137,7 @@ def harmonic_correction(residual: np.ndarray, known: np.ndarray, region: np.ndar
         (np.concatenate(vals + [diag]), (np.concatenate(rows + [np.arange(n)]), np.concatenate(cols + [np.arange(n)]))),
         shape=(n, n),
     )
-    c[unknown] = splinalg.spsolve(A.tocsc(), rhs)
+    c[unknown] = cast(np.ndarray, splinalg.spsolve(A.tocsc(), rhs))  # (a dense vector for a dense rhs)
     return c
 
 
@@ -204,7 +205,8 @@ def align_depth(
     how = lookup(ALIGNMENT_METHODS, c.method, "alignment method")
     observed = (rendered > 0) & ~new_region
     fitted = how.fit is not None and int(observed.sum()) >= c.min_observed_pixels
-    gamma, beta = how.fit(predicted, rendered, observed, shift_prior=c.shift_prior) if fitted else (1.0, 0.0)
+    gamma, beta = (how.fit(predicted, rendered, observed, shift_prior=c.shift_prior)
+                   if fitted and how.fit is not None else (1.0, 0.0))  # (fitted implies a fit)
     if fitted and gamma <= 0:  # a degenerate fit: fall back to scale only
         gamma, beta = float(np.median(predicted[observed] / rendered[observed])), 0.0
     disparity = gamma / predicted + beta

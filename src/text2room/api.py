@@ -14,6 +14,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -35,7 +36,7 @@ from .fusion import FusedMesh
 from .mesh import Mesh
 from .outputs import write_outputs
 from .pipeline import Text2RoomPipeline
-from .ports import Closeable
+from .ports import Closeable, DepthEstimator, Inpainter
 from .postprocess import finalize_mesh, is_watertight
 from .registry import lookup, register
 
@@ -238,7 +239,9 @@ def generate(
 
     # 3. resume where the checkpoint says, or start
     on_frame = frame_writer(staging / "frames") if staging is not None and config.output.save_frames else None
-    pipe = Text2RoomPipeline(config, be.inpainter, be.depth_estimator, progress=progress, on_frame=on_frame)
+    # (the pipeline checks at run time that they have inpaint() / predict())
+    pipe = Text2RoomPipeline(config, cast(Inpainter, be.inpainter), cast(DepthEstimator, be.depth_estimator),
+                             progress=progress, on_frame=on_frame)
     if state is not None:
         pipe.state = state
         log.info("resuming at frame %d of %d", state.next_frame, len(frames))
@@ -278,6 +281,7 @@ def generate(
 
     # 7. outputs, into the staging folder, then moved into place as one set
     if staging is not None:
+        assert out is not None  # (staging is only made in an out folder)
         paths = write_outputs(staging, out, pipe, final, prompt=prompt, fingerprint=fingerprint, paths=paths,
                               timings=timings, faces=faces, n_completion=n_completion, watertight=watertight,
                               extra_meshes=be.extra_meshes, info=be.info, started=started, progress=progress)

@@ -12,6 +12,7 @@ import tempfile
 from collections.abc import Callable
 from contextlib import contextmanager
 from pathlib import Path
+from typing import cast
 
 import cv2
 import numpy as np
@@ -56,7 +57,7 @@ def write_json(data, path: str | Path) -> Path:
 def write_ply(mesh: Mesh, path: str | Path, run_id: str | None = None) -> Path:
     """Binary PLY with per-vertex uint8 RGB colours (readable by trimesh, open3d, Blender, MeshLab).
     ``run_id``: written as a header comment ``text2room run_id <id>`` (see :func:`ply_run_id`)."""
-    data = mesh.to_trimesh().export(file_type="ply")
+    data = cast(bytes, mesh.to_trimesh().export(file_type="ply"))  # (binary PLY)
     if run_id is not None:  # after the format line; the body stays as it is
         cut = data.index(b"\n", data.index(b"format")) + 1
         data = data[:cut] + f"comment text2room run_id {run_id}\n".encode() + data[cut:]
@@ -83,7 +84,7 @@ def load_mesh(path: str | Path) -> Mesh:
     if not path.is_file():
         raise Text2RoomError(f"mesh file not found: {path}")
     try:
-        tm = trimesh.load(str(path), process=False, force="mesh")
+        tm = cast(trimesh.Trimesh, trimesh.load(str(path), process=False, force="mesh"))
     except Exception as err:  # noqa: BLE001
         raise Text2RoomError(f"cannot read mesh {path}: {error_line(err)}") from None
     vertices = np.asarray(getattr(tm, "vertices", np.zeros((0, 3))))
@@ -99,7 +100,7 @@ read_ply = load_mesh
 """A PLY written by :func:`write_ply` read back: :func:`load_mesh`."""
 
 
-def _imwrite(tmp: Path, image: np.ndarray, path: Path) -> None:
+def _imwrite(tmp: Path, image: np.ndarray, path: str | Path) -> None:
     """``cv2.imwrite`` to ``tmp`` (the temporary file of ``path``, which the error names)."""
     if not cv2.imwrite(str(tmp), image):  # cv2 reports failure (full disk, bad folder) only by its return value
         raise Text2RoomError(f"cannot write image {path} (is the disk full?)")
@@ -129,7 +130,8 @@ def write_depth(depth: np.ndarray, path: str | Path) -> Path:
 
 
 def read_depth(path: str | Path) -> np.ndarray:
-    return cv2.imread(str(path), cv2.IMREAD_UNCHANGED).astype(np.float32) / 1000.0
+    depth = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)  # (None for a missing or unreadable file)
+    return depth.astype(np.float32) / 1000.0  # pyright: ignore[reportOptionalMemberAccess]
 
 
 def pose_record(view: View, **extra) -> dict:

@@ -106,15 +106,18 @@ class FusedMesh:
             newly = result.replaced & self.alive
             self.alive[newly] = False
             self.n_dead += int(newly.sum())
-        n_new = len(result.new_vertices)
+        new_vertices, new_colors, new_faces = result.new_vertices, result.new_colors, result.new_faces
+        if new_vertices is None or new_colors is None or new_faces is None:
+            raise TypeError("FusedMesh.add needs new_vertices, new_colors and new_faces (a fuse_frame result)")
+        n_new = len(new_vertices)
         w = np.zeros(n_new) if weights is None else weights
-        self._v = _append(self._v, self.n_vertices, result.new_vertices)
-        self._c = _append(self._c, self.n_vertices, result.new_colors)
+        self._v = _append(self._v, self.n_vertices, new_vertices)
+        self._c = _append(self._c, self.n_vertices, new_colors)
         self._w = _append(self._w, self.n_vertices, w)
         self.n_vertices += n_new
-        self._f = _append(self._f, self.n_slots, result.new_faces)
-        self._alive = _append(self._alive, self.n_slots, np.ones(len(result.new_faces), bool))
-        self.n_slots += len(result.new_faces)
+        self._f = _append(self._f, self.n_slots, new_faces)
+        self._alive = _append(self._alive, self.n_slots, np.ones(len(new_faces), bool))
+        self.n_slots += len(new_faces)
 
     def compact_slots(self) -> bool:
         """Drop the dead face slots (renumbers the faces; call between frames) when they outnumber the live
@@ -228,6 +231,7 @@ def fuse(mesh: Mesh, render: Render, view: View, image: np.ndarray, depth: np.nd
     building it (for :class:`FusedMesh`).
     """
     r = fuse_frame(mesh, render, view, image, depth, fusion_mask, **options)
+    assert r.new_vertices is not None and r.new_colors is not None and r.new_faces is not None  # (fuse_frame's)
     kept = mesh.remove_faces(r.replaced) if r.replaced is not None else mesh  # vertices stay: indices remain valid
     r.mesh = Mesh(np.concatenate([kept.vertices, r.new_vertices]), np.concatenate([kept.colors, r.new_colors]),
                   np.concatenate([kept.faces, r.new_faces]))

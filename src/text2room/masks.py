@@ -9,6 +9,7 @@ border keeps its rendered mask values; enclosed islands of the dilated mask are 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import cv2
 import numpy as np
@@ -69,5 +70,5 @@ def clean_mask(
         border[:b], border[-b:], border[:, :b], border[:, -b:] = True, True, True, True
         dilated = np.where(border, mask, dilated)
     # 4. fill enclosed islands of observed pixels inside the dilated mask
-    dilated = ndimage.binary_fill_holes(dilated)
+    dilated = cast(np.ndarray, ndimage.binary_fill_holes(dilated))  # (no output= given: a new array)
     return CleanedMask(inpaint_mask=dilated, small_holes=small & ~dilated, image=out_image)

@@ -78,9 +78,9 @@ class Mesh:
     def concatenate(meshes: list[Mesh]) -> Mesh:
         offsets = np.cumsum([0] + [m.n_vertices for m in meshes[:-1]])
         return Mesh(
-            np.concatenate([m.vertices for m in meshes]) if meshes else None,
-            np.concatenate([m.colors for m in meshes]) if meshes else None,
-            np.concatenate([m.faces + o for m, o in zip(meshes, offsets, strict=True)]) if meshes else None,
+            np.concatenate([m.vertices for m in meshes]) if meshes else None,  # pyright: ignore[reportArgumentType]
+            np.concatenate([m.colors for m in meshes]) if meshes else None,  # pyright: ignore[reportArgumentType]
+            np.concatenate([m.faces + o for m, o in zip(meshes, offsets, strict=True)]) if meshes else None,  # pyright: ignore[reportArgumentType]
         )
 
     def to_trimesh(self):

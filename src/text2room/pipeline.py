@@ -210,6 +210,7 @@ class Text2RoomPipeline:
             return RasterRenderer(mesh, fused.alive, view if bounded else None, frustum_margin(f))
         if not bounded:
             return MeshRenderer(mesh, fused.alive)
+        assert view is not None  # (bounded)
         return MeshRenderer(mesh, frustum_faces(mesh, view, frustum_margin(f)) & fused.alive)
 
     # ------------------------------------------------------------------ stage 1

@@ -63,7 +63,7 @@ class MeshRenderer:
 
     def __init__(self, mesh: Mesh, faces: np.ndarray | None = None, uvs: np.ndarray | None = None,
                  texture: np.ndarray | None = None):
-        from ._o3d import o3d
+        from ._o3d import o3d, tensor
 
         self.mesh = mesh
         self.uvs, self.texture = uvs, texture
@@ -75,8 +75,8 @@ class MeshRenderer:
         self._scene = o3d.t.geometry.RaycastingScene()
         if self.n_scene_faces:
             self._scene.add_triangles(
-                o3d.core.Tensor(np.ascontiguousarray(mesh.vertices, np.float32)),
-                o3d.core.Tensor(np.ascontiguousarray(tri, np.uint32)),
+                tensor(np.ascontiguousarray(mesh.vertices, np.float32)),
+                tensor(np.ascontiguousarray(tri, np.uint32)),
             )
         self._o3d = o3d
         if self.n_scene_faces:  # open3d builds the BVH lazily at the first cast: build it here, where it is timed
@@ -89,7 +89,9 @@ class MeshRenderer:
             n = len(rays)
             return {"t_hit": np.full(n, np.inf, np.float32), "primitive_ids": np.full(n, -1, np.int64),
                     "primitive_uvs": np.zeros((n, 2), np.float32)}
-        out = self._scene.cast_rays(self._o3d.core.Tensor(rays))
+        from ._o3d import tensor
+
+        out = self._scene.cast_rays(tensor(rays))
         ids = out["primitive_ids"].numpy().astype(np.int64)
         miss = ids == np.iinfo(np.uint32).max
         ids[miss] = -1
@@ -117,6 +119,8 @@ class MeshRenderer:
             if self.texture is not None:
                 from .texture import sample_texture
 
+                if self.uvs is None:  # (indexing None would raise this TypeError too)
+                    raise TypeError("MeshRenderer: a texture needs uvs")
                 rgb[valid] = sample_texture(self.texture, np.einsum("nk,nkc->nc", bary, self.uvs[f].astype(np.float32)))
             else:
                 rgb[valid] = np.einsum("nk,nkc->nc", bary, self.mesh.colors[f])
@@ -134,7 +138,9 @@ class MeshRenderer:
         points = np.asarray(points, np.float32).reshape(-1, 3)
         if not self.n_scene_faces:
             return np.full(len(points), np.inf)
-        return self._scene.compute_distance(self._o3d.core.Tensor(points)).numpy()
+        from ._o3d import tensor
+
+        return self._scene.compute_distance(tensor(points)).numpy()
 
 
 def render(mesh: Mesh, view: View) -> Render:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 
@@ -88,13 +89,13 @@ def bake_texture(vertices: np.ndarray, faces: np.ndarray, uvs: np.ndarray, sourc
     bilinear filtering and mipmaps do not bleed black into the seams). Returns (R, R, 3) float32."""
     from scipy.ndimage import distance_transform_edt
 
-    from ._o3d import o3d
+    from ._o3d import o3d, tensor
 
     R = int(resolution)
     # 1. which triangle covers each texel centre: cast rays at the UV layout laid flat at z = 0
     flat = o3d.t.geometry.RaycastingScene()
-    flat.add_triangles(o3d.core.Tensor(np.c_[uvs * R, np.zeros(len(uvs))].astype(np.float32)),
-                       o3d.core.Tensor(np.ascontiguousarray(faces, np.uint32)))
+    flat.add_triangles(tensor(np.c_[uvs * R, np.zeros(len(uvs))].astype(np.float32)),
+                       tensor(np.ascontiguousarray(faces, np.uint32)))
     scene = None  # the full-resolution mesh, for closest points (built at the first texel inside a chart)
     texture = np.zeros((R * R, 3), np.float32)
     inside = np.zeros(R * R, bool)
@@ -105,7 +106,7 @@ def bake_texture(vertices: np.ndarray, faces: np.ndarray, uvs: np.ndarray, sourc
         cc, rr = np.meshgrid(cols, rows)
         v_up = R - rr  # image row 0 is the top: v = 1 at the top
         rays = np.stack([cc, v_up, np.ones_like(cc), np.zeros_like(cc), np.zeros_like(cc), -np.ones_like(cc)], -1)
-        hit = flat.cast_rays(o3d.core.Tensor(rays.reshape(-1, 6)))
+        hit = flat.cast_rays(tensor(rays.reshape(-1, 6)))
         ids = hit["primitive_ids"].numpy().astype(np.int64)
         block = ids != np.iinfo(np.uint32).max
         lo, hi = r0 * R, r0 * R + len(ids)
@@ -120,9 +121,9 @@ def bake_texture(vertices: np.ndarray, faces: np.ndarray, uvs: np.ndarray, sourc
         # 3. its colour: the nearest point of the full-resolution mesh, colours interpolated there
         if scene is None:
             scene = o3d.t.geometry.RaycastingScene()
-            scene.add_triangles(o3d.core.Tensor(np.ascontiguousarray(source.vertices, np.float32)),
-                                o3d.core.Tensor(np.ascontiguousarray(source.faces, np.uint32)))
-        near = scene.compute_closest_points(o3d.core.Tensor(points.astype(np.float32)))
+            scene.add_triangles(tensor(np.ascontiguousarray(source.vertices, np.float32)),
+                                tensor(np.ascontiguousarray(source.faces, np.uint32)))
+        near = scene.compute_closest_points(tensor(points.astype(np.float32)))
         sid = near["primitive_ids"].numpy().astype(np.int64)
         su = near["primitive_uvs"].numpy()
         sb = np.stack([1 - su[:, 0] - su[:, 1], su[:, 0], su[:, 1]], -1).astype(np.float32)
@@ -130,7 +131,7 @@ def bake_texture(vertices: np.ndarray, faces: np.ndarray, uvs: np.ndarray, sourc
     texture = texture.reshape(R, R, 3)
     inside = inside.reshape(R, R)
     if inside.any() and not inside.all():
-        _, (ri, ci) = distance_transform_edt(~inside, return_indices=True)
+        _, (ri, ci) = cast(tuple[np.ndarray, np.ndarray], distance_transform_edt(~inside, return_indices=True))
         texture = texture[ri, ci]
     return np.clip(texture, 0, 1)
 
@@ -145,7 +146,8 @@ def simplify(mesh: Mesh, max_faces: int) -> Mesh:
 
     if max_faces >= mesh.n_faces:
         return mesh
-    v, f = fast_simplification.simplify(np.ascontiguousarray(mesh.vertices, np.float32),
+    # (its annotations: float64 points only, and a 2- or 3-tuple whatever return_collapses is)
+    v, f = fast_simplification.simplify(np.ascontiguousarray(mesh.vertices, np.float32),  # pyright: ignore[reportArgumentType, reportAssignmentType]
                                         np.ascontiguousarray(mesh.faces, np.int32), target_count=int(max_faces))
     return Mesh(v, np.full((len(v), 3), 0.5, np.float32), f)
 
@@ -184,7 +186,7 @@ def write_glb(tm: TexturedMesh, path: str | Path, image_format: str = "jpeg") ->
 
     if image_format not in ("jpeg", "png"):
         raise Text2RoomError(f"texture format must be jpeg or png, got {image_format!r}")
-    data = _trimesh(tm, image_format).export(file_type="glb", include_normals=False)
+    data = cast(bytes, _trimesh(tm, image_format).export(file_type="glb", include_normals=False))
     with atomic_path(path) as tmp:
         tmp.write_bytes(data)
     return Path(path)
@@ -215,7 +217,7 @@ def read_glb(path: str | Path) -> TexturedMesh:
     """Read a GLB written by :func:`write_glb` back (trimesh), texture included."""
     import trimesh
 
-    scene = trimesh.load(str(path), process=False)
+    scene: Any = trimesh.load(str(path), process=False)  # a Scene, or a Trimesh
     geom = scene.dump(concatenate=True) if hasattr(scene, "dump") else scene
     mat = geom.visual.material
     img = getattr(mat, "baseColorTexture", None) or getattr(mat, "image", None)

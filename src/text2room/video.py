@@ -75,7 +75,8 @@ def encode_h264(frames, path: str | Path, size: tuple[int, int], fps: int = 24, 
     path = Path(path)
     with atomic_path(path) as tmp:
         writer = imageio_ffmpeg.write_frames(
-            str(tmp), (w, h), fps=fps, codec="libx264", pix_fmt_in="rgb24", pix_fmt_out="yuv420p", quality=None,
+            str(tmp), (w, h), fps=fps, codec="libx264", pix_fmt_in="rgb24", pix_fmt_out="yuv420p",
+            quality=None,  # pyright: ignore[reportArgumentType] - documented: no bitrate flags; annotated int
             macro_block_size=2, output_params=["-crf", "20", "-preset", "medium", "-threads", "1",
                                                "-fflags", "+bitexact", "-flags:v", "+bitexact",
                                                "-movflags", "+faststart", "-f", "mp4"],

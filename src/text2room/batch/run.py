@@ -9,6 +9,7 @@ import socket
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from ..config import Text2RoomConfig
 from ..errors import Text2RoomError
@@ -161,7 +162,7 @@ def run_batch(spec: str | Path, out: str | Path, *, ray: str = "auto", gpus_per_
         for s in to_run:
             (batch_dir / f"{s.name}.attempts").unlink(missing_ok=True)
         rows = {s.name: (_skipped_row(s, out, evaluate) if s.action == "skip" else _base_row(s, out)) for s in scenes}
-        meta = {"spec": str(Path(spec).absolute()), "out": str(out), "mode": mode,
+        meta: dict[str, Any] = {"spec": str(Path(spec).absolute()), "out": str(out), "mode": mode,
                 "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
         order = [s.name for s in scenes]
         paths = write_tables(out, [rows[n] for n in order], meta)
@@ -199,6 +200,7 @@ def run_batch(spec: str | Path, out: str | Path, *, ray: str = "auto", gpus_per_
         paths = write_tables(out, final, meta)
     finally:
         if started_ray:
+            assert ray_mod is not None  # (started_ray: _connect started it)
             ray_mod.shutdown()
     return BatchResult(final, paths, mode, time.perf_counter() - started)
 

@@ -8,13 +8,17 @@ import importlib
 import math
 import types
 import typing
+from collections.abc import Callable
 from dataclasses import field
-from typing import Literal
+from typing import Literal, TypeVar
 
 from ..errors import ConfigError
 
 if typing.TYPE_CHECKING:
     from .sections import Text2RoomConfig
+
+_T = TypeVar("_T")
+
 
 def registered(module: str, name: str, *extra: str):
     """Choices that a registry holds: the keys of the dict ``name`` of ``text2room.<module>`` (and ``extra``),
@@ -25,7 +29,7 @@ def registered(module: str, name: str, *extra: str):
     return names
 
 
-def setting(default, lo=None, hi=None, *, choices=None, odd: bool = False):
+def setting(default: _T, lo=None, hi=None, *, choices=None, odd: bool = False) -> _T:
     """A config field with its valid range: numbers in ``lo..hi`` (inclusive; ``odd``: odd integers only),
     strings in ``choices`` (a tuple, or a function that returns them, e.g. :func:`registered`; None: the
     values of the field's ``Literal[...]`` type, if it has one). :func:`check_config` enforces it; ``None``
@@ -75,7 +79,7 @@ def _allowed(hint) -> tuple[set, bool]:
 def choices_of(hint, f: dataclasses.Field) -> tuple | None:
     """The values a field allows by name, if it is a choice: its ``setting(choices=...)`` (a function's
     result: the names registered now), else the values of its ``Literal[...]`` type; None if neither."""
-    choices = f.metadata.get("choices") if f.metadata else None
+    choices: tuple | Callable[[], tuple] | None = f.metadata.get("choices") if f.metadata else None
     if callable(choices):
         return tuple(choices())
     if choices is not None:

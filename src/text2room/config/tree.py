@@ -7,11 +7,16 @@ import dataclasses
 import json
 import typing
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from ..errors import ConfigError, parse_json, read_user_text
 from .fields import _allowed, check_value
 from .sections import Text2RoomConfig
+
+if typing.TYPE_CHECKING:
+    from _typeshed import DataclassInstance
+
+_Section = TypeVar("_Section", bound="DataclassInstance")
 
 
 def default_config() -> Text2RoomConfig:
@@ -37,7 +42,7 @@ def to_dict(cfg) -> dict:
     return dataclasses.asdict(cfg)
 
 
-def update(cfg, overrides: dict[str, Any], _path: str = ""):
+def update(cfg: _Section, overrides: dict[str, Any], _path: str = "") -> _Section:
     """Return ``cfg`` with a (nested, partial) dict of overrides applied. Unknown keys, wrong types and values
     out of range raise :class:`~text2room.errors.ConfigError` naming the dotted key."""
     if not isinstance(overrides, dict):
@@ -51,7 +56,7 @@ def update(cfg, overrides: dict[str, Any], _path: str = ""):
             raise ConfigError(f"config: unknown setting '{where}' (known: {', '.join(sorted(fields))})")
         current = getattr(cfg, key)
         if dataclasses.is_dataclass(current):
-            changes[key] = update(current, value, where)
+            changes[key] = update(typing.cast("DataclassInstance", current), value, where)  # (an instance)
             continue
         base, _ = _allowed(hints[key])
         if float in base and isinstance(value, int) and not isinstance(value, bool):

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
+from typing import Literal, cast, overload
 
 import numpy as np
 
@@ -23,8 +24,17 @@ def face_areas(mesh: Mesh) -> np.ndarray:
     return triangle_areas(triangles(mesh.vertices, mesh.faces))
 
 
+@overload
 def sample_surface(mesh: Mesh, n: int, rng: np.random.Generator | int | None = None,
-                   return_faces: bool = False):
+                   return_faces: Literal[False] = False) -> np.ndarray: ...
+@overload
+def sample_surface(mesh: Mesh, n: int, rng: np.random.Generator | int | None,
+                   return_faces: Literal[True]) -> tuple[np.ndarray, np.ndarray]: ...
+@overload
+def sample_surface(mesh: Mesh, n: int, rng: np.random.Generator | int | None = None, *,
+                   return_faces: Literal[True]) -> tuple[np.ndarray, np.ndarray]: ...
+def sample_surface(mesh: Mesh, n: int, rng: np.random.Generator | int | None = None,
+                   return_faces: bool = False) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """Sample ``n`` points uniformly by area on the mesh surface.
 
     Returns (n, 3) float64 points, and with ``return_faces`` also the (n,) int64 face of each point.
@@ -50,7 +60,7 @@ class _Surface:
     so that float32 keeps sub-micrometre precision."""
 
     def __init__(self, mesh: Mesh, origin: np.ndarray):
-        from .._o3d import o3d
+        from .._o3d import o3d, tensor
 
         if not mesh.n_faces:
             raise ValueError("cannot measure distances to a mesh with no faces")
@@ -58,15 +68,17 @@ class _Surface:
         self.origin = np.asarray(origin, np.float64)
         self._scene = o3d.t.geometry.RaycastingScene()
         self._scene.add_triangles(
-            o3d.core.Tensor(np.ascontiguousarray(mesh.vertices.astype(np.float64) - self.origin, np.float32)),
-            o3d.core.Tensor(np.ascontiguousarray(mesh.faces, np.uint32)),
+            tensor(np.ascontiguousarray(mesh.vertices.astype(np.float64) - self.origin, np.float32)),
+            tensor(np.ascontiguousarray(mesh.faces, np.uint32)),
         )
 
     def distance(self, points: np.ndarray) -> np.ndarray:
         q = np.ascontiguousarray(np.asarray(points, np.float64).reshape(-1, 3) - self.origin, np.float32)
         if not len(q):
             return np.zeros(0)
-        return self._scene.compute_distance(self._o3d.core.Tensor(q)).numpy().astype(np.float64)
+        from .._o3d import tensor
+
+        return self._scene.compute_distance(tensor(q)).numpy().astype(np.float64)
 
 
 def _scores(d_pred: np.ndarray, d_ref: np.ndarray, thresholds: Iterable[float], suffix: str = "") -> dict:
@@ -111,7 +123,7 @@ class _Pair:
     def approx_chamfer(self, s: float, c: np.ndarray, idx: np.ndarray, eps: float = 0.0) -> float:
         """Chamfer-L1 between the point samples (nearest sample instead of nearest surface point;
         ``eps`` > 0: approximate nearest neighbours within a factor 1 + eps)."""
-        from scipy.spatial import cKDTree
+        from scipy.spatial import cKDTree  # pyright: ignore[reportAttributeAccessIssue] - compiled, no stub
 
         if self._trees is None:  # samples are i.i.d., so a prefix is a random subsample; small trees stay fast
             self._trees = cKDTree(self.pred_pts[: self.n_tree]), cKDTree(self.ref_pts[: self.n_tree])
@@ -125,7 +137,7 @@ class _Pair:
                    seed: int = 0) -> float:
         """Scale minimising Chamfer-L1 about ``center``: a log-spaced grid and Brent's method on the
         point samples, then Brent's method on exact distances in a ±3 % bracket."""
-        from scipy.optimize import minimize_scalar
+        from scipy.optimize import OptimizeResult, minimize_scalar
 
         lo, hi = math.log(bounds[0]), math.log(bounds[1])
         if not lo < hi:
@@ -139,8 +151,8 @@ class _Pair:
         vals = [self.approx_chamfer(math.exp(t), c, idx[:5000], eps=0.5) for t in grid]
         i = int(np.argmin(vals))
         a, b = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
-        res = minimize_scalar(lambda t: self.approx_chamfer(math.exp(t), c, idx), bounds=(a, b),
-                              method="bounded", options={"xatol": 1e-4})
+        res = cast(OptimizeResult, minimize_scalar(lambda t: self.approx_chamfer(math.exp(t), c, idx), bounds=(a, b),
+                                                   method="bounded", options={"xatol": 1e-4}))
         t0 = float(res.x)
         # 2. refine on exact point-to-triangle distances
         idx = idx[: min(len(idx), n_refine)]
@@ -150,7 +162,8 @@ class _Pair:
             return 0.5 * float(dp.mean() + dr.mean())
 
         a, b = max(lo, t0 - 0.03), min(hi, t0 + 0.03)
-        res = minimize_scalar(exact_chamfer, bounds=(a, b), method="bounded", options={"xatol": 1e-4})
+        res = cast(OptimizeResult,
+                   minimize_scalar(exact_chamfer, bounds=(a, b), method="bounded", options={"xatol": 1e-4}))
         return float(math.exp(res.x))
 
 

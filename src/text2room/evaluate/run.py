@@ -10,6 +10,7 @@ import json
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -35,7 +36,7 @@ def check_run_id(run_dir: Path, info: dict) -> None:
                                  f"regenerate it with --overwrite")
 
 
-def _jsonable(x):
+def _jsonable(x) -> Any:
     if isinstance(x, dict):
         return {str(k): _jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):

@@ -138,7 +138,7 @@ class InceptionScorer:
         self._torch = torch
         if model_id_or_path is None:
             try:
-                from torchmetrics.image.inception import InceptionScore
+                from torchmetrics.image.inception import InceptionScore  # pyright: ignore[reportMissingImports]
             except ImportError as err:
                 raise MetricUnavailable(f"Inception score needs torchmetrics and torch-fidelity (pip install "
                                         f"torchmetrics torch-fidelity) or a classifier path: {error_line(err)}"

@@ -15,6 +15,8 @@ Errors it may raise, each with a one-line message and an ``exit_code`` attribute
 
 from __future__ import annotations
 
+from typing import Any
+
 from .common import (
     EXTRA_HINT,
     DeviceNotAvailableError,
@@ -113,7 +115,7 @@ def load_backend(
         _quiet_libraries()
     inpaint_id = inpaint_model or DEFAULT_INPAINT_MODEL
     t2i_id = DEFAULT_T2I_MODEL if t2i_model is None else str(t2i_model)
-    diffusion = dict(
+    diffusion: dict[str, Any] = dict(
         device=device,
         offload=offload,
         steps=steps,

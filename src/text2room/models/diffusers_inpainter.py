@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -199,7 +200,8 @@ class _DiffusersModel(Releasable):
         self._owns_pipe = pipe is None
         if pipe is None:
             pipe = _load_pipeline(self._auto_class, self.model_id, self.device, self.dtype, self._flag)
-        self.pipe = pipe
+        self.pipe: Any = pipe
+        """The diffusers pipeline (None once closed)."""
         self._configure(scheduler, attention_slicing, progress)
         self.vae_scale_factor = int(getattr(pipe, "vae_scale_factor", 8) or 8)
         unet = getattr(pipe, "unet", None)
@@ -216,7 +218,7 @@ class _DiffusersModel(Releasable):
     def _configure(self, scheduler: str, attention_slicing: bool | None, progress: bool) -> None:
         pipe = self.pipe
         if scheduler in ("dpm++", "dpmsolver++"):
-            from diffusers import DPMSolverMultistepScheduler
+            from diffusers import DPMSolverMultistepScheduler  # pyright: ignore[reportPrivateImportUsage]
 
             pipe.scheduler = DPMSolverMultistepScheduler.from_config(pipe.scheduler.config,
                                                                      algorithm_type="dpmsolver++")

@@ -10,6 +10,7 @@ Only numpy is imported at module level; torch and transformers are imported when
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 
@@ -74,7 +75,7 @@ def repair_positive(values: np.ndarray, minimum: float) -> tuple[np.ndarray, int
         else:
             from scipy.ndimage import distance_transform_edt
 
-            idx = distance_transform_edt(invalid, return_distances=False, return_indices=True)
+            idx = cast(np.ndarray, distance_transform_edt(invalid, return_distances=False, return_indices=True))
             out = out[tuple(idx)]
     small = out < minimum
     n_small = int(small.sum())
@@ -119,7 +120,7 @@ class TransformersDepth(Releasable):
             model_obj = self._load_model()
             if processor is None:
                 processor = self._load_processor()
-        self.model = model_obj.to(self.device, dtype=self.dtype).eval()
+        self.model: Any = model_obj.to(self.device, dtype=self.dtype).eval()
         self.processor = processor
         self.output = (detect_output_kind(getattr(model_obj, "config", None), self.model_id) if output == "auto"
                        else output)

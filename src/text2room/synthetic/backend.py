@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import cv2
 import numpy as np
@@ -93,6 +94,7 @@ class GroundTruthRenderer:
         if key != self._key:
             self._last = self.renderer.render(view)
             self._key = key
+        assert self._last is not None  # (the first call renders: its key is not None)
         return self._last
 
 
@@ -196,7 +198,7 @@ class SyntheticDepth:
             # first frame fixed — not whatever the ground truth holds there (e.g. an object the mesh lacks)
             known = np.asarray(known_depth, np.float64) / self.first_frame_scale
             shows_mesh = known > 0
-            tol = float(self.config.same_surface_tolerance)
+            tol = _resolved(self.config.same_surface_tolerance)
             if tol > 0:  # ... unless the picture shows the true surface there (see SyntheticConfig)
                 shows_mesh &= np.abs(known - depth) > tol * depth
             depth = np.where(shows_mesh, known, depth)
@@ -205,19 +207,19 @@ class SyntheticDepth:
 
         # the realistic profile's components draw from a stream of their own (the mild profile's is unchanged)
         rng_r = np.random.default_rng([self.seed & 0xFFFFFFFF, call, 1])
-        obj = float(cfg.object_offset) * sev
+        obj = _resolved(cfg.object_offset) * sev
         if obj > 0 and self.room.face_object is not None:  # each object nearer / farther than the shell
             ids = np.where(gt_render.face_ids >= 0, self.room.face_object[np.maximum(gt_render.face_ids, 0)], 0)
             offset = np.exp(obj * rng_r.standard_normal(int(self.room.face_object.max()) + 1))
             offset[0] = 1.0
             depth = depth * offset[ids]
-        sigma = (float(cfg.smear_pixels) + float(cfg.smear_fraction) * W) * sev
+        sigma = (_resolved(cfg.smear_pixels) + _resolved(cfg.smear_fraction) * W) * sev
         if sigma > 0:
             depth = smear_depth_edges(depth, sigma)
-        amp = float(cfg.warp_amplitude) * sev
+        amp = _resolved(cfg.warp_amplitude) * sev
         if amp > 0:
             depth = depth * (1.0 + amp * low_frequency_field(H, W, rng))
-        ms = float(cfg.warp_multiscale) * sev
+        ms = _resolved(cfg.warp_multiscale) * sev
         if ms > 0:
             depth = depth * np.exp(ms * multiscale_field(H, W, rng_r))
         if first:
@@ -225,14 +227,14 @@ class SyntheticDepth:
                 depth = depth * self.first_frame_scale
             params["scale"] = self.first_frame_scale
         else:
-            r = math.log1p(float(cfg.scale_range)) * sev
+            r = math.log1p(_resolved(cfg.scale_range)) * sev
             s = math.exp(rng.uniform(-r, r)) if r > 0 else 1.0
-            t = rng.uniform(-1.0, 1.0) * float(cfg.shift_range) * sev
+            t = rng.uniform(-1.0, 1.0) * _resolved(cfg.shift_range) * sev
             if s != 1.0 or t != 0.0:
                 disparity = np.maximum(s / depth + t, SYNTHETIC_MIN_DISPARITY)
                 depth = 1.0 / disparity
             params.update(disparity_scale=s, disparity_shift=t)
-        std = float(cfg.noise) * sev
+        std = _resolved(cfg.noise) * sev
         if std > 0:
             depth = depth * np.clip(1.0 + std * rng.standard_normal(depth.shape), 0.5, 1.5)
         self.last_params = params
@@ -240,10 +242,16 @@ class SyntheticDepth:
         return np.maximum(depth, 1e-3).astype(np.float32)
 
 
+def _resolved(value: float | None) -> float:
+    """``float(value)`` of a profile field of a resolved :class:`SyntheticConfig` (:meth:`~SyntheticConfig.resolved`
+    leaves none of them None; an unresolved one fails here as ``float(None)`` does)."""
+    return float(cast(float, value))
+
+
 def first_frame_scale(config: SyntheticConfig, seed: int) -> float:
     """The scale error of the first frame's depth (``config``: resolved), which the whole scene takes."""
     sign = 1.0 if np.random.default_rng([int(seed) & 0xFFFFFFFF, 7919]).random() < 0.5 else -1.0
-    return 1.0 + sign * float(config.first_frame_scale_error) * float(config.severity)
+    return 1.0 + sign * _resolved(config.first_frame_scale_error) * float(config.severity)
 
 
 def low_frequency_field(H: int, W: int, rng: np.random.Generator, n_waves: int = 4) -> np.ndarray:

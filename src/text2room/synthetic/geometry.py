@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
+from typing import Literal, cast, overload
 
 import numpy as np
 
@@ -118,8 +119,17 @@ and so is a part's face whose corners, moved this far along its normal, all leav
 floor, a wall or the ceiling)."""
 
 
+@overload
 def _cull_hidden_faces(mesh: Mesh, face_pid: np.ndarray, boxes: list, box_pids: list,
-                       shell: tuple[np.ndarray, float, float] | None = None, return_kept: bool = False):
+                       shell: tuple[np.ndarray, float, float] | None = None,
+                       return_kept: Literal[False] = False) -> Mesh: ...
+@overload
+def _cull_hidden_faces(mesh: Mesh, face_pid: np.ndarray, boxes: list, box_pids: list,
+                       shell: tuple[np.ndarray, float, float] | None = None, *,
+                       return_kept: Literal[True]) -> tuple[Mesh, np.ndarray]: ...
+def _cull_hidden_faces(mesh: Mesh, face_pid: np.ndarray, boxes: list, box_pids: list,
+                       shell: tuple[np.ndarray, float, float] | None = None,
+                       return_kept: bool = False) -> Mesh | tuple[Mesh, np.ndarray]:
     """Drop the faces no camera can see because another closed part covers them: the floor under a box,
     the wall behind a box flush with it, the faces where two parts of a piece touch, and — with ``shell``
     = (footprint (K, 2), floor_y, ceiling_y) — a part's own faces that rest on the floor or stand flush
@@ -143,7 +153,8 @@ def _cull_hidden_faces(mesh: Mesh, face_pid: np.ndarray, boxes: list, box_pids: 
     for start in range(0, len(tri), 10000):
         t = tri[start:start + 10000, :, None, :]  # (n, 3, 1, 3)
         e = tol[start:start + 10000, None, None, :]
-        inside = ((t > B[None, None, :, 0] - e - 1e-6) & (t < B[None, None, :, 1] + e + 1e-6)).all(-1).all(1)
+        inside = cast(np.ndarray, ((t > B[None, None, :, 0] - e - 1e-6) & (t < B[None, None, :, 1] + e + 1e-6)).all(-1))
+        inside = inside.all(1)
         inside &= face_pid[start:start + 10000, None] != pids[None, :]
         hidden[start:start + 10000] = inside.any(1)
     if shell is not None:  # a part's face whose corners, moved the tolerance along its normal, leave the room

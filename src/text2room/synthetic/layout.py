@@ -7,6 +7,8 @@ is ``rot90(a) = (-a_z, a_x)``; boxes are (2, 3) world AABBs (min, max corner).
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 
 from ..geometry import inside_polygon, polygon_distance
@@ -46,7 +48,7 @@ CLEAR_RADIUS = 1.1
 def _rect_overlap(a: np.ndarray, b: np.ndarray, gap: float) -> np.ndarray:
     """a (n, 2, 3), b (m, 2, 3) AABBs -> (n, m) overlap in 3D, x/z grown by ``gap``."""
     g = np.array([gap, 0.0, gap])
-    return ((a[:, None, 0] < b[None, :, 1] + g) & (a[:, None, 1] > b[None, :, 0] - g)).all(-1)
+    return cast(np.ndarray, ((a[:, None, 0] < b[None, :, 1] + g) & (a[:, None, 1] > b[None, :, 0] - g)).all(-1))
 
 
 def _rect_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 import zlib
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
@@ -123,7 +124,8 @@ class SyntheticRoom:
             for start in range(0, len(idx), 4096):
                 sel = idx[start:start + 4096]
                 p = pts[sel, None, :]
-                inside = ((p > self.boxes[None, :, 0] - margin) & (p < self.boxes[None, :, 1] + margin)).all(-1)
+                inside = cast(np.ndarray,
+                              ((p > self.boxes[None, :, 0] - margin) & (p < self.boxes[None, :, 1] + margin)).all(-1))
                 ok[sel] = ~inside.any(1)
         return ok
 
