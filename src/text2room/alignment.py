@@ -21,8 +21,9 @@ turning the prediction's warp into a wrong scale.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
+from typing import cast
 
 import cv2
 import numpy as np
@@ -124,7 +125,9 @@ def harmonic_correction(residual: np.ndarray, known: np.ndarray, region: np.ndar
         diag[p] += 1.0
         q = idx[qi, qj]
         is_unknown = q >= 0
-        rows.append(p[is_unknown]); cols.append(q[is_unknown]); vals.append(-np.ones(is_unknown.sum()))
+        rows.append(p[is_unknown])
+        cols.append(q[is_unknown])
+        vals.append(-np.ones(is_unknown.sum()))
         kn = known[qi, qj] & ~is_unknown
         np.add.at(rhs, p[kn], c[qi[kn], qj[kn]])
         # neighbours that are neither known nor unknown (outside region): Neumann (no coupling)
@@ -134,7 +137,7 @@ def harmonic_correction(residual: np.ndarray, known: np.ndarray, region: np.ndar
         (np.concatenate(vals + [diag]), (np.concatenate(rows + [np.arange(n)]), np.concatenate(cols + [np.arange(n)]))),
         shape=(n, n),
     )
-    c[unknown] = splinalg.spsolve(A.tocsc(), rhs)
+    c[unknown] = cast(np.ndarray, splinalg.spsolve(A.tocsc(), rhs))  # (a dense vector for a dense rhs)
     return c
 
 
@@ -202,7 +205,8 @@ def align_depth(
     how = lookup(ALIGNMENT_METHODS, c.method, "alignment method")
     observed = (rendered > 0) & ~new_region
     fitted = how.fit is not None and int(observed.sum()) >= c.min_observed_pixels
-    gamma, beta = how.fit(predicted, rendered, observed, shift_prior=c.shift_prior) if fitted else (1.0, 0.0)
+    gamma, beta = (how.fit(predicted, rendered, observed, shift_prior=c.shift_prior)
+                   if fitted and how.fit is not None else (1.0, 0.0))  # (fitted implies a fit)
     if fitted and gamma <= 0:  # a degenerate fit: fall back to scale only
         gamma, beta = float(np.median(predicted[observed] / rendered[observed])), 0.0
     disparity = gamma / predicted + beta
@@ -226,7 +230,8 @@ def seam_error(depth: np.ndarray, rendered: np.ndarray, new_region: np.ndarray) 
     NaN when the region has no observed neighbour."""
     jumps = []
     obs = (rendered > 0) & ~new_region
-    for a, b in ((np.s_[:, 1:], np.s_[:, :-1]), (np.s_[:, :-1], np.s_[:, 1:]), (np.s_[1:], np.s_[:-1]), (np.s_[:-1], np.s_[1:])):
+    for a, b in ((np.s_[:, 1:], np.s_[:, :-1]), (np.s_[:, :-1], np.s_[:, 1:]),
+                 (np.s_[1:], np.s_[:-1]), (np.s_[:-1], np.s_[1:])):
         pair = new_region[a] & obs[b]
         if pair.any():
             r = rendered[b][pair]

@@ -11,23 +11,32 @@ import dataclasses
 import logging
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import cast
 
 import numpy as np
 
 from . import trajectories as traj
-from .checkpoint import (CHECKPOINT, STAGING, clear, load_checkpoint, prepare_out_dir, publish,  # noqa: F401
-                         run_fingerprint, save_checkpoint)
+from .checkpoint import (  # noqa: F401
+    CHECKPOINT,
+    STAGING,
+    clear,
+    load_checkpoint,
+    prepare_out_dir,
+    publish,
+    run_fingerprint,
+    save_checkpoint,
+)
 from .config import Text2RoomConfig, check_config, default_config, fast_config, update
 from .errors import Text2RoomError
 from .export import frame_writer, write_ply
+from .fusion import FusedMesh
 from .mesh import Mesh
 from .outputs import write_outputs
 from .pipeline import Text2RoomPipeline
-from .fusion import FusedMesh
-from .ports import Closeable
+from .ports import Closeable, DepthEstimator, Inpainter
 from .postprocess import finalize_mesh, is_watertight
 from .registry import lookup, register
 
@@ -222,14 +231,17 @@ def generate(
     # 2. models
     t0 = time.perf_counter()
     first_center = np.linalg.inv(frames[0].world_to_camera)[:3, 3]  # the first frame is never moved
-    be = make_backend(backend, prompt, config, first_center) if (inpainter is None or depth_estimator is None) else Backend(None, None)
+    be = (make_backend(backend, prompt, config, first_center) if (inpainter is None or depth_estimator is None)
+          else Backend(None, None))
     be.inpainter = inpainter or be.inpainter
     be.depth_estimator = depth_estimator or be.depth_estimator
     timings = {"models": time.perf_counter() - t0}
 
     # 3. resume where the checkpoint says, or start
     on_frame = frame_writer(staging / "frames") if staging is not None and config.output.save_frames else None
-    pipe = Text2RoomPipeline(config, be.inpainter, be.depth_estimator, progress=progress, on_frame=on_frame)
+    # (the pipeline checks at run time that they have inpaint() / predict())
+    pipe = Text2RoomPipeline(config, cast(Inpainter, be.inpainter), cast(DepthEstimator, be.depth_estimator),
+                             progress=progress, on_frame=on_frame)
     if state is not None:
         pipe.state = state
         log.info("resuming at frame %d of %d", state.next_frame, len(frames))
@@ -269,6 +281,7 @@ def generate(
 
     # 7. outputs, into the staging folder, then moved into place as one set
     if staging is not None:
+        assert out is not None  # (staging is only made in an out folder)
         paths = write_outputs(staging, out, pipe, final, prompt=prompt, fingerprint=fingerprint, paths=paths,
                               timings=timings, faces=faces, n_completion=n_completion, watertight=watertight,
                               extra_meshes=be.extra_meshes, info=be.info, started=started, progress=progress)

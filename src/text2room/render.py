@@ -1,8 +1,8 @@
 """Rendering r(M, E) of the paper's Eq. (1): mesh -> RGB, z-depth, hole mask and face ids, by Embree ray casting.
 
 Uses open3d's ``RaycastingScene``. One ray per pixel centre; colours are the barycentric interpolation of
-vertex colours, or bilinear samples of a texture at the interpolated UVs (no shading), depth is z-depth in metres (0 at holes). See :mod:`text2room.camera` for the
-conventions.
+vertex colours, or bilinear samples of a texture at the interpolated UVs (no shading), depth is z-depth in
+metres (0 at holes). See :mod:`text2room.camera` for the conventions.
 """
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .camera import View, camera_rays, to_camera
 from ._kernels import PARALLEL_LOCK, kernels
+from .camera import View, camera_rays, to_camera
 from .mesh import Mesh
 
 
@@ -63,7 +63,7 @@ class MeshRenderer:
 
     def __init__(self, mesh: Mesh, faces: np.ndarray | None = None, uvs: np.ndarray | None = None,
                  texture: np.ndarray | None = None):
-        from ._o3d import o3d
+        from ._o3d import o3d, tensor
 
         self.mesh = mesh
         self.uvs, self.texture = uvs, texture
@@ -75,8 +75,8 @@ class MeshRenderer:
         self._scene = o3d.t.geometry.RaycastingScene()
         if self.n_scene_faces:
             self._scene.add_triangles(
-                o3d.core.Tensor(np.ascontiguousarray(mesh.vertices, np.float32)),
-                o3d.core.Tensor(np.ascontiguousarray(tri, np.uint32)),
+                tensor(np.ascontiguousarray(mesh.vertices, np.float32)),
+                tensor(np.ascontiguousarray(tri, np.uint32)),
             )
         self._o3d = o3d
         if self.n_scene_faces:  # open3d builds the BVH lazily at the first cast: build it here, where it is timed
@@ -89,7 +89,9 @@ class MeshRenderer:
             n = len(rays)
             return {"t_hit": np.full(n, np.inf, np.float32), "primitive_ids": np.full(n, -1, np.int64),
                     "primitive_uvs": np.zeros((n, 2), np.float32)}
-        out = self._scene.cast_rays(self._o3d.core.Tensor(rays))
+        from ._o3d import tensor
+
+        out = self._scene.cast_rays(tensor(rays))
         ids = out["primitive_ids"].numpy().astype(np.int64)
         miss = ids == np.iinfo(np.uint32).max
         ids[miss] = -1
@@ -117,6 +119,8 @@ class MeshRenderer:
             if self.texture is not None:
                 from .texture import sample_texture
 
+                if self.uvs is None:  # (indexing None would raise this TypeError too)
+                    raise TypeError("MeshRenderer: a texture needs uvs")
                 rgb[valid] = sample_texture(self.texture, np.einsum("nk,nkc->nc", bary, self.uvs[f].astype(np.float32)))
             else:
                 rgb[valid] = np.einsum("nk,nkc->nc", bary, self.mesh.colors[f])
@@ -134,7 +138,9 @@ class MeshRenderer:
         points = np.asarray(points, np.float32).reshape(-1, 3)
         if not self.n_scene_faces:
             return np.full(len(points), np.inf)
-        return self._scene.compute_distance(self._o3d.core.Tensor(points)).numpy()
+        from ._o3d import tensor
+
+        return self._scene.compute_distance(tensor(points)).numpy()
 
 
 def render(mesh: Mesh, view: View) -> Render:
@@ -185,7 +191,8 @@ class RasterRenderer:
             to_camera_f64 = kernels().to_camera
             E = np.ascontiguousarray(view.world_to_camera, np.float64)
             with PARALLEL_LOCK:
-                points = to_camera_f64(self.mesh.vertices, np.ascontiguousarray(E[:3, :3]), np.ascontiguousarray(E[:3, 3]))
+                points = to_camera_f64(self.mesh.vertices, np.ascontiguousarray(E[:3, :3]),
+                                       np.ascontiguousarray(E[:3, 3]))
             self._cached = (key, points)
         return self._cached[1]
 

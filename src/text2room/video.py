@@ -39,7 +39,7 @@ def path_poses(world_to_camera: list[np.ndarray], n_frames: int, n_keyframes: in
     pos = spline(t) if spline is not None else np.array([np.interp(t, t_keys, centres[:, k]) for k in range(3)]).T
     rot = slerp(t).as_matrix()
     out = []
-    for R, p in zip(rot, pos):
+    for R, p in zip(rot, pos, strict=True):
         m = np.eye(4)
         m[:3, :3], m[:3, 3] = R, p
         out.append(np.linalg.inv(m))
@@ -75,7 +75,8 @@ def encode_h264(frames, path: str | Path, size: tuple[int, int], fps: int = 24, 
     path = Path(path)
     with atomic_path(path) as tmp:
         writer = imageio_ffmpeg.write_frames(
-            str(tmp), (w, h), fps=fps, codec="libx264", pix_fmt_in="rgb24", pix_fmt_out="yuv420p", quality=None,
+            str(tmp), (w, h), fps=fps, codec="libx264", pix_fmt_in="rgb24", pix_fmt_out="yuv420p",
+            quality=None,  # pyright: ignore[reportArgumentType] - documented: no bitrate flags; annotated int
             macro_block_size=2, output_params=["-crf", "20", "-preset", "medium", "-threads", "1",
                                                "-fflags", "+bitexact", "-flags:v", "+bitexact",
                                                "-movflags", "+faststart", "-f", "mp4"],

@@ -9,6 +9,7 @@ import socket
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from ..config import Text2RoomConfig
 from ..errors import Text2RoomError
@@ -110,8 +111,8 @@ def _check_resources(ray, need_gpus: float, need_cpus: float) -> None:
     most_cpus = max((n.get("Resources", {}).get("CPU", 0.0) for n in nodes), default=0.0)
     if need_gpus > most_gpus:
         has = "has no GPUs" if most_gpus == 0 else f"has at most {most_gpus:g} GPUs on a node"
-        raise Text2RoomError(f"each scene asks for {need_gpus:g} GPU{'s' * (need_gpus != 1)} but the Ray cluster {has}: "
-                             f"--gpus-per-scene 0 runs the scenes without one (or --ray local)")
+        raise Text2RoomError(f"each scene asks for {need_gpus:g} GPU{'s' * (need_gpus != 1)} but the Ray cluster "
+                             f"{has}: --gpus-per-scene 0 runs the scenes without one (or --ray local)")
     if need_cpus > most_cpus:
         raise Text2RoomError(f"each scene asks for {need_cpus:g} CPUs but the largest node of the Ray cluster has "
                              f"{most_cpus:g}: lower --cpus-per-scene")
@@ -161,7 +162,7 @@ def run_batch(spec: str | Path, out: str | Path, *, ray: str = "auto", gpus_per_
         for s in to_run:
             (batch_dir / f"{s.name}.attempts").unlink(missing_ok=True)
         rows = {s.name: (_skipped_row(s, out, evaluate) if s.action == "skip" else _base_row(s, out)) for s in scenes}
-        meta = {"spec": str(Path(spec).absolute()), "out": str(out), "mode": mode,
+        meta: dict[str, Any] = {"spec": str(Path(spec).absolute()), "out": str(out), "mode": mode,
                 "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
         order = [s.name for s in scenes]
         paths = write_tables(out, [rows[n] for n in order], meta)
@@ -199,6 +200,7 @@ def run_batch(spec: str | Path, out: str | Path, *, ray: str = "auto", gpus_per_
         paths = write_tables(out, final, meta)
     finally:
         if started_ray:
+            assert ray_mod is not None  # (started_ray: _connect started it)
             ray_mod.shutdown()
     return BatchResult(final, paths, mode, time.perf_counter() - started)
 

@@ -6,7 +6,7 @@ Images are (H, W[, C]) arrays, float in [0, ``data_range``] (renders: (H, W, 3) 
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -69,7 +69,7 @@ def ssim(a: np.ndarray, b: np.ndarray, data_range: float = 1.0, sigma: float = 1
 
 def _novel_view_from_renders(pred: Sequence[Render], ref: Sequence[Render]) -> dict:
     ps, ss, dl = [], [], []
-    for p, r in zip(pred, ref):
+    for p, r in zip(pred, ref, strict=True):
         ps.append(min(psnr(p.rgb, r.rgb), PSNR_CAP_DB))
         ss.append(ssim(p.rgb, r.rgb))
         both = ~p.mask & ~r.mask

@@ -7,7 +7,7 @@ local cache first, the hub only if it is reachable). When a model or package is 
 
 from __future__ import annotations
 
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -138,7 +138,7 @@ class InceptionScorer:
         self._torch = torch
         if model_id_or_path is None:
             try:
-                from torchmetrics.image.inception import InceptionScore
+                from torchmetrics.image.inception import InceptionScore  # pyright: ignore[reportMissingImports]
             except ImportError as err:
                 raise MetricUnavailable(f"Inception score needs torchmetrics and torch-fidelity (pip install "
                                         f"torchmetrics torch-fidelity) or a classifier path: {error_line(err)}"

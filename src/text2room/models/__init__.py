@@ -15,6 +15,8 @@ Errors it may raise, each with a one-line message and an ``exit_code`` attribute
 
 from __future__ import annotations
 
+from typing import Any
+
 from .common import (
     EXTRA_HINT,
     DeviceNotAvailableError,
@@ -106,13 +108,14 @@ def load_backend(
     ``close()``. Raises :class:`ModelNotAvailableError`, :class:`DeviceNotAvailableError` or
     :class:`StartImageError` (one-line messages) and ImportError without the model extras.
     """
-    image = load_start_image(start_image) if isinstance(start_image, (str, bytes)) or hasattr(start_image, "__fspath__") else start_image
+    is_path = isinstance(start_image, (str, bytes)) or hasattr(start_image, "__fspath__")
+    image = load_start_image(start_image) if is_path else start_image
     device = resolve_device(device)
     if not progress:  # one line per problem in our log; the libraries' own bars and notices stay quiet
         _quiet_libraries()
     inpaint_id = inpaint_model or DEFAULT_INPAINT_MODEL
     t2i_id = DEFAULT_T2I_MODEL if t2i_model is None else str(t2i_model)
-    diffusion = dict(
+    diffusion: dict[str, Any] = dict(
         device=device,
         offload=offload,
         steps=steps,

@@ -17,12 +17,13 @@ from __future__ import annotations
 import math
 import zlib
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
+from ..geometry import inside_polygon, polygon_distance
 from ..mesh import Mesh
 from .furniture import _BUILDERS, _door, _painting, _Parts, _window
-from ..geometry import inside_polygon, polygon_distance
 from .geometry import HIDDEN_TOLERANCE, _cull_hidden_faces, _Geometry, _lines
 from .layout import (
     _NEAR,
@@ -123,7 +124,8 @@ class SyntheticRoom:
             for start in range(0, len(idx), 4096):
                 sel = idx[start:start + 4096]
                 p = pts[sel, None, :]
-                inside = ((p > self.boxes[None, :, 0] - margin) & (p < self.boxes[None, :, 1] + margin)).all(-1)
+                inside = cast(np.ndarray,
+                              ((p > self.boxes[None, :, 0] - margin) & (p < self.boxes[None, :, 1] + margin)).all(-1))
                 ok[sel] = ~inside.any(1)
         return ok
 
@@ -310,7 +312,7 @@ def _add_shell(geo: _Geometry, layout: _Layout, poly: np.ndarray, room_h: float,
              s0=0.0, t0=0.0, keep=keep.T)
     # walls: normal inward (polygon is counter-clockwise in (x, z))
     s_acc = 0.0
-    for k, (p, q) in enumerate(zip(poly, np.roll(poly, -1, axis=0))):
+    for p, q in zip(poly, np.roll(poly, -1, axis=0), strict=True):
         L = float(np.linalg.norm(q - p))
         a = (q - p) / L
         su = np.linspace(0, L, max(1, int(math.ceil(L / cell - 1e-6))) + 1)
@@ -325,7 +327,7 @@ def _add_baseboards(geo: _Geometry, poly: np.ndarray, floor_y: float, pal: dict)
     :func:`_add_pieces` appends."""
     boxes, box_kinds, box_pids = [], [], []
     base_col = pal["white"] * 0.95
-    for p, q in zip(poly, np.roll(poly, -1, axis=0)):
+    for p, q in zip(poly, np.roll(poly, -1, axis=0), strict=True):
         L = float(np.linalg.norm(q - p))
         a = (q - p) / L
         n = np.array([-a[1], a[0]])
@@ -344,7 +346,7 @@ def _add_pieces(geo: _Geometry, pieces: list, boxes: list, box_kinds: list, box_
     pid = 10
     pid_object = {}  # part id -> piece number (1, 2, ...); the shell's ids (1-4) are object 0
     for piece, (kind, parts, world) in enumerate(pieces, start=1):
-        for part, wb in zip(parts, world):
+        for part, wb in zip(parts, world, strict=True):
             pid_object[pid] = piece
             mat = "plain" if part.mat == "dark_plain" else part.mat
             if mat == "wood" and float(np.mean(part.c1)) > 0.8:  # white-painted wood: no grain
