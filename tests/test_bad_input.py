@@ -277,3 +277,14 @@ def test_eval_of_a_mesh_with_nan_vertices(tmp_path, run_cli):
 def test_eval_of_a_folder_without_a_mesh(tmp_path, run_cli):
     code, _, err = run_cli(["eval", str(tmp_path)])
     assert_one_line(code, err, "mesh file not found")
+
+
+def test_a_missing_depth_image_is_one_line(tmp_path):
+    from text2room.export import read_depth, write_depth
+
+    depth = np.full((4, 5), 2.5, np.float32)
+    assert np.allclose(read_depth(write_depth(depth, tmp_path / "d.png")), 2.5)
+    (tmp_path / "junk.png").write_bytes(b"not a png")
+    for path in (tmp_path / "missing.png", tmp_path / "junk.png"):
+        with pytest.raises(Text2RoomError, match="cannot read depth image"):
+            read_depth(path)

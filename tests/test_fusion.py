@@ -211,3 +211,13 @@ def test_compiled_replacement_matches_the_array_one():
     got = faces_to_replace(mesh, render, view, region, 0.05, raster.face_index, raster.camera_points(view))
     assert 0 < want.sum() < mesh.n_faces
     np.testing.assert_array_equal(got, want)
+
+
+def test_concatenate_renumbers_faces_and_an_empty_list_is_an_empty_mesh():
+    a = Mesh(np.eye(3, dtype=np.float32), np.zeros((3, 3), np.float32), np.array([[0, 1, 2]]))
+    b = Mesh(np.eye(3, dtype=np.float32) * 2, np.ones((3, 3), np.float32), np.array([[2, 1, 0]]))
+    both = Mesh.concatenate([a, b])
+    assert both.n_vertices == 6 and both.faces.tolist() == [[0, 1, 2], [5, 4, 3]]
+    assert np.array_equal(both.vertices[both.faces[1]], b.vertices[b.faces[0]])
+    empty = Mesh.concatenate([])
+    assert empty.n_vertices == 0 and empty.n_faces == 0 and empty.faces.shape == (0, 3)

@@ -130,8 +130,11 @@ def write_depth(depth: np.ndarray, path: str | Path) -> Path:
 
 
 def read_depth(path: str | Path) -> np.ndarray:
-    depth = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)  # (None for a missing or unreadable file)
-    return depth.astype(np.float32) / 1000.0  # pyright: ignore[reportOptionalMemberAccess]
+    """(H, W) float32 z-depth in metres of a :func:`write_depth` PNG (16-bit millimetres)."""
+    depth = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if depth is None:
+        raise Text2RoomError(f"cannot read depth image {path}: not found, or not an image")
+    return depth.astype(np.float32) / 1000.0
 
 
 def pose_record(view: View, **extra) -> dict:

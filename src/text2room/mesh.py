@@ -76,11 +76,14 @@ class Mesh:
 
     @staticmethod
     def concatenate(meshes: list[Mesh]) -> Mesh:
+        """One mesh of ``meshes`` (their faces renumbered); an empty mesh for an empty list."""
+        if not meshes:
+            return Mesh(np.zeros((0, 3), np.float32), np.zeros((0, 3), np.float32), np.zeros((0, 3), np.int64))
         offsets = np.cumsum([0] + [m.n_vertices for m in meshes[:-1]])
         return Mesh(
-            np.concatenate([m.vertices for m in meshes]) if meshes else None,  # pyright: ignore[reportArgumentType]
-            np.concatenate([m.colors for m in meshes]) if meshes else None,  # pyright: ignore[reportArgumentType]
-            np.concatenate([m.faces + o for m, o in zip(meshes, offsets, strict=True)]) if meshes else None,  # pyright: ignore[reportArgumentType]
+            np.concatenate([m.vertices for m in meshes]),
+            np.concatenate([m.colors for m in meshes]),
+            np.concatenate([m.faces + o for m, o in zip(meshes, offsets, strict=True)]),
         )
 
     def to_trimesh(self):

@@ -14,17 +14,8 @@ from typing import Any, cast
 
 import numpy as np
 
-from .common import (
-    Releasable,
-    load_guarded,
-    logger,
-    looks_like_path,
-    one_line,
-    release_memory,
-    require,
-    resolve_device,
-    resolve_dtype,
-)
+from . import common
+from .common import Releasable, logger, require
 
 DEFAULT_DEPTH_MODEL = "depth-anything/Depth-Anything-V2-Metric-Indoor-Small-hf"
 """Metric indoor depth (Apache-2.0). Alternatives: ``depth-anything/Depth-Anything-V2-Small-hf`` (relative, disparity),
@@ -111,8 +102,8 @@ class TransformersDepth(Releasable):
         if output not in ("auto", "depth", "disparity"):
             raise ValueError(f"output must be 'auto', 'depth' or 'disparity', got {output!r}")
         self.model_id = str(model or DEFAULT_DEPTH_MODEL)
-        self.device = resolve_device(device)
-        self.dtype = resolve_dtype(self.device, dtype)
+        self.device = common.resolve_device(device)
+        self.dtype = common.resolve_dtype(self.device, dtype)
         self.min_depth = float(min_depth)
         self.min_disparity_ratio = float(min_disparity_ratio)
         self._owns_model = model_obj is None
@@ -128,14 +119,14 @@ class TransformersDepth(Releasable):
 
     # ---------------------------------------------------------------------------------------------------- loading
     def _source(self) -> str:
-        return str(Path(self.model_id).expanduser()) if looks_like_path(self.model_id) else self.model_id
+        return str(Path(self.model_id).expanduser()) if common.looks_like_path(self.model_id) else self.model_id
 
     def _load_model(self):
         transformers = require("transformers")
         major = int(transformers.__version__.split(".")[0])
         key = "dtype" if major >= 5 else "torch_dtype"
         auto = transformers.AutoModelForDepthEstimation
-        return load_guarded(lambda: auto.from_pretrained(self._source(), **{key: self.dtype}), self.model_id,
+        return common.load_guarded(lambda: auto.from_pretrained(self._source(), **{key: self.dtype}), self.model_id,
                             "--depth-model")
 
     def _load_processor(self):
@@ -146,7 +137,7 @@ class TransformersDepth(Releasable):
             logger.warning(
                 "depth model %s has no usable image processor (%s); using a plain resize + ImageNet normalisation",
                 self.model_id,
-                one_line(err, 120),
+                common.one_line(err, 120),
             )
             return None
 
@@ -228,4 +219,4 @@ class TransformersDepth(Releasable):
         """Delete the model and empty the CUDA cache. Later calls raise."""
         self.model = None
         self.processor = None
-        release_memory()
+        common.release_memory()

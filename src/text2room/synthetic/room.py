@@ -23,6 +23,7 @@ import numpy as np
 
 from ..geometry import inside_polygon, polygon_distance
 from ..mesh import Mesh
+from . import prompt as prompt_words
 from .furniture import _BUILDERS, _door, _painting, _Parts, _window
 from .geometry import HIDDEN_TOLERANCE, _cull_hidden_faces, _Geometry, _lines
 from .layout import (
@@ -39,16 +40,7 @@ from .layout import (
     _to_world,
 )
 from .palette import _fixture_style, _kind_style, _palette, _style_type
-from .prompt import (
-    _DEFAULTS,
-    COLOR_WORDS,
-    FURNITURE_KINDS,
-    ROOM_TYPES,
-    _color_hints,
-    _tokens,
-    detect_room_type,
-    furniture_in_prompt,
-)
+from .prompt import COLOR_WORDS, FURNITURE_KINDS, ROOM_TYPES, detect_room_type, furniture_in_prompt
 
 __all__ = [
     "build_room", "SyntheticRoom", "detect_room_type", "furniture_in_prompt", "inside_polygon", "ROOM_TYPES",
@@ -156,11 +148,11 @@ def build_room(prompt: str, seed: int = 0) -> SyntheticRoom:
     """
     prompt = str(prompt)
     rng = np.random.default_rng([int(seed) & 0xFFFFFFFF, zlib.crc32(prompt.encode("utf-8"))])
-    tokens = set(_tokens(prompt))
+    tokens = set(prompt_words._tokens(prompt))
     room_type = detect_room_type(prompt)
     requested = _requested_furniture(prompt, room_type, rng)
     style_type = _style_type(room_type, requested)
-    hints = _color_hints(prompt)
+    hints = prompt_words._color_hints(prompt)
 
     camera_height = float(rng.uniform(1.3, 1.6))
     floor_y = -camera_height
@@ -192,7 +184,7 @@ def _requested_furniture(prompt: str, room_type: str, rng) -> list[str]:
     counts = furniture_in_prompt(prompt)
     if counts:
         return [k for k in _ORDER for _ in range(counts.get(k, 0))]
-    base, extras = _DEFAULTS[room_type]
+    base, extras = prompt_words._DEFAULTS[room_type]
     requested = list(base)
     if rng.random() < 0.7:
         requested.append(extras[int(rng.integers(len(extras)))])
