@@ -10,7 +10,7 @@ repos:
         require_serial: true
       - id: pyright
         name: pyright
-        entry: pyright
+        entry: pyright -p pyproject.toml
         language: system
         types_or: [python, pyi]
         pass_filenames: false
