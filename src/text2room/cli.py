@@ -78,13 +78,16 @@ def _eval_parser(sub):
     return p
 
 
-def apply_set(cfg, items: list[str], folder: Path | None = None):
+def apply_set(cfg, items: list[str], folder: Path | None = None, explicit: set[str] | frozenset = frozenset()):
     """``cfg`` with the ``--set SECTION.KEY=VALUE`` items applied in order (``folder``: relative file paths
     are made absolute against it, as for a batch's ``--config``); a one-line ConfigError naming the dotted key
-    for an unknown key or a bad value."""
-    from .config import nested, parse_assignment, update
+    for an unknown key or a bad value. A key in ``explicit`` (set by ``--config`` or a flag) whose value this
+    changes is logged."""
+    from .config import get_key, nested, parse_assignment, set_keys, update
     from .errors import ConfigError
 
+    before = cfg
+    keys: set[str] = set()
     for item in items:
         try:
             key, value = parse_assignment(item)
@@ -96,21 +99,16 @@ def apply_set(cfg, items: list[str], folder: Path | None = None):
             cfg = update(cfg, overrides)
         except ConfigError as err:
             raise ConfigError("--set" + str(err).removeprefix("config")) from None
+        keys.update(set_keys(overrides))
+    for key in sorted(keys & set(explicit)):
+        if get_key(before, key) != get_key(cfg, key):
+            log.info("--set replaces %s = %r with %r", key, get_key(before, key), get_key(cfg, key))
     return cfg
 
 
 def cmd_generate(args) -> int:
     from .api import generate
-    from .config import (
-        default_config,
-        fast_config,
-        get_key,
-        nested,
-        parse_assignment,
-        read_config_file,
-        set_keys,
-        update,
-    )
+    from .config import default_config, fast_config, get_key, nested, read_config_file, set_keys, update
     from .errors import Text2RoomError
 
     cfg = default_config()
@@ -155,11 +153,7 @@ def cmd_generate(args) -> int:
         if key in set_by_user and get_key(cfg, key) != value:
             log.info("%s replaces %s = %r from --config with %r", flag, key, get_key(cfg, key), value)
         cfg = update(cfg, nested(key, value))
-    before = cfg
-    cfg = apply_set(cfg, args.set)  # last: the most explicit
-    for key in sorted({k for item in args.set for k in set_keys(nested(*parse_assignment(item)))}):
-        if (key in set_by_user or key in flags) and get_key(before, key) != get_key(cfg, key):
-            log.info("--set replaces %s = %r with %r", key, get_key(before, key), get_key(cfg, key))
+    cfg = apply_set(cfg, args.set, explicit=set_by_user | set(flags))  # last: the most explicit
     result = generate(args.prompt, args.out, config=cfg, resume=args.resume, overwrite=args.overwrite,
                       force=args.force, progress=not args.quiet)
     print(summary(result))

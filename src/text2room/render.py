@@ -78,7 +78,6 @@ class MeshRenderer:
                 tensor(np.ascontiguousarray(mesh.vertices, np.float32)),
                 tensor(np.ascontiguousarray(tri, np.uint32)),
             )
-        self._o3d = o3d
         if self.n_scene_faces:  # open3d builds the BVH lazily at the first cast: build it here, where it is timed
             self.cast(np.zeros((1, 3)), np.array([[0.0, 0.0, 1.0]]))
 

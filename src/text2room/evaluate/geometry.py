@@ -64,7 +64,6 @@ class _Surface:
 
         if not mesh.n_faces:
             raise ValueError("cannot measure distances to a mesh with no faces")
-        self._o3d = o3d
         self.origin = np.asarray(origin, np.float64)
         self._scene = o3d.t.geometry.RaycastingScene()
         self._scene.add_triangles(
