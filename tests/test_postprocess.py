@@ -5,8 +5,10 @@ from text2room.mesh import Mesh, box_mesh
 from text2room.postprocess import (
     clean_mesh,
     fill_small_holes,
+    first_occurrences,
     is_watertight,
     poisson_reconstruct,
+    remove_non_manifold_edges,
     vertex_normals,
     watertight_parts,
 )
@@ -72,3 +74,77 @@ def test_fill_small_holes_closes_a_missing_face_with_the_right_orientation():
     assert not is_watertight(m)
     filled = fill_small_holes(m)
     assert is_watertight(filled) and filled.to_trimesh().is_winding_consistent
+
+
+def _random_mesh(seed=0, n=300, m=900):
+    rng = np.random.default_rng(seed)
+    return Mesh(rng.normal(size=(n, 3)), rng.uniform(size=(n, 3)), rng.integers(0, n, size=(m, 3)))
+
+
+def test_mesh_kernels_equal_the_numpy_expressions_bit_for_bit():
+    from text2room._kernels import kernels
+    from text2room.geometry import face_crosses, triangles
+
+    m = _random_mesh()
+    crosses = face_crosses(triangles(m.vertices, m.faces))
+    area2 = np.empty(m.n_faces)
+    kernels().face_area2(m.vertices, m.faces, area2)
+    assert np.array_equal(area2, np.linalg.norm(crosses, axis=1))
+    sums = np.zeros((m.n_vertices, 3))
+    kernels().vertex_cross_sums(m.vertices, m.faces, sums)
+    expected = np.zeros((m.n_vertices, 3))
+    for k in range(3):
+        np.add.at(expected, m.faces[:, k], crosses)
+    assert np.array_equal(sums, expected)
+
+
+def test_first_occurrences_is_numpys_unique_first_index():
+    rows = np.random.default_rng(1).integers(0, 4, size=(500, 3))
+    _, first = np.unique(rows, axis=0, return_index=True)
+    expected = np.zeros(len(rows), bool)
+    expected[first] = True
+    assert np.array_equal(first_occurrences(rows), expected)
+
+
+def test_non_manifold_edge_keeps_its_two_largest_faces():
+    # four fans on the edge (0, 1), of areas 1, 2, 3 and 4 (apex at height 1..4 over a unit edge, / 2);
+    # plus a zero-area face elsewhere
+    v = [[0, 0, 0], [1, 0, 0]] + [[0.5, h * np.cos(a), h * np.sin(a)] for h, a in ((2, 0), (4, 1.5), (6, 3), (8, 4.5))]
+    v += [[5, 5, 5], [6, 6, 6], [7, 7, 7]]  # collinear
+    faces = np.array([[0, 1, 2], [1, 0, 3], [0, 1, 4], [1, 0, 5], [6, 7, 8]])
+    m = Mesh(np.array(v, float), np.full((len(v), 3), 1.5), faces)
+    out = remove_non_manifold_edges(m)
+    assert out.faces.tolist() == [[0, 1, 4], [1, 0, 5]]
+    assert out.n_vertices == m.n_vertices and out.colors.max() == 1.0  # vertices kept, colours clipped as open3d
+
+
+def test_non_manifold_removal_agrees_with_open3d_where_the_order_does_not_matter():
+    a = trimesh.creation.box(bounds=[[0, 0, 0], [1, 1, 1]]).subdivide()
+    b = trimesh.creation.box(bounds=[[1, 1, 0], [2, 2.5, 1]]).subdivide()
+    tm = trimesh.util.concatenate([a, b])
+    tm.merge_vertices()
+    m = Mesh(tm.vertices, np.full((len(tm.vertices), 3), 0.5), tm.faces)
+    ours = remove_non_manifold_edges(m)
+    o = m.to_open3d()
+    o.remove_non_manifold_edges()
+    assert ours.n_faces < m.n_faces
+    assert np.array_equal(ours.faces, np.asarray(o.triangles))
+
+
+def test_write_ply_is_trimeshs_ply_and_reads_back(tmp_path):
+    from text2room.export import ply_run_id, write_ply
+
+    m = _random_mesh(2)
+    m.colors[0] = [-0.2, 0.5, 1.3]  # clipped
+    for run_id in (None, "abc123"):
+        path = write_ply(m, tmp_path / "m.ply", run_id)
+        data = path.read_bytes()
+        expected = m.to_trimesh().export(file_type="ply")
+        if run_id is not None:
+            cut = expected.index(b"\n", expected.index(b"format")) + 1
+            expected = expected[:cut] + f"comment text2room run_id {run_id}\n".encode() + expected[cut:]
+        assert data == expected
+        assert ply_run_id(path) == run_id
+    back = trimesh.load(str(path), process=False)
+    assert np.array_equal(back.faces, m.faces) and np.array_equal(np.asarray(back.vertices, np.float32), m.vertices)
+    assert np.array_equal(back.visual.vertex_colors[:, :3], (np.clip(m.colors, 0, 1) * 255).round().astype(np.uint8))

@@ -157,7 +157,7 @@ def _compile() -> SimpleNamespace:
                     t_hit[r], ids[r], uvs[r, 0], uvs[r, 1] = t, f, u, v
 
     return SimpleNamespace(to_camera=to_camera_f64, rasterize=rasterize, frustum_mask=frustum_mask,
-                           cast_brute=cast_brute, **_fusion_kernels(numba))
+                           cast_brute=cast_brute, **_fusion_kernels(numba), **_mesh_kernels(numba))
 
 
 _KERNELS = None
@@ -229,3 +229,39 @@ def _fusion_kernels(numba) -> dict:
         return moved
 
     return {"replace_by_centroid": replace_by_centroid, "refine": refine}
+
+
+def _mesh_kernels(numba) -> dict:
+    # the final mesh's O(M) passes (text2room.postprocess): the same float64 operations, in the same order, as
+    # the numpy expressions they replace, without their (M, 3, 3) temporaries
+
+    @numba.njit(cache=True)
+    def face_area2(V, faces, out):
+        # out[f] = |(b - a) x (c - a)| in float64 (np.linalg.norm(face_crosses(triangles(V, faces)), axis=1))
+        for f in range(faces.shape[0]):
+            a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+            ax, ay, az = np.float64(V[a, 0]), np.float64(V[a, 1]), np.float64(V[a, 2])
+            ux, uy, uz = np.float64(V[b, 0]) - ax, np.float64(V[b, 1]) - ay, np.float64(V[b, 2]) - az
+            wx, wy, wz = np.float64(V[c, 0]) - ax, np.float64(V[c, 1]) - ay, np.float64(V[c, 2]) - az
+            nx, ny, nz = uy * wz - uz * wy, uz * wx - ux * wz, ux * wy - uy * wx
+            out[f] = np.sqrt(nx * nx + ny * ny + nz * nz)
+
+    @numba.njit(cache=True)
+    def vertex_cross_sums(V, faces, out):
+        # out[v] += (b - a) x (c - a) of every face at v, in the order of np.add.at over corner 0, 1, then 2
+        m = faces.shape[0]
+        crosses = np.empty((m, 3))
+        for f in range(m):
+            a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+            ax, ay, az = np.float64(V[a, 0]), np.float64(V[a, 1]), np.float64(V[a, 2])
+            ux, uy, uz = np.float64(V[b, 0]) - ax, np.float64(V[b, 1]) - ay, np.float64(V[b, 2]) - az
+            wx, wy, wz = np.float64(V[c, 0]) - ax, np.float64(V[c, 1]) - ay, np.float64(V[c, 2]) - az
+            crosses[f, 0], crosses[f, 1], crosses[f, 2] = uy * wz - uz * wy, uz * wx - ux * wz, ux * wy - uy * wx
+        for k in range(3):
+            for f in range(m):
+                v = faces[f, k]
+                out[v, 0] += crosses[f, 0]
+                out[v, 1] += crosses[f, 1]
+                out[v, 2] += crosses[f, 2]
+
+    return {"face_area2": face_area2, "vertex_cross_sums": vertex_cross_sums}

@@ -54,15 +54,38 @@ def write_json(data, path: str | Path) -> Path:
     return Path(path)
 
 
+_PLY_VERTEX = np.dtype([("x", "<f4"), ("y", "<f4"), ("z", "<f4"),
+                        ("red", "u1"), ("green", "u1"), ("blue", "u1"), ("alpha", "u1")])
+_PLY_FACE = np.dtype([("n", "u1"), ("corners", "<i4", (3,))])
+
+
 def write_ply(mesh: Mesh, path: str | Path, run_id: str | None = None) -> Path:
-    """Binary PLY with per-vertex uint8 RGB colours (readable by trimesh, open3d, Blender, MeshLab).
-    ``run_id``: written as a header comment ``text2room run_id <id>`` (see :func:`ply_run_id`)."""
-    data = cast(bytes, mesh.to_trimesh().export(file_type="ply"))  # (binary PLY)
-    if run_id is not None:  # after the format line; the body stays as it is
-        cut = data.index(b"\n", data.index(b"format")) + 1
-        data = data[:cut] + f"comment text2room run_id {run_id}\n".encode() + data[cut:]
+    """Binary little-endian PLY with per-vertex uint8 RGBA colours (alpha 255) and int32 triangles, readable by
+    trimesh, open3d, Blender, MeshLab; the bytes trimesh's own PLY export writes for the same mesh, made with
+    numpy (an order of magnitude faster on a 7M-face fused mesh). ``run_id``: written as a header comment
+    ``text2room run_id <id>`` (see :func:`ply_run_id`)."""
+    if mesh.n_vertices >= 2**31:
+        raise Text2RoomError(f"a PLY with int32 indices holds under 2^31 vertices, the mesh has {mesh.n_vertices}")
+    vertices = np.empty(mesh.n_vertices, _PLY_VERTEX)
+    for k, axis in enumerate("xyz"):
+        vertices[axis] = mesh.vertices[:, k]
+    rgb = (np.clip(mesh.colors, 0, 1) * 255).round().astype(np.uint8)
+    for k, channel in enumerate(("red", "green", "blue")):
+        vertices[channel] = rgb[:, k]
+    vertices["alpha"] = 255
+    faces = np.empty(mesh.n_faces, _PLY_FACE)
+    faces["n"] = 3
+    faces["corners"] = mesh.faces
+    comment = f"comment text2room run_id {run_id}\n" if run_id is not None else ""
+    header = ("ply\nformat binary_little_endian 1.0\n" + comment + "comment https://github.com/mikedh/trimesh\n"
+              f"element vertex {mesh.n_vertices}\nproperty float x\nproperty float y\nproperty float z\n"
+              "property uchar red\nproperty uchar green\nproperty uchar blue\nproperty uchar alpha\n"
+              f"element face {mesh.n_faces}\nproperty list uchar int vertex_indices\nend_header\n")
     with atomic_path(path) as tmp:
-        tmp.write_bytes(data)
+        with open(tmp, "wb") as fh:
+            fh.write(header.encode("ascii"))
+            fh.write(vertices.tobytes())
+            fh.write(faces.tobytes())
     return Path(path)
 
 

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from .geometry import face_crosses, triangles
 from .mesh import Mesh
 
 
@@ -17,18 +16,32 @@ def clean_mesh(mesh: Mesh, min_component_faces: int = 50) -> Mesh:
     """Drop duplicate and degenerate faces, connected components under ``min_component_faces``, unused vertices."""
     if not mesh.n_faces:
         return mesh.compact()
+    from ._kernels import kernels
+
     faces = mesh.faces
-    area2 = np.linalg.norm(face_crosses(triangles(mesh.vertices, faces)), axis=1)
+    area2 = np.empty(len(faces))  # twice the area, float64
+    kernels().face_area2(mesh.vertices, faces, area2)
     distinct = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
     faces = faces[distinct & (area2 > 1e-12)]
-    _, first = np.unique(np.sort(faces, axis=1), axis=0, return_index=True)
-    faces = faces[np.sort(first)]
+    faces = faces[first_occurrences(np.sort(faces, axis=1))]
     mesh = Mesh(mesh.vertices, mesh.colors, faces).compact()
     if min_component_faces > 1 and mesh.n_faces:
         labels = face_components(mesh)
         counts = np.bincount(labels)
         mesh = Mesh(mesh.vertices, mesh.colors, mesh.faces[counts[labels] >= min_component_faces]).compact()
     return mesh
+
+
+def first_occurrences(rows: np.ndarray) -> np.ndarray:
+    """(M,) bool: True at the first of every set of equal rows of ``rows`` (M, K) int (as ``np.unique(rows,
+    axis=0, return_index=True)`` finds them, by one stable lexicographic sort)."""
+    order = np.lexsort(rows.T[::-1])
+    ranked = rows[order]
+    first = np.ones(len(rows), bool)
+    first[1:] = (ranked[1:] != ranked[:-1]).any(1)
+    keep = np.zeros(len(rows), bool)
+    keep[order[first]] = True
+    return keep
 
 
 def face_components(mesh: Mesh) -> np.ndarray:
@@ -47,10 +60,10 @@ def face_components(mesh: Mesh) -> np.ndarray:
 
 def vertex_normals(mesh: Mesh) -> np.ndarray:
     """(N, 3) area-weighted unit vertex normals (zero for unused vertices)."""
-    fn = face_crosses(triangles(mesh.vertices, mesh.faces))  # length = 2 * area
+    from ._kernels import kernels
+
     vn = np.zeros((mesh.n_vertices, 3))
-    for k in range(3):
-        np.add.at(vn, mesh.faces[:, k], fn)
+    kernels().vertex_cross_sums(mesh.vertices, mesh.faces, vn)  # per vertex, the sum of its faces' 2 x area x normal
     norm = np.linalg.norm(vn, axis=1, keepdims=True)
     return np.divide(vn, norm, out=np.zeros_like(vn), where=norm > 0)
 
@@ -172,17 +185,48 @@ def _simple_loops(loop: list[int]) -> list[list[int]]:
 
 def repair_non_manifold(mesh: Mesh) -> Mesh:
     """Make a Poisson surface watertight where marching cubes left a pinch (an edge shared by four faces):
-    drop the offending faces (open3d) and close the small holes that leaves."""
-    o = mesh.to_open3d()
-    o.remove_non_manifold_edges()
-    o.remove_unreferenced_vertices()
-    m = Mesh.from_open3d(o)
+    drop the offending faces (:func:`remove_non_manifold_edges`) and close the small holes that leaves."""
+    m = remove_non_manifold_edges(mesh).compact()
     # an edge whose two faces run it the same way (orientation flips where the pinch was): drop both faces
     _, shared, forward = _half_edges(m.faces, m.n_vertices)
     flipped = ((shared == 2) & (forward != 1)).reshape(3, -1).any(0)
     if flipped.any():
         m = m.remove_faces(flipped).compact()
     return fill_small_holes(m)
+
+
+def remove_non_manifold_edges(mesh: Mesh) -> Mesh:
+    """Drop faces until no edge has more than two: open3d's ``TriangleMesh.remove_non_manifold_edges`` rule
+    (per such edge, its smallest faces by area go until two remain, the first listed on a tie; faces of zero
+    area go too; passes repeat until no such edge is left), with the edges visited in a fixed order (by
+    their vertex indices) rather than open3d's hash-map order, so that the result is the same on every
+    machine; vertices are kept and colours clipped to [0, 1] (as the round trip through open3d does). On a
+    2.5M-face Poisson surface: about 1.5 s, against 17 s in open3d. (The two differ where a face lies on two
+    non-manifold edges, which marching cubes' pinches often make: there the visiting order decides.)"""
+    faces = mesh.faces
+    v = mesh.vertices.astype(np.float64)
+    area = 0.5 * np.linalg.norm(np.cross(v[faces[:, 0]] - v[faces[:, 1]], v[faces[:, 0]] - v[faces[:, 2]]), axis=1)
+    n = np.int64(max(mesh.n_vertices, 1))
+    while True:
+        half = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+        key = np.minimum(half[:, 0], half[:, 1]) * n + np.maximum(half[:, 0], half[:, 1])
+        order = np.argsort(key, kind="stable")
+        ranked = key[order]
+        start = np.flatnonzero(np.r_[True, ranked[1:] != ranked[:-1]])
+        count = np.diff(np.r_[start, len(ranked)])
+        bad = np.flatnonzero(count > 2)
+        if not len(bad):
+            break
+        removed = area <= 0
+        for b in bad.tolist():  # a few thousand edges at most: the per-edge rule, in key order
+            on_edge = np.sort(order[start[b]:start[b] + count[b]] % len(faces))
+            alive = on_edge[~removed[on_edge]]
+            if len(alive) > 2:
+                smallest = alive[np.lexsort((alive, area[alive]))[: len(alive) - 2]]  # (ties: the first listed)
+                removed[smallest] = True
+        faces, area = faces[~removed], area[~removed]
+    keep = area > 0
+    return Mesh(mesh.vertices, np.clip(mesh.colors, 0, 1), faces[keep])
 
 
 def component_watertightness(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:

@@ -34,7 +34,7 @@ class TexturedMesh:
         return len(self.faces)
 
 
-def unwrap(mesh: Mesh, resolution: int = 4096, padding: int = 2, chunk_faces: int = 20_000
+def unwrap(mesh: Mesh, resolution: int = 4096, padding: int = 2, chunk_faces: int = 5_000
            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """xatlas charts packed into one ``resolution``² atlas. Returns (vertices (N', 3), faces (M, 3), uvs (N', 2))
     with vertices split along the chart seams; uvs with the origin at the bottom left.
