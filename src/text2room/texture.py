@@ -41,8 +41,9 @@ def unwrap(mesh: Mesh, resolution: int = 4096, padding: int = 2, chunk_faces: in
 
     The mesh goes to xatlas in spatial chunks of about ``chunk_faces`` faces (faces sorted along a Morton
     curve of their centroids), one xatlas mesh each, packed into the same atlas: xatlas grows the charts of
-    one connected mesh on one thread in time that grows faster than the face count (a 300k-face room took
-    over 20 minutes), while chunks are charted in parallel, each quickly. A chunk border is one more seam."""
+    one connected mesh on one thread in time that grows much faster than the face count (one mesh of 5k, 20k
+    and 40k faces of the default run's final surface: 0.19 s, 5.7 s and 50 s; a 300k-face room took over 20
+    minutes), while chunks are charted in parallel, each quickly. A chunk border is one more seam."""
     import xatlas
 
     order = _morton_order(mesh.vertices[mesh.faces].mean(axis=1))
