@@ -113,6 +113,30 @@ def _compile() -> SimpleNamespace:
                         bu[p] = u
                         bv[p] = v
 
+    @numba.njit(cache=True)
+    def shade(fid, bu, bv, faces, colors, rgb, nearest):
+        # per pixel that sees a face: its colour interpolated at the hit (barycentrics clipped to [0, 1], as
+        # float32: the float32 sums einsum makes), clipped to [0, 1], and the corner of largest weight (the
+        # first on a tie, as argmax)
+        for p in range(fid.shape[0]):
+            f = fid[p]
+            if f < 0:
+                continue
+            u = min(max(bu[p], 0.0), 1.0)
+            v = min(max(bv[p], 0.0), 1.0)
+            w0, w1, w2 = np.float32(min(max(1.0 - u - v, 0.0), 1.0)), np.float32(u), np.float32(v)
+            a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+            for ch in range(3):
+                x = w0 * colors[a, ch] + w1 * colors[b, ch]
+                x = x + w2 * colors[c, ch]
+                rgb[p, ch] = min(max(x, np.float32(0.0)), np.float32(1.0))
+            k, best = 0, w0
+            if w1 > best:
+                k, best = 1, w1
+            if w2 > best:
+                k = 2
+            nearest[p] = faces[f, k]
+
     @numba.njit(cache=True, parallel=True)
     def frustum_mask(P, faces, index, planes, margin, out):
         # a vertex is inside when it is within margin of every half-space; a face when any corner is
@@ -157,7 +181,7 @@ def _compile() -> SimpleNamespace:
                     t_hit[r], ids[r], uvs[r, 0], uvs[r, 1] = t, f, u, v
 
     return SimpleNamespace(to_camera=to_camera_f64, rasterize=rasterize, frustum_mask=frustum_mask,
-                           cast_brute=cast_brute, **_fusion_kernels(numba), **_mesh_kernels(numba))
+                           cast_brute=cast_brute, shade=shade, **_fusion_kernels(numba), **_mesh_kernels(numba))
 
 
 _KERNELS = None

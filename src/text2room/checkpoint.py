@@ -100,16 +100,21 @@ def publish(staging: Path, out: Path) -> None:
 
 
 def save_checkpoint(staging: Path, state: PipelineState, fingerprint: str) -> None:
-    """One file, replaced atomically: the mesh, its weights and the state as JSON."""
+    """One file, replaced atomically: the mesh, its weights and the state as JSON. The fusion buffers are
+    written as they are (no copy of the mesh), the faces as int32 when the vertex count allows (half the
+    bytes; :func:`load_checkpoint` reads either)."""
     meta = json.dumps({"fingerprint": fingerprint, "next_frame": state.next_frame,
                        "records": records_json(state.records),
                        "timings": {k: list(v) for k, v in state.timings.items()},
                        "stats": {k: list(v) for k, v in state.stats.items()}})
+    fused = state.fused
+    live = fused.view()
+    faces = live.faces[fused.alive] if fused.n_dead else live.faces
     with atomic_path(staging / CHECKPOINT) as tmp:
         with open(tmp, "wb") as fh:
-            mesh = state.mesh
-            np.savez(fh, vertices=mesh.vertices, colors=mesh.colors, faces=mesh.faces,
-                     weights=state.weights, state=np.frombuffer(meta.encode(), np.uint8))
+            np.savez(fh, vertices=live.vertices, colors=live.colors,
+                     faces=faces.astype(np.int32) if live.n_vertices < 2**31 else faces,
+                     weights=fused.weights, state=np.frombuffer(meta.encode(), np.uint8))
 
 
 def load_checkpoint(staging: Path, fingerprint: str) -> PipelineState | None:

@@ -210,14 +210,9 @@ class RasterRenderer:
         depth = np.where(valid, zbuf, 0).astype(np.float32)
         rgb = np.zeros((H * W, 3), np.float32)
         nearest = np.full(H * W, -1, np.int64)
-        if valid.any():
-            f = self.mesh.faces[fid[valid]]
-            u = np.clip(bu[valid], 0, 1)
-            v = np.clip(bv[valid], 0, 1)
-            bary = np.stack([np.clip(1 - u - v, 0, 1), u, v], -1).astype(np.float32)
-            rgb[valid] = np.einsum("nk,nkc->nc", bary, self.mesh.colors[f])
-            nearest[valid] = f[np.arange(len(f)), bary.argmax(1)]
-        return Render(rgb=np.clip(rgb, 0, 1).reshape(H, W, 3), depth=depth.reshape(H, W), mask=~valid.reshape(H, W),
+        if self.n_scene_faces:  # colour and nearest corner per pixel, as MeshRenderer.render computes them
+            kernels().shade(fid, bu, bv, self.mesh.faces, self.mesh.colors, rgb, nearest)
+        return Render(rgb=rgb.reshape(H, W, 3), depth=depth.reshape(H, W), mask=~valid.reshape(H, W),
                       face_ids=fid.reshape(H, W), nearest_vertex=nearest.reshape(H, W))
 
     def _rays(self) -> MeshRenderer:
