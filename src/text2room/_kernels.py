@@ -138,8 +138,10 @@ def _compile() -> SimpleNamespace:
             nearest[p] = faces[f, k]
 
     @numba.njit(cache=True, parallel=True)
-    def frustum_mask(P, faces, index, planes, margin, out):
-        # a vertex is inside when it is within margin of every half-space; a face when any corner is
+    def frustum_index(P, faces, use, planes, margin):
+        # the sorted indices of the faces where use is True that may lie in the frustum: a vertex is inside when
+        # it is within margin of every half-space, a face when any corner is; counted and filled per block of
+        # faces, so that the output does not depend on the threads
         n = P.shape[0]
         inside = np.empty(n, np.bool_)
         for k in numba.prange(n):
@@ -148,9 +150,25 @@ def _compile() -> SimpleNamespace:
                 if ok:
                     ok = planes[q, 0] * P[k, 0] + planes[q, 1] * P[k, 1] + planes[q, 2] * P[k, 2] > -margin
             inside[k] = ok
-        for k in numba.prange(index.shape[0]):
-            f = index[k]
-            out[f] = inside[faces[f, 0]] or inside[faces[f, 1]] or inside[faces[f, 2]]
+        m = faces.shape[0]
+        blocks = 64
+        size = (m + blocks - 1) // blocks
+        counts = np.zeros(blocks + 1, np.int64)
+        for b in numba.prange(blocks):
+            c = 0
+            for f in range(b * size, min(m, (b + 1) * size)):
+                if use[f] and (inside[faces[f, 0]] or inside[faces[f, 1]] or inside[faces[f, 2]]):
+                    c += 1
+            counts[b + 1] = c
+        offsets = np.cumsum(counts)
+        out = np.empty(offsets[blocks], np.int64)
+        for b in numba.prange(blocks):
+            o = offsets[b]
+            for f in range(b * size, min(m, (b + 1) * size)):
+                if use[f] and (inside[faces[f, 0]] or inside[faces[f, 1]] or inside[faces[f, 2]]):
+                    out[o] = f
+                    o += 1
+        return out
 
     @numba.njit(cache=True)
     def cast_brute(V, faces, index, origins, dirs, t_hit, ids, uvs):
@@ -180,7 +198,7 @@ def _compile() -> SimpleNamespace:
                 if t > 0.0 and t < t_hit[r]:
                     t_hit[r], ids[r], uvs[r, 0], uvs[r, 1] = t, f, u, v
 
-    return SimpleNamespace(to_camera=to_camera_f64, rasterize=rasterize, frustum_mask=frustum_mask,
+    return SimpleNamespace(to_camera=to_camera_f64, rasterize=rasterize, frustum_index=frustum_index,
                            cast_brute=cast_brute, shade=shade, **_fusion_kernels(numba), **_mesh_kernels(numba))
 
 

@@ -171,14 +171,14 @@ class RasterRenderer:
         self.mesh = mesh
         self._cached = None  # (world_to_camera bytes, camera-frame vertices)
         self._raycaster = None
-        index = np.arange(mesh.n_faces) if faces is None else np.flatnonzero(np.asarray(faces, bool))
-        if view is not None and len(index):
-            frustum_mask = kernels().frustum_mask
-            keep = np.zeros(mesh.n_faces, bool)
+        use = np.ones(mesh.n_faces, bool) if faces is None else np.asarray(faces, bool)
+        if view is not None and mesh.n_faces:
+            frustum_index = kernels().frustum_index
             points = self.camera_points(view)
             with PARALLEL_LOCK:
-                frustum_mask(points, mesh.faces, index, _frustum_planes(view), float(margin), keep)
-            index = np.flatnonzero(keep)
+                index = frustum_index(points, mesh.faces, use, _frustum_planes(view), float(margin))
+        else:
+            index = np.arange(mesh.n_faces) if faces is None else np.flatnonzero(use)
         self.face_index = index
         self.n_scene_faces = len(index)
 
