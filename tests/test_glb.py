@@ -97,6 +97,19 @@ def test_bake_and_sample_reproduce_a_colour_ramp_analytically():
     assert abs(tex[0, 32, 0] - 0.5) < 0.05 and tex[0, 0, 0] < 0.05
 
 
+def test_texels_outside_the_charts_take_a_nearby_charts_colour():
+    # the square's UVs fill the left half of the atlas only: the right half is padding, which must repeat the
+    # chart's right border (red = x = 1) rather than stay black
+    v = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], np.float32)
+    f = np.array([[0, 1, 2], [0, 2, 3]])
+    src = Mesh(v, np.stack([v[:, 0], np.zeros(4), 1 - v[:, 0]], 1).astype(np.float32), f)
+    uvs = v[:, :2] * [0.5, 1.0]
+    tex = bake_texture(v, f, uvs, src, 64)
+    np.testing.assert_allclose(tex[:, 40:, 0], 1.0, atol=2.0 / 64)  # right of the chart: its border colour
+    np.testing.assert_allclose(tex[:, 40:, 2], 0.0, atol=2.0 / 64)
+    np.testing.assert_allclose(tex[:, 8, 0], 8.5 / 32, atol=1.5 / 64)  # inside: the ramp
+
+
 @pytest.mark.slow
 def test_export_command_obj_and_ply(fast_run, tmp_path, capsys):
     import trimesh

@@ -88,8 +88,6 @@ def bake_texture(vertices: np.ndarray, faces: np.ndarray, uvs: np.ndarray, sourc
     """Colour every texel of a UV-mapped mesh from the nearest point of ``source`` (the full-resolution,
     vertex-coloured mesh); texels outside every chart take the colour of the nearest texel inside one (so
     bilinear filtering and mipmaps do not bleed black into the seams). Returns (R, R, 3) float32."""
-    from scipy.ndimage import distance_transform_edt
-
     from ._o3d import o3d, tensor
 
     R = int(resolution)
@@ -129,12 +127,14 @@ def bake_texture(vertices: np.ndarray, faces: np.ndarray, uvs: np.ndarray, sourc
         su = near["primitive_uvs"].numpy()
         sb = np.stack([1 - su[:, 0] - su[:, 1], su[:, 0], su[:, 1]], -1).astype(np.float32)
         texture[lo:hi][block] = np.einsum("nk,nkc->nc", sb, source.colors[source.faces[sid]].astype(np.float32))
-    texture = texture.reshape(R, R, 3)
-    inside = inside.reshape(R, R)
-    if inside.any() and not inside.all():
-        _, (ri, ci) = cast(tuple[np.ndarray, np.ndarray], distance_transform_edt(~inside, return_indices=True))
-        texture = texture[ri, ci]
-    return np.clip(texture, 0, 1)
+    if inside.any() and not inside.all():  # each texel outside the charts: a nearest texel inside one
+        # (OpenCV's 5x5-mask distance transform: within a few texels of the exact nearest, far from the charts)
+        import cv2
+
+        _, labels = cv2.distanceTransformWithLabels((~inside).reshape(R, R).astype(np.uint8), cv2.DIST_L2, 5,
+                                                    labelType=cv2.DIST_LABEL_PIXEL)
+        texture = texture[np.flatnonzero(inside)[labels.ravel() - 1]]  # (labels count the inside texels, in order)
+    return np.clip(texture.reshape(R, R, 3), 0, 1)
 
 
 def simplify(mesh: Mesh, max_faces: int) -> Mesh:
