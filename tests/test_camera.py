@@ -77,3 +77,17 @@ def test_opengl_conversion():
     R = c2w[:3, :3]
     assert np.linalg.det(R) == pytest.approx(1.0)
     assert math.isclose(np.linalg.det(gl[:3, :3]), 1.0)
+
+
+def test_unproject_parts_sum_to_unproject_bit_for_bit():
+    """The compiled camera-frame grid plus unproject's own rotation, translated, is unproject's array exactly."""
+    from text2room.camera import unproject_parts
+
+    rng = np.random.default_rng(3)
+    for w, h, yaw, pitch in ((40, 30, 37.0, -12.0), (2, 2, -121.0, 40.0), (65, 17, 0.0, 0.0)):
+        view = View(Intrinsics.from_fov(63.0, w, h), pose_from_yaw_pitch(rng.normal(size=3), yaw, pitch))
+        depth = rng.uniform(0.1, 9.0, (h, w)).astype(np.float32)
+        rotated, translation = unproject_parts(depth, view)
+        assert np.array_equal(rotated + translation, unproject(depth, view))
+    with pytest.raises(ValueError, match="does not match the view"):
+        unproject_parts(np.ones((3, 3)), view)

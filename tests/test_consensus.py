@@ -141,3 +141,25 @@ def test_compiled_refinement_matches_the_array_one():
     np.testing.assert_allclose(got.vertices, want.vertices, atol=1e-6)
     np.testing.assert_allclose(got_w, want_w, rtol=1e-12)
     np.testing.assert_allclose(points, to_camera(got.vertices, VIEW), atol=1e-6)
+
+
+@pytest.mark.parametrize("h, w", [(48, 48), (2, 2), (3, 17), (31, 64)])
+def test_compiled_weights_match_the_array_code_bit_for_bit(h, w):
+    """observation_weights (one compiled loop) gives the numpy reference's array exactly: oblique views, depth
+    steps, the border's one-sided gradients, a flat map without edges, and e0 as a Python float, an int and a
+    numpy float64 (which numpy's promotion divides in float64, not float32)."""
+    from text2room.camera import pose_from_yaw_pitch
+    from text2room.consensus import _observation_weights_arrays
+
+    rng = np.random.default_rng(h * w)
+    jj, ii = np.meshgrid(np.arange(w), np.arange(h))
+    stepped = 1.5 + 0.02 * jj + 0.8 * (ii > h // 2) + 0.05 * rng.standard_normal((h, w))
+    near = np.where(rng.random((h, w)) < 0.1, 1e-4, stepped)  # (clamped to 1 mm)
+    for k, depth in enumerate((stepped, stepped.astype(np.float32), np.full((h, w), 2.0), near)):
+        view = View(Intrinsics.from_fov(50.0 + 10 * k, w, h), pose_from_yaw_pitch(rng.normal(size=3),
+                                                                                  rng.uniform(-180, 180), 20.0))
+        for edge_radius in (0.02, 0.3, 1, np.float64(0.05), 0.0):
+            got = observation_weights(depth, view, edge_radius)
+            want = _observation_weights_arrays(depth, view, edge_radius)
+            assert got.dtype == want.dtype and got.shape == want.shape and np.array_equal(got, want)
+    assert 0 < observation_weights(stepped, VIEW if h == w == 48 else view).max()

@@ -221,3 +221,84 @@ def test_concatenate_renumbers_faces_and_an_empty_list_is_an_empty_mesh():
     assert np.array_equal(both.vertices[both.faces[1]], b.vertices[b.faces[0]])
     empty = Mesh.concatenate([])
     assert empty.n_vertices == 0 and empty.n_faces == 0 and empty.faces.shape == (0, 3)
+
+
+def _random_frame(rng, h, w, yaw, pitch):
+    """A frame of a bumpy, stepped surface from an oblique pose, an older surface behind it that the render
+    'saw', a fusion mask of blobs plus a few pixels that saw nothing (nearest vertex -1) outside it."""
+    from text2room.camera import pose_from_yaw_pitch, unproject
+
+    view = View(Intrinsics.from_fov(58.0, w, h), pose_from_yaw_pitch(rng.normal(size=3), yaw, pitch))
+    jj, ii = np.meshgrid(np.arange(w), np.arange(h))
+    depth = 2.0 + 0.01 * jj + 0.3 * (ii > h // 2) + rng.normal(0, 0.02, (h, w)) * (rng.random((h, w)) < 0.3)
+    old = unproject(depth * 1.01, view).reshape(-1, 3).astype(np.float32)
+    vertices = np.concatenate([rng.normal(size=(5, 3)).astype(np.float32), old])  # (indices need not be pixels)
+    nearest = (5 + np.arange(h * w)).reshape(h, w)
+    mask = rng.random((h, w)) < 0.4
+    mask |= (abs(ii - h / 3) < h / 5) & (abs(jj - w / 2) < w / 4)
+    nearest[~mask & (rng.random((h, w)) < 0.05)] = -1
+    return vertices, nearest, mask, depth.astype(np.float32), view
+
+
+@pytest.mark.parametrize("h, w, yaw, pitch", [(37, 53, 31.0, -17.0), (2, 2, 0.0, 0.0), (3, 9, -140.0, 60.0),
+                                              (64, 48, 95.0, 5.0)])
+def test_compiled_grid_faces_match_the_array_code_bit_for_bit(h, w, yaw, pitch):
+    """The compiled vertex, face and stretch-filter pass gives the numpy reference's arrays exactly: the faces
+    (order and numbering), the new vertices' pixels and points, the candidate count and the covered pixels."""
+    from text2room.fusion import _grid_faces, _grid_faces_arrays
+
+    rng = np.random.default_rng(h * w)
+    vertices, nearest, mask, depth, view = _random_frame(rng, h, w, yaw, pitch)
+    step = np.median(np.linalg.norm(np.diff(vertices[5:].reshape(h, w, 3), axis=1), axis=-1))
+    cases = [(1.5 * step, 0.1, True), (1.5 * step, -1.0, True), (1.5 * step, 0.1, False), (10.0, 0.6, True),
+             (0.0, 0.1, True), (np.inf, 0.99, True)]
+    for mesh_vertices, m in ((vertices, mask), (vertices, np.zeros_like(mask)), (vertices[:0], np.ones_like(mask))):
+        for edge, normal, stretch in cases:
+            args = (mesh_vertices, nearest, m, depth, view, edge, normal, stretch)
+            got, want = _grid_faces(*args), _grid_faces_arrays(*args)
+            assert got[3] == want[3]
+            for a, b in zip(got[:3] + got[4:], want[:3] + want[4:], strict=True):
+                assert a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b)
+    beyond = nearest.copy()
+    beyond[~mask] = len(vertices)  # (a render of another mesh)
+    if (~mask).any():
+        with pytest.raises(ValueError, match="beyond the mesh"):
+            _grid_faces(vertices, beyond, mask, depth, view, 1.0, 0.1, True)
+    if h * w > 100:  # the filters and the covered pixels had work to do
+        kept = _grid_faces(vertices, nearest, mask, depth, view, 1.5 * step, 0.1, True)
+        assert 0 < len(kept[0]) < kept[3] and kept[4].any()
+
+
+def test_fuse_frame_is_the_array_code_bit_for_bit(monkeypatch):
+    """fuse_frame on the compiled pass returns what it returns on the numpy reference, field for field."""
+    from text2room import fusion
+    from text2room.render import RasterRenderer
+
+    rng = np.random.default_rng(5)
+    view = View(Intrinsics.from_fov(60, 40, 32), look_at([0.1, 0.0, 0.0], [0.3, 0.1, 1.0]))
+    depth = (2.0 + 0.2 * rng.standard_normal((32, 40))).astype(np.float32)
+    mesh = fuse(Mesh(), MeshRenderer(Mesh()).render(view), view, np.zeros((32, 40, 3), np.float32), depth,
+                np.ones((32, 40), bool), edge_threshold=10.0).mesh
+    second = View(view.intrinsics, look_at([0.2, 0.05, -0.1], [0.25, 0.1, 1.0]))
+    raster = RasterRenderer(mesh, None, second, margin=20.0)
+    render = raster.render(second)
+    image = rng.random((32, 40, 3))  # float64: converted to float32 colours
+    region = rng.random((32, 40)) < 0.5
+    jj = np.arange(40)[None]
+    new_depth = (render.depth * (1 + 0.01 * rng.standard_normal((32, 40))) + 0.5 * (jj > 30)).astype(np.float32)
+    new_depth[render.mask] = 2.0
+    for kw in ({}, {"normal_threshold": -1.0}, {"stretch_removal": False}, {"replace_tolerance": None},
+               {"candidate_faces": raster.face_index, "camera_points": raster.camera_points(second)}):
+        got = fusion.fuse_frame(mesh, render, second, image, new_depth, region, edge_threshold=0.3, **kw)
+        with monkeypatch.context() as m:
+            m.setattr(fusion, "_grid_faces", fusion._grid_faces_arrays)
+            want = fusion.fuse_frame(mesh, render, second, image, new_depth, region, edge_threshold=0.3, **kw)
+        for field in ("n_new_faces", "n_new_vertices", "n_removed_faces", "n_filtered_faces"):
+            assert getattr(got, field) == getattr(want, field)
+        for field in ("new_vertex_pixels", "new_vertices", "new_colors", "new_faces", "replaced"):
+            a, b = getattr(got, field), getattr(want, field)
+            assert (a is None) == (b is None)
+            if a is not None:
+                assert a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b)
+        assert got.n_filtered_faces > 0 or kw.get("stretch_removal") is False
+        assert got.n_removed_faces > 0 or "replace_tolerance" in kw

@@ -180,6 +180,25 @@ def unproject(depth: np.ndarray, view: View) -> np.ndarray:
     return pts_cam @ c2w[:3, :3].T + c2w[:3, 3]
 
 
+def unproject_parts(depth: np.ndarray, view: View) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`unproject` in two parts: the (H, W, 3) float64 camera-frame points rotated into the world frame
+    and the (3,) translation; their sum (float64, ``parts[0] + parts[1]``) is :func:`unproject`'s result bit for
+    bit. For compiled loops that add the translation where they read a point (the camera-frame points come
+    from one, the rotation is :func:`unproject`'s own matrix product)."""
+    from ._kernels import PARALLEL_LOCK, kernels
+
+    depth = np.ascontiguousarray(depth, dtype=np.float64)
+    if depth.shape != (view.height, view.width):
+        raise ValueError(f"depth shape {depth.shape} does not match the view ({view.height}, {view.width})")
+    k = view.intrinsics
+    camera_grid = kernels().camera_grid
+    pts_cam = np.empty(depth.shape + (3,))
+    with PARALLEL_LOCK:
+        camera_grid(depth, float(k.fx), float(k.fy), float(k.cx), float(k.cy), pts_cam)
+    c2w = view.camera_to_world
+    return pts_cam @ c2w[:3, :3].T, c2w[:3, 3]
+
+
 def to_camera(points: np.ndarray, view: View) -> np.ndarray:
     """World points (..., 3) -> the same points (..., 3) float64 in the view's camera frame (OpenCV)."""
     E = view.world_to_camera

@@ -29,7 +29,7 @@ import cv2
 import numpy as np
 
 from .alignment import MIN_DISPARITY
-from .camera import View, project, unproject
+from .camera import View, project, unproject, unproject_parts
 from .mesh import Mesh
 from .render import Render
 
@@ -62,6 +62,24 @@ def observation_weights(depth: np.ndarray, view: View, edge_radius: float = 0.02
     """(H, W) float64 reliability of a depth map's pixels: ``cos θ / z² · min(1, e / e0)`` (module docstring).
 
     ``depth``: (H, W) z-depth > 0 in metres; ``edge_radius``: ``e0`` as a fraction of the image width."""
+    from ._kernels import PARALLEL_LOCK, kernels
+
+    depth = np.ascontiguousarray(depth, np.float64)
+    rotated, translation = unproject_parts(depth, view)
+    e0 = max(1.0, edge_radius * depth.shape[1])
+    distance = np.ascontiguousarray(depth_edge_distance(depth))
+    # the array code divides the float32 distances by e0 as numpy's promotion says (float32 for a Python float)
+    e0 = np.result_type(distance.dtype, e0).type(e0)
+    out = np.empty(depth.shape)
+    weights = kernels().observation_weights
+    with PARALLEL_LOCK:
+        weights(rotated, np.ascontiguousarray(translation, np.float64), depth, distance,
+                np.asarray(view.center, np.float64), e0, out)
+    return out
+
+
+def _observation_weights_arrays(depth: np.ndarray, view: View, edge_radius: float = 0.02) -> np.ndarray:
+    """:func:`observation_weights` in numpy (the reference; the same array bit for bit)."""
     depth = np.asarray(depth, np.float64)
     points = unproject(depth, view).astype(np.float64)
     du = np.gradient(points, axis=1)

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .camera import View, project, unproject
+from .camera import View, project, unproject, unproject_parts
 from .config import FusionConfig
 from .geometry import edge_lengths, face_crosses
 from .mesh import Mesh
@@ -264,16 +264,69 @@ def fuse_frame(
     edge_threshold = c.edge_threshold if edge_threshold is None else edge_threshold
     normal_threshold = c.surface_normal_threshold if normal_threshold is None else normal_threshold
     stretch_removal = c.stretch_removal if stretch_removal is None else stretch_removal
-    H, W = fusion_mask.shape
     fusion_mask = fusion_mask | render.mask
+    # 1.-3. and 5.: a vertex per pixel, the faces of the quads touching the mask, the stretch filters, the new
+    #    vertices that a face uses
+    faces, pixels, points, n_candidates, covered = _grid_faces(
+        mesh.vertices, render.nearest_vertex, fusion_mask, depth, view, edge_threshold, normal_threshold,
+        stretch_removal)
+    # 4. the existing faces that the new content replaces: observed pixels inside the mask (a dilated mask)
+    #    whose four surrounding quads survived the filters — where the new content was dropped, the old
+    #    surface stays
+    drop, n_removed = None, 0
+    if replace_tolerance is not None:
+        replaced = fusion_mask & ~render.mask & covered
+        if replaced.any():
+            drop = faces_to_replace(mesh, render, view, replaced, replace_tolerance, candidate_faces, camera_points)
+            n_removed = int(drop.sum())
+    colors = np.asarray(image).reshape(-1, 3)[pixels].astype(np.float32)
+    return FusionResult(None, len(faces), len(pixels), n_removed, n_candidates - len(faces), pixels, points,
+                        colors, faces, drop)
+
+
+def _grid_faces(vertices: np.ndarray, nearest_vertex: np.ndarray, fusion_mask: np.ndarray, depth: np.ndarray,
+                view: View, edge_threshold: float, normal_threshold: float, stretch_removal: bool):
+    """:func:`fuse_frame`'s new vertices and faces (steps 1-3 and 5), in compiled loops; the same arrays as
+    :func:`_grid_faces_arrays`, bit for bit. ``vertices``: the mesh's; ``nearest_vertex``: the render's (a
+    vertex of the mesh, or -1, at each pixel outside the mask); ``fusion_mask``: (H, W) bool, holes included.
+    Returns the (K, 3) int64 kept faces (new corners numbered after the mesh's vertices, used ones only), the
+    (n,) flat pixel index and (n, 3) float32 world point of each used new vertex, the number of candidate faces
+    (before the stretch filters) and (H, W) bool: the pixels whose four surrounding quads kept both faces."""
+    from ._kernels import PARALLEL_LOCK, kernels
+
+    H, W = fusion_mask.shape
+    n_old = len(vertices)
+    rotated, translation = unproject_parts(depth, view)
+    mask = np.ascontiguousarray(fusion_mask, bool).ravel()
+    nearest = np.ascontiguousarray(nearest_vertex, np.int64).ravel()
+    index = np.empty(H * W, np.int64)
+    corners = np.empty((H * W, 3), np.float32)
+    status = np.empty((2, (H - 1) * (W - 1)), np.int8)
+    k = kernels()
+    with PARALLEL_LOCK:
+        n_new = k.grid_faces(mask, nearest, n_old, rotated, np.ascontiguousarray(translation, np.float64),
+                             np.ascontiguousarray(vertices, np.float32), np.asarray(view.center, np.float64),
+                             float(edge_threshold), float(normal_threshold), bool(stretch_removal), index, corners,
+                             status)
+    if n_new < 0:
+        raise ValueError(f"render.nearest_vertex names vertices beyond the mesh's {n_old} outside the fusion mask")
+    covered = np.empty((H, W), bool)
+    faces, pixels, n_candidates = k.emit_grid_faces(index, status, H, W, n_old, n_new, covered)
+    return faces, pixels, corners[pixels], int(n_candidates), covered
+
+
+def _grid_faces_arrays(vertices: np.ndarray, nearest_vertex: np.ndarray, fusion_mask: np.ndarray,
+                       depth: np.ndarray, view: View, edge_threshold: float, normal_threshold: float,
+                       stretch_removal: bool):
+    """:func:`_grid_faces` in numpy (the reference)."""
+    H, W = fusion_mask.shape
     # 1. vertex index per pixel: new vertices inside the mask, existing ones outside
-    n_old = mesh.n_vertices
+    n_old = len(vertices)
     new_px = fusion_mask.ravel()
-    index = np.where(fusion_mask, -1, render.nearest_vertex).ravel().copy()
+    index = np.where(fusion_mask, -1, nearest_vertex).ravel().copy()
     index[new_px] = n_old + np.arange(int(new_px.sum()))
     index = index.reshape(H, W)
     points = unproject(depth, view).reshape(-1, 3)[new_px].astype(np.float32)
-    colors = np.asarray(image, np.float32).reshape(-1, 3)[new_px]
     # 2. triangulate quads touching the mask; corners outside it stitch to existing vertices
     faces = triangulate_grid(index)
     quad = np.tile(np.arange((H - 1) * (W - 1)), 2)  # the 2x2 quad each face comes from
@@ -284,30 +337,21 @@ def fuse_frame(
     if stretch_removal and len(faces):
         old = faces < n_old
         tri = np.empty(faces.shape + (3,), np.float32)
-        tri[old] = mesh.vertices[faces[old]]
+        tri[old] = vertices[faces[old]]
         tri[~old] = points[faces[~old] - n_old]
         keep = _stretch_filter_corners(tri.astype(np.float64), view.center, edge_threshold, normal_threshold)
         faces, quad = faces[keep], quad[keep]
     used = np.zeros(len(points), bool)
     used[faces[faces >= n_old] - n_old] = True
-    # 4. the existing faces that the new content replaces: observed pixels inside the mask (a dilated mask)
-    #    whose four surrounding quads survived the filters — where the new content was dropped, the old
-    #    surface stays
-    drop, n_removed = None, 0
-    if replace_tolerance is not None:
-        quad_ok = np.pad((np.bincount(quad, minlength=(H - 1) * (W - 1)) == 2).reshape(H - 1, W - 1), 1)
-        covered = quad_ok[:-1, :-1] & quad_ok[:-1, 1:] & quad_ok[1:, :-1] & quad_ok[1:, 1:]
-        replaced = fusion_mask & ~render.mask & covered
-        if replaced.any():
-            drop = faces_to_replace(mesh, render, view, replaced, replace_tolerance, candidate_faces, camera_points)
-            n_removed = int(drop.sum())
+    # the pixels whose four surrounding quads kept both faces
+    quad_ok = np.pad((np.bincount(quad, minlength=(H - 1) * (W - 1)) == 2).reshape(H - 1, W - 1), 1)
+    covered = quad_ok[:-1, :-1] & quad_ok[:-1, 1:] & quad_ok[1:, :-1] & quad_ok[1:, 1:]
     # 5. keep only new vertices that a face uses
     remap = n_old + np.cumsum(used) - 1
     new = faces >= n_old
     faces = faces.copy()
     faces[new] = remap[faces[new] - n_old]
-    return FusionResult(None, len(faces), int(used.sum()), n_removed, n_candidates - len(faces),
-                        np.flatnonzero(new_px)[used], points[used], colors[used], faces, drop)
+    return faces, np.flatnonzero(new_px)[used], points[used], n_candidates, covered
 
 
 FUSION_METHODS: dict[str, Callable[..., FusionResult]] = {"consensus": fuse_frame, "mesh": fuse_frame}
