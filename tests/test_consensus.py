@@ -163,3 +163,16 @@ def test_compiled_weights_match_the_array_code_bit_for_bit(h, w):
             want = _observation_weights_arrays(depth, view, edge_radius)
             assert got.dtype == want.dtype and got.shape == want.shape and np.array_equal(got, want)
     assert 0 < observation_weights(stepped, VIEW if h == w == 48 else view).max()
+
+
+def test_compiled_depth_edges_match_the_array_code():
+    from text2room.consensus import _depth_edges_arrays, depth_edges
+
+    rng = np.random.default_rng(4)
+    for h, w in ((48, 48), (1, 5), (7, 1), (2, 2), (33, 20)):
+        depth = np.exp(rng.normal(0, 0.04, (h, w))) * (1 + (rng.random((h, w)) < 0.1))
+        depth[rng.random((h, w)) < 0.05] = 0.0  # (clamped to 1 µm)
+        for threshold in (0.05, 0.01, np.float32(0.2), 10.0):
+            got, want = depth_edges(depth, threshold), _depth_edges_arrays(depth, threshold)
+            assert got.dtype == want.dtype and np.array_equal(got, want)
+    assert depth_edges(depth, 0.05).any() and not depth_edges(np.ones((4, 4))).any()

@@ -228,12 +228,12 @@ def _fusion_kernels(numba) -> dict:
             moved += 1
         return moved
 
-    @numba.njit(cache=True, parallel=True)
+    @numba.njit(cache=True)
     def camera_grid(depth, fx, fy, cx, cy, out):
         # camera_rays(K) * depth[..., None] of text2room.camera, bit for bit: the camera-frame point of
         # every pixel, (H, W, 3) float64
         H, W = depth.shape
-        for i in numba.prange(H):
+        for i in range(H):
             y = (np.float64(i) + 0.5 - cy) / fy
             for j in range(W):
                 d = depth[i, j]
@@ -402,5 +402,18 @@ def _fusion_kernels(numba) -> dict:
                     d = 1e-3
                 out[i, j] = cos * np.float64(edge) / (d * d)
 
+    @numba.njit(cache=True)
+    def log_depth_edges(logd, threshold, out):
+        # consensus.depth_edges from the log-depth: pixels with a jump larger than threshold to a 4-neighbour
+        H, W = logd.shape
+        for i in range(H):
+            for j in range(W):
+                x = logd[i, j]
+                out[i, j] = ((j + 1 < W and abs(logd[i, j + 1] - x) > threshold)
+                             or (j > 0 and abs(x - logd[i, j - 1]) > threshold)
+                             or (i + 1 < H and abs(logd[i + 1, j] - x) > threshold)
+                             or (i > 0 and abs(x - logd[i - 1, j]) > threshold))
+
     return {"replace_by_centroid": replace_by_centroid, "refine": refine, "camera_grid": camera_grid,
-            "grid_faces": grid_faces, "emit_grid_faces": emit_grid_faces, "observation_weights": observation_weights}
+            "grid_faces": grid_faces, "emit_grid_faces": emit_grid_faces, "observation_weights": observation_weights,
+            "log_depth_edges": log_depth_edges}

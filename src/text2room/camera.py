@@ -185,16 +185,14 @@ def unproject_parts(depth: np.ndarray, view: View) -> tuple[np.ndarray, np.ndarr
     and the (3,) translation; their sum (float64, ``parts[0] + parts[1]``) is :func:`unproject`'s result bit for
     bit. For compiled loops that add the translation where they read a point (the camera-frame points come
     from one, the rotation is :func:`unproject`'s own matrix product)."""
-    from ._kernels import PARALLEL_LOCK, kernels
+    from ._kernels import kernels
 
     depth = np.ascontiguousarray(depth, dtype=np.float64)
     if depth.shape != (view.height, view.width):
         raise ValueError(f"depth shape {depth.shape} does not match the view ({view.height}, {view.width})")
     k = view.intrinsics
-    camera_grid = kernels().camera_grid
-    pts_cam = np.empty(depth.shape + (3,))
-    with PARALLEL_LOCK:
-        camera_grid(depth, float(k.fx), float(k.fy), float(k.cx), float(k.cy), pts_cam)
+    pts_cam = np.empty(depth.shape + (3,))  # (allocated as camera_rays(K) * depth[..., None] is)
+    kernels().camera_grid(depth, float(k.fx), float(k.fy), float(k.cx), float(k.cy), pts_cam)
     c2w = view.camera_to_world
     return pts_cam @ c2w[:3, :3].T, c2w[:3, 3]
 

@@ -39,6 +39,16 @@ VISIBILITY_TOLERANCE = 0.03
 
 def depth_edges(depth: np.ndarray, threshold: float = 0.05) -> np.ndarray:
     """(H, W) bool: pixels next to a jump in log-depth larger than ``threshold`` (a depth discontinuity)."""
+    from ._kernels import kernels
+
+    logd = np.log(np.maximum(np.asarray(depth, np.float64), 1e-6))  # (numpy's log: the kernel compares)
+    edges = np.empty(logd.shape, bool)
+    kernels().log_depth_edges(logd, float(threshold), edges)
+    return edges
+
+
+def _depth_edges_arrays(depth: np.ndarray, threshold: float = 0.05) -> np.ndarray:
+    """:func:`depth_edges` in numpy (the reference)."""
     logd = np.log(np.maximum(np.asarray(depth, np.float64), 1e-6))
     edges = np.zeros(logd.shape, bool)
     dx = np.abs(np.diff(logd, axis=1)) > threshold
