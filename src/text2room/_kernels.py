@@ -137,6 +137,29 @@ def _compile() -> SimpleNamespace:
                 k = 2
             nearest[p] = faces[f, k]
 
+    @numba.njit(cache=True)
+    def shade_hits(ids, uv, faces, colors, rgb, nearest):
+        # shade for a ray caster's hits: its float32 barycentrics (1 - u - v, u, v), unclipped, as
+        # MeshRenderer.render computes them in numpy
+        one = np.float32(1.0)
+        for p in range(ids.shape[0]):
+            f = ids[p]
+            if f < 0:
+                continue
+            w1, w2 = uv[p, 0], uv[p, 1]
+            w0 = (one - w1) - w2
+            a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+            for ch in range(3):
+                x = w0 * colors[a, ch] + w1 * colors[b, ch]
+                x = x + w2 * colors[c, ch]
+                rgb[p, ch] = min(max(x, np.float32(0.0)), one)
+            k, best = 0, w0
+            if w1 > best:
+                k, best = 1, w1
+            if w2 > best:
+                k = 2
+            nearest[p] = faces[f, k]
+
     @numba.njit(cache=True, parallel=True)
     def frustum_index(P, faces, use, planes, margin):
         # the sorted indices of the faces where use is True that may lie in the frustum: a vertex is inside when
@@ -199,7 +222,8 @@ def _compile() -> SimpleNamespace:
                     t_hit[r], ids[r], uvs[r, 0], uvs[r, 1] = t, f, u, v
 
     return SimpleNamespace(to_camera=to_camera_f64, rasterize=rasterize, frustum_index=frustum_index,
-                           cast_brute=cast_brute, shade=shade, **_fusion_kernels(numba), **_mesh_kernels(numba))
+                           cast_brute=cast_brute, shade=shade, shade_hits=shade_hits, **_fusion_kernels(numba),
+                           **_mesh_kernels(numba))
 
 
 _KERNELS = None

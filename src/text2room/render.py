@@ -111,18 +111,20 @@ class MeshRenderer:
         ids = np.where(valid, ids, -1)
         rgb = np.zeros((H * W, 3), np.float32)
         nearest = np.full(H * W, -1, np.int64)
-        if valid.any():
+        if valid.any() and self.texture is None:  # colour and nearest corner per pixel (compiled, the same bytes)
+            from ._kernels import kernels
+
+            uv = np.ascontiguousarray(hit["primitive_uvs"], np.float32)
+            kernels().shade_hits(ids, uv, self.mesh.faces, self.mesh.colors, rgb, nearest)
+        elif valid.any():  # sampled from the texture at the interpolated UVs
+            from .texture import sample_texture
+
+            if self.uvs is None:  # (indexing None would raise this TypeError too)
+                raise TypeError("MeshRenderer: a texture needs uvs")
             f = self.mesh.faces[ids[valid]]
             uv = hit["primitive_uvs"][valid]
             bary = np.stack([1 - uv[:, 0] - uv[:, 1], uv[:, 0], uv[:, 1]], -1).astype(np.float32)
-            if self.texture is not None:
-                from .texture import sample_texture
-
-                if self.uvs is None:  # (indexing None would raise this TypeError too)
-                    raise TypeError("MeshRenderer: a texture needs uvs")
-                rgb[valid] = sample_texture(self.texture, np.einsum("nk,nkc->nc", bary, self.uvs[f].astype(np.float32)))
-            else:
-                rgb[valid] = np.einsum("nk,nkc->nc", bary, self.mesh.colors[f])
+            rgb[valid] = sample_texture(self.texture, np.einsum("nk,nkc->nc", bary, self.uvs[f].astype(np.float32)))
             nearest[valid] = f[np.arange(len(f)), bary.argmax(1)]
         return Render(
             rgb=np.clip(rgb, 0, 1).reshape(H, W, 3),
