@@ -40,7 +40,9 @@ text2room.generate(args["prompt"], args["out"], config=cfg, trajectory=args["tra
                    fast=args["fast"], progress=False)
 wall = time.perf_counter() - t0
 run = json.load(open(args["out"] + "/run.json"))
+steps = {f"{stage}.{k}": v for stage, d in run.get("steps_s", {}).items() for k, v in d.items()}
 print("RESULT " + json.dumps({"wall": wall, "timings_s": run["timings_s"], "per_frame_ms": run["per_frame_ms"],
+                             "steps_s": steps,
                              "frames": run["frames"], "faces": run["faces"],
                              "peak_rss_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20}))
 """
@@ -56,7 +58,14 @@ ROWS = [  # (label, where, key)
     ("stage 2: candidate selection", "per_frame_ms", "completion_select"),
     ("stage 2 (completion, all)", "timings_s", "stage2_completion"),
     ("final surface (Poisson + repair)", "timings_s", "postprocess"),
+    ("  clean", "steps_s", "postprocess.clean"),
+    ("  Poisson", "steps_s", "postprocess.poisson"),
+    ("  repair (watertight parts)", "steps_s", "postprocess.repair"),
     ("mesh.glb", "timings_s", "glb"),
+    ("  decimate", "steps_s", "glb.simplify"),
+    ("  UV unwrap (xatlas)", "steps_s", "glb.unwrap"),
+    ("  bake texture", "steps_s", "glb.bake"),
+    ("other outputs (PLY, poses, plot, renders)", "timings_s", "outputs"),
     ("total", "timings_s", "total"),
 ]
 
@@ -74,7 +83,7 @@ def run(python: str, cwd: str | None, prompt: str, trajectory: str, seed: int, f
 
 
 def figure(result: dict, where: str, key: str) -> tuple[float | None, str]:
-    v = result[where].get(key)
+    v = result.get(where, {}).get(key)  # (a baseline may not time every step)
     if v is None:
         return None, "-"
     if where == "per_frame_ms" and key == "completion_select":

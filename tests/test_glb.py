@@ -63,6 +63,11 @@ def test_glb_reads_back_with_its_texture_in_trimesh_and_pygltflib(fast_run):
     np.testing.assert_allclose(geom.bounds, ply.bounds, atol=0.05)
     run = json.loads((fast_run / "run.json").read_text())
     assert "glb" in run["timings_s"]
+    steps = run["steps_s"]  # the steps of the final surface and of the GLB, each timed, within their stage
+    assert set(steps["postprocess"]) == {"clean", "poisson", "repair"} and set(steps["glb"]) == {
+        "simplify", "unwrap", "bake", "write"}
+    assert sum(steps["postprocess"].values()) <= run["timings_s"]["postprocess"]
+    assert sum(steps["glb"].values()) <= run["timings_s"]["glb"]
 
 
 @pytest.mark.slow

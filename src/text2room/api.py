@@ -275,7 +275,8 @@ def generate(
 
     # 6. finalize: Poisson and cleanup
     t0 = time.perf_counter()
-    final = finalize_mesh(stage2, config.postprocess, config.seed)
+    steps: dict = {}
+    final = finalize_mesh(stage2, config.postprocess, config.seed, steps)
     timings["postprocess"] = time.perf_counter() - t0
     watertight = is_watertight(final)
 
@@ -284,7 +285,8 @@ def generate(
         assert out is not None  # (staging is only made in an out folder)
         paths = write_outputs(staging, out, pipe, final, prompt=prompt, fingerprint=fingerprint, paths=paths,
                               timings=timings, faces=faces, n_completion=n_completion, watertight=watertight,
-                              extra_meshes=be.extra_meshes, info=be.info, started=started, progress=progress)
+                              extra_meshes=be.extra_meshes, info=be.info, started=started, progress=progress,
+                              steps={"postprocess": steps})
     else:
         timings["total"] = time.perf_counter() - started
     return GenerationResult(final, {k: Path(v) for k, v in paths.items()}, timings, len(pipe.state.records), watertight)

@@ -21,22 +21,29 @@ from .preview import plot_poses, record_groups
 
 def write_outputs(staging: Path, out: Path, pipe: Text2RoomPipeline, final: Mesh, *, prompt: str, fingerprint: str,
                   paths: dict, timings: dict, faces: dict, n_completion: int, watertight: bool,
-                  extra_meshes: dict, info: dict, started: float, progress: bool = True) -> dict:
+                  extra_meshes: dict, info: dict, started: float, progress: bool = True,
+                  steps: dict | None = None) -> dict:
     """Write the outputs of the run ``pipe`` made (``final``: its final mesh) into ``staging``, then publish
     them into ``out``; returns output name -> path in ``out``.
 
     ``paths``: what the run wrote already (the stage meshes); ``timings``: stage -> seconds, gets ``glb`` and
     ``total`` (since ``started``, a ``time.perf_counter()``); ``faces``: faces after stage 1 and 2;
-    ``extra_meshes``: name -> Mesh, written as ``<name>.ply``; ``info``: merged into ``run.json``."""
+    ``extra_meshes``: name -> Mesh, written as ``<name>.ply``; ``info``: merged into ``run.json``; ``steps``:
+    stage -> {step: seconds} (e.g. the final surface's), written as ``run.json``'s ``steps_s`` with the GLB's."""
     config = pipe.config
+    steps = dict(steps or {})
+    t_out = time.perf_counter()
     paths = {"mesh": write_ply(final, staging / "mesh.ply", fingerprint), **paths}
     if config.output.glb:
         t0 = time.perf_counter()
         from .texture import textured_mesh, write_glb
 
         o = config.output
-        paths["glb"] = write_glb(textured_mesh(final, o.glb_faces, o.texture_size), staging / "mesh.glb",
-                                 o.texture_format)
+        steps["glb"] = {}
+        tm = textured_mesh(final, o.glb_faces, o.texture_size, steps["glb"])
+        t1 = time.perf_counter()
+        paths["glb"] = write_glb(tm, staging / "mesh.glb", o.texture_format)
+        steps["glb"]["write"] = time.perf_counter() - t1
         timings["glb"] = time.perf_counter() - t0
     for name, m in extra_meshes.items():
         paths[name] = write_ply(m, staging / f"{name}.ply", fingerprint)
@@ -54,9 +61,10 @@ def write_outputs(staging: Path, out: Path, pipe: Text2RoomPipeline, final: Mesh
         from .video import make_flythrough
 
         paths["video"] = make_flythrough(staging, progress=progress)
+    timings["outputs"] = time.perf_counter() - t_out - timings.get("glb", 0.0)  # everything but the GLB
     timings["total"] = time.perf_counter() - started
     run = run_record(pipe, prompt, fingerprint, {**faces, "final": final.n_faces}, n_completion, watertight,
-                     timings, info)
+                     timings, {**info, "steps_s": steps})
     paths["run"] = write_json(run, staging / "run.json")
     publish(staging, out)
     return {k: out / Path(v).relative_to(staging) for k, v in paths.items()}

@@ -7,6 +7,8 @@ closes what the completion stage left open and returns a watertight surface.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from .mesh import Mesh
@@ -253,14 +255,24 @@ def watertight_parts(mesh: Mesh) -> Mesh:
     return Mesh(mesh.vertices, mesh.colors, mesh.faces[keep]).compact()
 
 
-def finalize_mesh(mesh: Mesh, config, seed: int = 0) -> Mesh:
+def finalize_mesh(mesh: Mesh, config, seed: int = 0, timings: dict | None = None) -> Mesh:
     """The final mesh from a fused one (``config``: a :class:`~text2room.config.PostprocessConfig`): clean,
-    Poisson (watertight parts kept when no density trimming opens it), optional decimation."""
+    Poisson (watertight parts kept when no density trimming opens it), optional decimation. ``timings``: if
+    given, gets the seconds of each step (``clean``, ``poisson``, ``repair``, ``decimate``)."""
+    t = timings if timings is not None else {}
+    t0 = time.perf_counter()
     mesh = clean_mesh(mesh, config.min_component_faces)
+    t["clean"] = time.perf_counter() - t0
     if config.poisson:
+        t0 = time.perf_counter()
         mesh = poisson_reconstruct(mesh, config.poisson_depth, config.poisson_density_quantile, config.max_points, seed)
+        t["poisson"] = time.perf_counter() - t0
         if config.poisson_density_quantile == 0:
+            t0 = time.perf_counter()
             mesh = watertight_parts(mesh)
+            t["repair"] = time.perf_counter() - t0
     if config.decimate_faces:
+        t0 = time.perf_counter()
         mesh = decimate(mesh, config.decimate_faces)
+        t["decimate"] = time.perf_counter() - t0
     return mesh

@@ -8,6 +8,7 @@ top-left origin is trimesh's business when it writes the file), texture (R, R, 3
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, cast
@@ -153,14 +154,24 @@ def simplify(mesh: Mesh, max_faces: int) -> Mesh:
     return Mesh(v, np.full((len(v), 3), 0.5, np.float32), f)
 
 
-def textured_mesh(mesh: Mesh, max_faces: int = 300_000, resolution: int = 4096) -> TexturedMesh:
+def textured_mesh(mesh: Mesh, max_faces: int = 300_000, resolution: int = 4096,
+                  timings: dict | None = None) -> TexturedMesh:
     """The final mesh decimated to ``max_faces`` (:func:`simplify`), unwrapped, its texture baked from
-    ``mesh`` itself at full resolution."""
+    ``mesh`` itself at full resolution. ``timings``: if given, gets the seconds of each step (``simplify``,
+    ``unwrap``, ``bake``)."""
     if mesh.n_faces == 0:
         raise Text2RoomError("cannot texture an empty mesh")
+    t = timings if timings is not None else {}
+    t0 = time.perf_counter()
     low = simplify(mesh, max_faces)
+    t["simplify"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
     vertices, faces, uvs = unwrap(low, resolution)
-    return TexturedMesh(vertices, faces, uvs, bake_texture(vertices, faces, uvs, mesh, resolution))
+    t["unwrap"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    texture = bake_texture(vertices, faces, uvs, mesh, resolution)
+    t["bake"] = time.perf_counter() - t0
+    return TexturedMesh(vertices, faces, uvs, texture)
 
 
 def _image(texture: np.ndarray):
