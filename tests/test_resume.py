@@ -97,6 +97,7 @@ def test_killed_while_writing_the_checkpoint(reference, short_config, tmp_path, 
         return real_savez(fh, **arrays)
 
     monkeypatch.setattr(api.np, "savez", dies_mid_write)
+    monkeypatch.setattr("text2room.checkpoint.CHECKPOINT_INTERVAL_S", 0.0)  # a checkpoint after every trajectory
     assert main(args_for(out, short_config)) == 130
     monkeypatch.setattr(api.np, "savez", real_savez)
     assert (out / STAGING / CHECKPOINT).exists()  # the first checkpoint, whole
@@ -192,3 +193,22 @@ def _umask():
     m = os.umask(0)
     os.umask(m)
     return m
+
+
+def test_checkpoints_first_last_and_every_interval(monkeypatch, tmp_path):
+    from text2room import checkpoint
+
+    saved = []
+    monkeypatch.setattr(checkpoint, "save_checkpoint", lambda staging, state, fp: saved.append(state.next_frame))
+    clock = {"t": 0.0}
+    monkeypatch.setattr(checkpoint.time, "perf_counter", lambda: clock["t"])
+    monkeypatch.setattr(checkpoint, "CHECKPOINT_INTERVAL_S", 30.0)
+    save = checkpoint.Checkpointer(tmp_path, "fp", n_frames=50)
+
+    class State:
+        next_frame = 0
+
+    for frame, t in ((10, 5.0), (20, 20.0), (30, 36.0), (40, 50.0), (50, 55.0)):  # trajectory ends
+        State.next_frame, clock["t"] = frame, t
+        save(State())
+    assert saved == [10, 30, 50]  # the first; the one 31 s after it; the last (19 s after the one before)

@@ -1,8 +1,8 @@
 """``text2room.generate``: the Python API behind ``text2room generate``.
 
 It resolves the trajectory and the model backend, runs :class:`~text2room.pipeline.Text2RoomPipeline`,
-checkpoints after every trajectory (``resume=True`` continues a run that died, :mod:`text2room.checkpoint`)
-and writes the outputs (:mod:`text2room.outputs`).
+checkpoints after trajectories (at most every 30 s; ``resume=True`` continues a run that died,
+:mod:`text2room.checkpoint`) and writes the outputs (:mod:`text2room.outputs`).
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from . import trajectories as traj
 from .checkpoint import (  # noqa: F401
     CHECKPOINT,
     STAGING,
+    Checkpointer,
     clear,
     load_checkpoint,
     prepare_out_dir,
@@ -247,7 +248,7 @@ def generate(
         log.info("resuming at frame %d of %d", state.next_frame, len(frames))
     elif staging is not None:  # an unfinished run that died before its first checkpoint: start it afresh
         clear(staging)
-    save = (lambda s: save_checkpoint(staging, s, fingerprint)) if staging is not None else None
+    save = Checkpointer(staging, fingerprint, len(frames)) if staging is not None else None
 
     # 4. stage 1: the trajectories
     t0 = time.perf_counter()

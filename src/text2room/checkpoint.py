@@ -1,9 +1,11 @@
 """A run's output folder and its checkpoint: what lets a run that died resume exactly.
 
 A run writes into a staging folder inside its output folder (:data:`STAGING`) until it is finished, then
-moves the finished set into place (:func:`publish`). After every trajectory of stage 1 it replaces one
-checkpoint file there (:data:`CHECKPOINT`): the fused mesh, its consensus weights and the pipeline state;
-``resume`` continues from it if the run's fingerprint (:func:`run_fingerprint`) is the same.
+moves the finished set into place (:func:`publish`). After a trajectory of stage 1 (the first, the last, and
+any other that ends :data:`CHECKPOINT_INTERVAL_S` or more after the last save: :class:`Checkpointer`) it
+replaces one checkpoint file there (:data:`CHECKPOINT`): the fused mesh, its consensus weights and the
+pipeline state; ``resume`` continues from it if the run's fingerprint (:func:`run_fingerprint`) is the same.
+A resumed run gives the same bytes whichever checkpoint it starts from.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ import hashlib
 import json
 import os
 import shutil
+import time
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +30,9 @@ STAGING = ".text2room-partial"
 """The folder inside ``out_dir`` where a run writes until it is finished (checkpoint, frames, outputs); the
 finished set is then moved into ``out_dir``, ``run.json`` last."""
 CHECKPOINT = "checkpoint.npz"
+CHECKPOINT_INTERVAL_S = 30.0
+"""Seconds of stage 1 between two checkpoints at least (a default run's fused mesh is ~200 MB on disk; one
+after every trajectory wrote 4 GB per run): what a run that dies loses at most, besides its last trajectory."""
 
 
 def run_fingerprint(prompt: str, config: Text2RoomConfig) -> str:
@@ -97,6 +103,24 @@ def publish(staging: Path, out: Path) -> None:
             shutil.rmtree(target)
         os.replace(staging / name, target)
     shutil.rmtree(staging)
+
+
+class Checkpointer:
+    """The ``checkpoint(state)`` callback of :meth:`~text2room.pipeline.Text2RoomPipeline.run_generation`:
+    :func:`save_checkpoint` after the first trajectory, after the last (``state.next_frame == n_frames``), and
+    after any other that ends :data:`CHECKPOINT_INTERVAL_S` or more after the last save ended."""
+
+    def __init__(self, staging: Path, fingerprint: str, n_frames: int):
+        self.staging, self.fingerprint, self.n_frames = staging, fingerprint, n_frames
+        self._last: float | None = None
+        self.saves = 0
+
+    def __call__(self, state: PipelineState) -> None:
+        due = self._last is None or time.perf_counter() - self._last >= CHECKPOINT_INTERVAL_S
+        if due or state.next_frame >= self.n_frames:
+            save_checkpoint(self.staging, state, self.fingerprint)
+            self._last = time.perf_counter()
+            self.saves += 1
 
 
 def save_checkpoint(staging: Path, state: PipelineState, fingerprint: str) -> None:
