@@ -41,3 +41,15 @@ def test_full_mask_stays_full():
     mask = np.ones((32, 32), bool)
     c = clean_mask(mask, np.zeros((32, 32, 3), np.float32), dilate_iterations=5)
     assert c.inpaint_mask.all() and not c.small_holes.any()
+
+
+def test_fill_holes_is_scipys_binary_fill_holes():
+    from scipy import ndimage
+
+    from text2room.masks import fill_holes
+
+    rng = np.random.default_rng(0)
+    for _ in range(100):
+        h, w = rng.integers(1, 60, 2)
+        m = rng.uniform(size=(h, w)) < rng.uniform(0.2, 0.8)
+        assert np.array_equal(fill_holes(m), ndimage.binary_fill_holes(m))
