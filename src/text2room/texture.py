@@ -35,7 +35,7 @@ class TexturedMesh:
         return len(self.faces)
 
 
-def unwrap(mesh: Mesh, resolution: int = 4096, padding: int = 2, chunk_faces: int = 5_000
+def unwrap(mesh: Mesh, resolution: int = 4096, padding: int = 2, chunk_faces: int = 2_500
            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """xatlas charts packed into one ``resolution``² atlas. Returns (vertices (N', 3), faces (M, 3), uvs (N', 2))
     with vertices split along the chart seams; uvs with the origin at the bottom left.
@@ -44,7 +44,10 @@ def unwrap(mesh: Mesh, resolution: int = 4096, padding: int = 2, chunk_faces: in
     curve of their centroids), one xatlas mesh each, packed into the same atlas: xatlas grows the charts of
     one connected mesh on one thread in time that grows much faster than the face count (one mesh of 5k, 20k
     and 40k faces of the default run's final surface: 0.19 s, 5.7 s and 50 s; a 300k-face room took over 20
-    minutes), while chunks are charted in parallel, each quickly. A chunk border is one more seam."""
+    minutes), while chunks are charted in parallel, each quickly. A chunk border is one more seam. (The whole
+    unwrap of that surface decimated to 300k faces: 40 s in chunks of 20k faces, 20 s of 5k, 19 s of 2.5k,
+    the rest being xatlas' packing of ~32k charts; of a ``--fast`` surface's 20k faces: 1.1, 0.7 and 0.5 s
+    in chunks of 5k, 2.5k and 1k faces.)"""
     import xatlas
 
     order = _morton_order(mesh.vertices[mesh.faces].mean(axis=1))
