@@ -23,13 +23,11 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import cast
 
 import cv2
 import numpy as np
-from scipy import sparse
-from scipy.sparse import linalg as splinalg
 
+from . import _laplace
 from .config import AlignmentConfig
 from .registry import lookup, register
 
@@ -101,43 +99,25 @@ def harmonic_correction(residual: np.ndarray, known: np.ndarray, region: np.ndar
     """Harmonic interpolation of ``residual`` from the ``known`` pixels into ``region`` (both (H, W) bool).
 
     Returns (H, W) float64 ``c`` with ``c = residual`` on ``known`` pixels, Δc = 0 (4-neighbour Laplacian,
-    Neumann at the image border) on ``region`` pixels, 0 elsewhere. ``eps`` pulls region components that
-    touch no known pixel to 0 so the system is never singular.
+    Neumann at the image border and at region pixels' other neighbours) on ``region`` pixels, 0 elsewhere:
+    the solution of ``(L + eps I) c = b`` over the region's unknown pixels, ``b`` the sum of each pixel's known
+    neighbours' residuals. ``eps`` pulls region components that touch no known pixel to 0 so the system is
+    never singular (such a component is exactly 0, whatever ``eps``).
+
+    Solved per 4-connected component (:mod:`text2room._laplace`): small ones directly, large ones by
+    multigrid-preconditioned conjugate gradients to ``max|b − A c| <= 1e-13 max|b|``. The result therefore
+    differs from an exact solve by at most ``1e-13 max|b| / eps`` (``||A⁻¹||∞ <= 1 / eps``), i.e. 1e-7 ·
+    max|b| at the default ``eps`` (about 4e-8 1/m for disparity residuals up to 0.1 1/m); on real frames the
+    difference from scipy's ``spsolve`` is below 1e-12. Deterministic: serial kernels, the same bytes for the
+    same input whatever the number of threads.
     """
     H, W = residual.shape
     c = np.zeros((H, W), np.float64)
     c[known] = residual[known]
     unknown = region & ~known
-    n = int(unknown.sum())
-    if n == 0:
+    if not unknown.any():
         return c
-    idx = -np.ones((H, W), np.int64)
-    idx[unknown] = np.arange(n)
-    rows, cols, vals = [], [], []
-    diag = np.full(n, eps)
-    rhs = np.zeros(n)
-    ui, uj = np.nonzero(unknown)
-    me = idx[ui, uj]
-    for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1)):
-        ni, nj = ui + di, uj + dj
-        inside = (ni >= 0) & (ni < H) & (nj >= 0) & (nj < W)
-        p, qi, qj = me[inside], ni[inside], nj[inside]
-        diag[p] += 1.0
-        q = idx[qi, qj]
-        is_unknown = q >= 0
-        rows.append(p[is_unknown])
-        cols.append(q[is_unknown])
-        vals.append(-np.ones(is_unknown.sum()))
-        kn = known[qi, qj] & ~is_unknown
-        np.add.at(rhs, p[kn], c[qi[kn], qj[kn]])
-        # neighbours that are neither known nor unknown (outside region): Neumann (no coupling)
-        other = ~is_unknown & ~kn
-        np.subtract.at(diag, p[other], 1.0)
-    A = sparse.csr_matrix(
-        (np.concatenate(vals + [diag]), (np.concatenate(rows + [np.arange(n)]), np.concatenate(cols + [np.arange(n)]))),
-        shape=(n, n),
-    )
-    c[unknown] = cast(np.ndarray, splinalg.spsolve(A.tocsc(), rhs))  # (a dense vector for a dense rhs)
+    _laplace.solve(c, known, unknown, eps)
     return c
 
 
