@@ -27,7 +27,8 @@ class CleanedMask:
 def fill_holes(mask: np.ndarray) -> np.ndarray:
     """(H, W) bool: ``mask`` with every region of False pixels that is not 4-connected to the image border
     set True (what ``scipy.ndimage.binary_fill_holes`` gives), from OpenCV's connected components (5x faster)."""
-    n, labels = cv2.connectedComponents((~mask).astype(np.uint8), connectivity=4)  # label 0: the mask itself
+    n, found = cv2.connectedComponents((~mask).astype(np.uint8), connectivity=4)  # label 0: the mask itself
+    labels = np.asarray(found, np.int64)
     outside = np.zeros(n, bool)
     outside[np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]])] = True
     outside[0] = False

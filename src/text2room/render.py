@@ -119,7 +119,7 @@ class MeshRenderer:
         elif valid.any():  # sampled from the texture at the interpolated UVs
             from .texture import sample_texture
 
-            if self.uvs is None:  # (indexing None would raise this TypeError too)
+            if self.uvs is None or self.texture is None:  # (indexing None would raise this TypeError too)
                 raise TypeError("MeshRenderer: a texture needs uvs")
             f = self.mesh.faces[ids[valid]]
             uv = hit["primitive_uvs"][valid]

@@ -135,9 +135,10 @@ def bake_texture(vertices: np.ndarray, faces: np.ndarray, uvs: np.ndarray, sourc
         # (OpenCV's 5x5-mask distance transform: within a few texels of the exact nearest, far from the charts)
         import cv2
 
-        _, labels = cv2.distanceTransformWithLabels((~inside).reshape(R, R).astype(np.uint8), cv2.DIST_L2, 5,
-                                                    labelType=cv2.DIST_LABEL_PIXEL)
-        texture = texture[np.flatnonzero(inside)[labels.ravel() - 1]]  # (labels count the inside texels, in order)
+        _, found = cv2.distanceTransformWithLabels((~inside).reshape(R, R).astype(np.uint8), cv2.DIST_L2, 5,
+                                                   labelType=cv2.DIST_LABEL_PIXEL)
+        labels = np.asarray(found, np.int64).ravel()  # (labels count the inside texels, in order, from 1)
+        texture = texture[np.flatnonzero(inside)[labels - 1]]
     return np.clip(texture.reshape(R, R, 3), 0, 1)
 
 
