@@ -10,6 +10,7 @@ Prints per scene, the means and the per-scene differences (this checkout minus t
 asserts nothing.
 
     python bench/checkout_quality.py --baseline /tmp/t2r-base          # --fast settings
+    python bench/checkout_quality.py --baseline /tmp/t2r-base --resolution 512   # --fast, but 512² frames
     python bench/checkout_quality.py --baseline /tmp/t2r-base --full   # default settings (slow)
 """
 
@@ -35,15 +36,20 @@ import text2room
 from text2room.config import default_config, update
 a = json.loads(sys.argv[1])
 cfg = update(default_config(), {"output": {"save_frames": False, "transforms_views": 1, "glb": False}})
-text2room.generate(a["prompt"], a["out"], config=cfg, seed=a["seed"], fast=a["fast"], progress=False)
+if a["fast"]:
+    from text2room.config import fast_config
+    cfg = fast_config(cfg)
+if a["resolution"]:
+    cfg = update(cfg, {"camera": {"width": a["resolution"], "height": a["resolution"]}})
+text2room.generate(a["prompt"], a["out"], config=cfg, seed=a["seed"], progress=False)
 """
 COLS = ["fused F@5", "fused F@10", "fused CD", "fused holes", "final F@5", "final F@10", "final CD", "final holes"]
 
 
 def generate(job: tuple) -> float:
-    python, cwd, prompt, seed, fast, out = job
+    python, cwd, prompt, seed, fast, resolution, out = job
     t0 = time.perf_counter()
-    args = json.dumps({"prompt": prompt, "seed": seed, "fast": fast, "out": out})
+    args = json.dumps({"prompt": prompt, "seed": seed, "fast": fast, "resolution": resolution, "out": out})
     proc = subprocess.run([python, "-c", RUNNER, args], cwd=cwd, capture_output=True, text=True)
     if proc.returncode:
         sys.exit(f"bench/checkout_quality.py: the run with {python} failed:\n{proc.stderr[-3000:]}")
@@ -80,6 +86,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--baseline", required=True, help="worktree of the baseline commit, with its venv in .venv")
     ap.add_argument("--full", action="store_true", help="default settings instead of --fast (slow)")
+    ap.add_argument("--resolution", type=int, default=None, help="frame size instead of the settings' own")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     ap.add_argument("--views", type=int, default=60)
     ap.add_argument("--jobs", type=int, default=2, help="runs at once")
@@ -88,13 +95,14 @@ def main():
                  "this checkout": (sys.executable, None)}
     with tempfile.TemporaryDirectory() as tmp:
         scenes = [(p, s) for p in ROOMS for s in args.seeds]
-        jobs = [(py, cwd, p, s, not args.full, str(Path(tmp) / f"{k}-{i}"))
+        jobs = [(py, cwd, p, s, not args.full, args.resolution, str(Path(tmp) / f"{k}-{i}"))
                 for i, (p, s) in enumerate(scenes) for k, (py, cwd) in enumerate(checkouts.values())]
         t0 = time.perf_counter()
         with ProcessPoolExecutor(args.jobs) as pool:
             list(pool.map(generate, jobs))
-        print(f"{len(scenes)} scenes x {len(checkouts)} checkouts, {'default' if args.full else '--fast'} settings, "
-              f"generated in {time.perf_counter() - t0:.0f} s; geometry after the best scale")
+        size = f" at {args.resolution}²" if args.resolution else ""
+        print(f"{len(scenes)} scenes x {len(checkouts)} checkouts, {'default' if args.full else '--fast'} "
+              f"settings{size}, generated in {time.perf_counter() - t0:.0f} s; geometry after the best scale")
         rows = {name: [score(Path(tmp) / f"{k}-{i}", args.views) for i in range(len(scenes))]
                 for k, name in enumerate(checkouts)}
     print(f"{'scene':<34}{'checkout':<15}" + "".join(f"{c:>12}" for c in COLS))
