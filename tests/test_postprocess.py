@@ -148,3 +148,14 @@ def test_write_ply_is_trimeshs_ply_and_reads_back(tmp_path):
     back = trimesh.load(str(path), process=False)
     assert np.array_equal(back.faces, m.faces) and np.array_equal(np.asarray(back.vertices, np.float32), m.vertices)
     assert np.array_equal(back.visual.vertex_colors[:, :3], (np.clip(m.colors, 0, 1) * 255).round().astype(np.uint8))
+
+
+def test_half_edge_counts_are_those_of_numpys_unique():
+    from text2room.postprocess import _half_edges
+
+    f = np.random.default_rng(3).integers(0, 40, size=(400, 3))
+    half, shared, forward = _half_edges(f, 40)
+    a, b = half[:, 0], half[:, 1]
+    _, inverse, counts = np.unique(np.minimum(a, b) * 40 + np.maximum(a, b), return_inverse=True, return_counts=True)
+    assert np.array_equal(shared, counts[inverse])
+    assert np.array_equal(forward, np.bincount(inverse, weights=(a < b))[inverse])

@@ -518,4 +518,34 @@ def _mesh_kernels(numba) -> dict:
                 out[v, 1] += crosses[f, 1]
                 out[v, 2] += crosses[f, 2]
 
-    return {"face_area2": face_area2, "vertex_cross_sums": vertex_cross_sums}
+    @numba.njit(cache=True)
+    def edge_counts(a, b, n_vertices, shared, forward):
+        # per half-edge (a[k], b[k]): how many half-edges lie on its undirected edge, and how many of those run
+        # from the lower to the higher vertex index; by buckets of the lower vertex (a counting sort), O(k)
+        n = a.shape[0]
+        start = np.zeros(n_vertices + 1, np.int64)
+        for k in range(n):
+            start[min(a[k], b[k]) + 1] += 1
+        for v in range(n_vertices):
+            start[v + 1] += start[v]
+        fill = start[:-1].copy()
+        members = np.empty(n, np.int64)
+        for k in range(n):
+            lo = min(a[k], b[k])
+            members[fill[lo]] = k
+            fill[lo] += 1
+        for v in range(n_vertices):
+            for p in range(start[v], start[v + 1]):
+                k = members[p]
+                hi = max(a[k], b[k])
+                same, up = 0, 0
+                for q in range(start[v], start[v + 1]):
+                    m = members[q]
+                    if max(a[m], b[m]) == hi:
+                        same += 1
+                        if a[m] < b[m]:
+                            up += 1
+                shared[k] = same
+                forward[k] = up
+
+    return {"face_area2": face_area2, "vertex_cross_sums": vertex_cross_sums, "edge_counts": edge_counts}

@@ -116,13 +116,16 @@ def _half_edges(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndar
     """The (3M, 2) half-edges of ``faces`` — every face's (v0, v1), then every (v1, v2), then every (v2, v0),
     so half-edge ``j * M + i`` belongs to face ``i`` — and, per half-edge, how many half-edges lie on its
     undirected edge and how many of those run it from the lower to the higher vertex index (a well-oriented
-    interior edge: 2 and 1)."""
+    interior edge: 2 and 1). Counted by a compiled bucket pass over the lower vertex (O(M))."""
+    from ._kernels import kernels
+
     half = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    a, b = half[:, 0], half[:, 1]
-    n = np.int64(n_vertices)
-    _, inverse, counts = np.unique(np.minimum(a, b) * n + np.maximum(a, b), return_inverse=True, return_counts=True)
-    forward = np.bincount(inverse, weights=(a < b), minlength=len(counts))
-    return half, counts[inverse], forward[inverse]
+    shared = np.empty(len(half), np.int64)
+    forward = np.empty(len(half), np.int64)
+    if len(half):
+        kernels().edge_counts(np.ascontiguousarray(half[:, 0]), np.ascontiguousarray(half[:, 1]),
+                              int(n_vertices), shared, forward)
+    return half, shared, forward
 
 
 def fill_small_holes(mesh: Mesh, max_edges: int = 64) -> Mesh:
@@ -200,33 +203,30 @@ def repair_non_manifold(mesh: Mesh) -> Mesh:
 def remove_non_manifold_edges(mesh: Mesh) -> Mesh:
     """Drop faces until no edge has more than two: open3d's ``TriangleMesh.remove_non_manifold_edges`` rule
     (per such edge, its smallest faces by area go until two remain, the first listed on a tie; faces of zero
-    area go too; passes repeat until no such edge is left), with the edges visited in a fixed order (by
-    their vertex indices) rather than open3d's hash-map order, so that the result is the same on every
-    machine; vertices are kept and colours clipped to [0, 1] (as the round trip through open3d does). On a
-    2.5M-face Poisson surface: about 1.5 s, against 17 s in open3d. (The two differ where a face lies on two
+    area go too; open3d repeats its pass until no such edge is left, which one pass already ensures), with the
+    edges visited in a fixed order (by their vertex indices) rather than open3d's hash-map order, so that the
+    result is the same on every machine; vertices are kept and colours clipped to [0, 1] (as the round trip through open3d does). On a
+    2.5M-face Poisson surface: about 1 s, against 17 s in open3d. (The two differ where a face lies on two
     non-manifold edges, which marching cubes' pinches often make: there the visiting order decides.)"""
     faces = mesh.faces
     v = mesh.vertices.astype(np.float64)
     area = 0.5 * np.linalg.norm(np.cross(v[faces[:, 0]] - v[faces[:, 1]], v[faces[:, 0]] - v[faces[:, 2]]), axis=1)
+    # one pass: after it an edge keeps at most two faces of non-zero area, and those of zero area go below
     n = np.int64(max(mesh.n_vertices, 1))
-    while True:
-        half = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-        key = np.minimum(half[:, 0], half[:, 1]) * n + np.maximum(half[:, 0], half[:, 1])
-        order = np.argsort(key, kind="stable")
-        ranked = key[order]
-        start = np.flatnonzero(np.r_[True, ranked[1:] != ranked[:-1]])
-        count = np.diff(np.r_[start, len(ranked)])
-        bad = np.flatnonzero(count > 2)
-        if not len(bad):
-            break
-        removed = area <= 0
-        for b in bad.tolist():  # a few thousand edges at most: the per-edge rule, in key order
-            on_edge = np.sort(order[start[b]:start[b] + count[b]] % len(faces))
-            alive = on_edge[~removed[on_edge]]
-            if len(alive) > 2:
-                smallest = alive[np.lexsort((alive, area[alive]))[: len(alive) - 2]]  # (ties: the first listed)
-                removed[smallest] = True
-        faces, area = faces[~removed], area[~removed]
+    half = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    key = np.minimum(half[:, 0], half[:, 1]) * n + np.maximum(half[:, 0], half[:, 1])
+    order = np.argsort(key, kind="stable")
+    ranked = key[order]
+    start = np.flatnonzero(np.r_[True, ranked[1:] != ranked[:-1]])
+    count = np.diff(np.r_[start, len(ranked)])
+    removed = area <= 0
+    for b in np.flatnonzero(count > 2).tolist():  # a few thousand edges at most: the per-edge rule, in key order
+        on_edge = np.sort(order[start[b]:start[b] + count[b]] % len(faces))
+        alive = on_edge[~removed[on_edge]]
+        if len(alive) > 2:
+            smallest = alive[np.lexsort((alive, area[alive]))[: len(alive) - 2]]  # (ties: the first listed)
+            removed[smallest] = True
+    area = np.where(removed, 0.0, area)
     keep = area > 0
     return Mesh(mesh.vertices, np.clip(mesh.colors, 0, 1), faces[keep])
 
