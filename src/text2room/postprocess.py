@@ -205,9 +205,10 @@ def remove_non_manifold_edges(mesh: Mesh) -> Mesh:
     (per such edge, its smallest faces by area go until two remain, the first listed on a tie; faces of zero
     area go too; open3d repeats its pass until no such edge is left, which one pass already ensures), with the
     edges visited in a fixed order (by their vertex indices) rather than open3d's hash-map order, so that the
-    result is the same on every machine; vertices are kept and colours clipped to [0, 1] (as the round trip through open3d does). On a
-    2.5M-face Poisson surface: about 1 s, against 17 s in open3d. (The two differ where a face lies on two
-    non-manifold edges, which marching cubes' pinches often make: there the visiting order decides.)"""
+    result is the same on every machine; vertices are kept and colours clipped to [0, 1] (as the round trip
+    through open3d does). On a 2.5M-face Poisson surface: about 1 s, against 17 s in open3d. (The two differ
+    where a face lies on two non-manifold edges, which marching cubes' pinches often make: there the visiting
+    order decides.)"""
     faces = mesh.faces
     v = mesh.vertices.astype(np.float64)
     area = 0.5 * np.linalg.norm(np.cross(v[faces[:, 0]] - v[faces[:, 1]], v[faces[:, 0]] - v[faces[:, 2]]), axis=1)
