@@ -548,4 +548,48 @@ def _mesh_kernels(numba) -> dict:
                 shared[k] = same
                 forward[k] = up
 
-    return {"face_area2": face_area2, "vertex_cross_sums": vertex_cross_sums, "edge_counts": edge_counts}
+    @numba.njit(cache=True)
+    def uv_raster(P, faces, R, row0, face_of, bary):
+        # the texture bake's coverage of texel rows row0 ... row0 + len(face_of) / R - 1: for every texel (i, j)
+        # whose centre (j + 0.5, R - i - 0.5) lies in a face's UV triangle (P: (N, 2) float64 UVs in texels,
+        # origin bottom left), that face (the first, on a shared edge) and the centre's barycentric weights of
+        # the face's corners, at flat index (i - row0) * R + j
+        for f in range(faces.shape[0]):
+            a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+            ax, ay = P[a, 0], P[a, 1]
+            e1x, e1y = P[b, 0] - ax, P[b, 1] - ay
+            e2x, e2y = P[c, 0] - ax, P[c, 1] - ay
+            det = e1x * e2y - e1y * e2x
+            if det == 0.0:
+                continue
+            inv = 1.0 / det
+            xmin, xmax = min(ax, P[b, 0], P[c, 0]), max(ax, P[b, 0], P[c, 0])
+            ymin, ymax = min(ay, P[b, 1], P[c, 1]), max(ay, P[b, 1], P[c, 1])
+            row1 = row0 + face_of.shape[0] // R
+            j0, j1 = max(0, int(np.ceil(xmin - 0.5))), min(R - 1, int(np.floor(xmax - 0.5)))
+            i0, i1 = max(row0, int(np.ceil(R - ymax - 0.5))), min(row1 - 1, int(np.floor(R - ymin - 0.5)))
+            for i in range(i0, i1 + 1):
+                ry = R - i - 0.5 - ay
+                for j in range(j0, j1 + 1):
+                    p = (i - row0) * R + j
+                    if face_of[p] >= 0:
+                        continue
+                    rx = j + 0.5 - ax
+                    u = (rx * e2y - ry * e2x) * inv
+                    v = (e1x * ry - e1y * rx) * inv
+                    if u < -_EDGE_EPS or v < -_EDGE_EPS or u + v > 1.0 + _EDGE_EPS:
+                        continue
+                    face_of[p] = f
+                    bary[p, 0], bary[p, 1], bary[p, 2] = 1.0 - u - v, u, v
+
+    @numba.njit(cache=True)
+    def interpolate(values, faces, face_of, bary, out):
+        # out[k] = the barycentric mix of the corner values of face face_of[k] (float64 sums)
+        for k in range(face_of.shape[0]):
+            a, b, c = faces[face_of[k], 0], faces[face_of[k], 1], faces[face_of[k], 2]
+            for ch in range(values.shape[1]):
+                out[k, ch] = (bary[k, 0] * np.float64(values[a, ch]) + bary[k, 1] * np.float64(values[b, ch])
+                              + bary[k, 2] * np.float64(values[c, ch]))
+
+    return {"face_area2": face_area2, "vertex_cross_sums": vertex_cross_sums, "edge_counts": edge_counts,
+            "uv_raster": uv_raster, "interpolate": interpolate}

@@ -91,46 +91,46 @@ def _morton_order(points: np.ndarray, bits: int = 10) -> np.ndarray:
 def bake_texture(vertices: np.ndarray, faces: np.ndarray, uvs: np.ndarray, source: Mesh, resolution: int) -> np.ndarray:
     """Colour every texel of a UV-mapped mesh from the nearest point of ``source`` (the full-resolution,
     vertex-coloured mesh); texels outside every chart take the colour of the nearest texel inside one (so
-    bilinear filtering and mipmaps do not bleed black into the seams). Returns (R, R, 3) float32."""
+    bilinear filtering and mipmaps do not bleed black into the seams). Returns (R, R, 3) float32.
+
+    Which face covers a texel centre, and where, is a compiled rasterisation of the UV layout
+    (``_kernels.uv_raster``); the nearest points are open3d's (Embree), in blocks of 4M texels."""
+    from ._kernels import kernels
     from ._o3d import o3d, tensor
 
     R = int(resolution)
-    # 1. which triangle covers each texel centre: cast rays at the UV layout laid flat at z = 0
-    flat = o3d.t.geometry.RaycastingScene()
-    flat.add_triangles(tensor(np.c_[uvs * R, np.zeros(len(uvs))].astype(np.float32)),
-                       tensor(np.ascontiguousarray(faces, np.uint32)))
+    k = kernels()
+    P = np.ascontiguousarray(uvs, np.float64) * R
+    faces = np.ascontiguousarray(faces, np.int64)
+    src_faces = np.ascontiguousarray(source.faces, np.int64)
     scene = None  # the full-resolution mesh, for closest points (built at the first texel inside a chart)
     texture = np.zeros((R * R, 3), np.float32)
     inside = np.zeros(R * R, bool)
-    cols = np.arange(R, dtype=np.float32) + 0.5
-    step = max(1, (1 << 22) // R)  # rows per block: about 4M texels, so a 4096² bake needs no 16M-ray arrays
+    step = max(1, (1 << 22) // R)  # rows per block: about 4M texels
     for r0 in range(0, R, step):
-        rows = np.arange(r0, min(R, r0 + step), dtype=np.float32) + 0.5
-        cc, rr = np.meshgrid(cols, rows)
-        v_up = R - rr  # image row 0 is the top: v = 1 at the top
-        rays = np.stack([cc, v_up, np.ones_like(cc), np.zeros_like(cc), np.zeros_like(cc), -np.ones_like(cc)], -1)
-        hit = flat.cast_rays(tensor(rays.reshape(-1, 6)))
-        ids = hit["primitive_ids"].numpy().astype(np.int64)
-        block = ids != np.iinfo(np.uint32).max
-        lo, hi = r0 * R, r0 * R + len(ids)
-        inside[lo:hi] = block
-        if not block.any():
+        n = (min(R, r0 + step) - r0) * R
+        # 1. which triangle covers each texel centre, and the centre's barycentric weights there
+        face_of = np.full(n, -1, np.int64)
+        bary = np.zeros((n, 3))
+        k.uv_raster(P, faces, R, r0, face_of, bary)
+        hit = np.flatnonzero(face_of >= 0)
+        inside[r0 * R + hit] = True
+        if not len(hit):
             continue
-        # 2. the texel's point on the mesh, by its barycentric coordinates
-        b = hit["primitive_uvs"].numpy()[block]
-        bary = np.stack([1 - b[:, 0] - b[:, 1], b[:, 0], b[:, 1]], -1)
-        tri = faces[ids[block]]
-        points = np.einsum("nk,nkc->nc", bary, vertices[tri].astype(np.float64))
-        # 3. its colour: the nearest point of the full-resolution mesh, colours interpolated there
+        # 2. the texel's point on the mesh; 3. its colour: the nearest point of the full-resolution mesh,
+        # colours interpolated there
+        points = np.empty((len(hit), 3))
+        k.interpolate(vertices, faces, face_of[hit], bary[hit], points)
         if scene is None:
             scene = o3d.t.geometry.RaycastingScene()
             scene.add_triangles(tensor(np.ascontiguousarray(source.vertices, np.float32)),
                                 tensor(np.ascontiguousarray(source.faces, np.uint32)))
         near = scene.compute_closest_points(tensor(points.astype(np.float32)))
-        sid = near["primitive_ids"].numpy().astype(np.int64)
-        su = near["primitive_uvs"].numpy()
-        sb = np.stack([1 - su[:, 0] - su[:, 1], su[:, 0], su[:, 1]], -1).astype(np.float32)
-        texture[lo:hi][block] = np.einsum("nk,nkc->nc", sb, source.colors[source.faces[sid]].astype(np.float32))
+        su = near["primitive_uvs"].numpy().astype(np.float64)
+        colors = np.empty((len(hit), 3))
+        k.interpolate(source.colors, src_faces, near["primitive_ids"].numpy().astype(np.int64),
+                      np.stack([1 - su[:, 0] - su[:, 1], su[:, 0], su[:, 1]], -1), colors)
+        texture[r0 * R + hit] = colors
     if inside.any() and not inside.all():  # each texel outside the charts: a nearest texel inside one
         # (OpenCV's 5x5-mask distance transform: within a few texels of the exact nearest, far from the charts)
         import cv2
