@@ -159,3 +159,18 @@ def test_half_edge_counts_are_those_of_numpys_unique():
     _, inverse, counts = np.unique(np.minimum(a, b) * 40 + np.maximum(a, b), return_inverse=True, return_counts=True)
     assert np.array_equal(shared, counts[inverse])
     assert np.array_equal(forward, np.bincount(inverse, weights=(a < b))[inverse])
+
+
+def test_face_components_are_scipys_labels():
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from text2room.postprocess import face_components
+
+    rng = np.random.default_rng(4)
+    n = 500
+    f = rng.integers(0, n, size=(300, 3))
+    rows, cols = np.concatenate([f[:, 0], f[:, 1]]), np.concatenate([f[:, 1], f[:, 2]])
+    _, vertex_label = connected_components(coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n)), directed=False)
+    m = Mesh(rng.normal(size=(n, 3)), np.zeros((n, 3)), f)
+    assert np.array_equal(face_components(m), vertex_label[f[:, 0]])

@@ -591,5 +591,37 @@ def _mesh_kernels(numba) -> dict:
                 out[k, ch] = (bary[k, 0] * np.float64(values[a, ch]) + bary[k, 1] * np.float64(values[b, ch])
                               + bary[k, 2] * np.float64(values[c, ch]))
 
+    @numba.njit(cache=True)
+    def vertex_components(faces, n_vertices):
+        # (n_vertices,) component label of each vertex, faces joining their corners (union-find), numbered in
+        # the order of each component's lowest vertex: scipy.sparse.csgraph.connected_components' labels
+        parent = np.arange(n_vertices)
+        for f in range(faces.shape[0]):
+            for e in range(2):
+                x, y = faces[f, e], faces[f, e + 1]
+                while parent[x] != x:  # (path halving)
+                    parent[x] = parent[parent[x]]
+                    x = parent[x]
+                while parent[y] != y:
+                    parent[y] = parent[parent[y]]
+                    y = parent[y]
+                if x != y:
+                    if x < y:
+                        parent[y] = x
+                    else:
+                        parent[x] = y
+        label = np.empty(n_vertices, np.int64)
+        count = 0
+        for v in range(n_vertices):  # a root is its component's lowest vertex; children come after it
+            r = v
+            while parent[r] != r:
+                r = parent[r]
+            if r == v:
+                label[v] = count
+                count += 1
+            else:
+                label[v] = label[r]
+        return label
+
     return {"face_area2": face_area2, "vertex_cross_sums": vertex_cross_sums, "edge_counts": edge_counts,
-            "uv_raster": uv_raster, "interpolate": interpolate}
+            "uv_raster": uv_raster, "interpolate": interpolate, "vertex_components": vertex_components}

@@ -47,17 +47,15 @@ def first_occurrences(rows: np.ndarray) -> np.ndarray:
 
 
 def face_components(mesh: Mesh) -> np.ndarray:
-    """(M,) int component label of each face (faces sharing a vertex are connected)."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
+    """(M,) int component label of each face (faces sharing a vertex are connected); labels numbered as
+    scipy's ``connected_components`` of the vertex graph numbers them (by each component's lowest vertex,
+    unused vertices included), by a compiled union-find."""
+    from ._kernels import kernels
 
-    f = mesh.faces
-    n = mesh.n_vertices
-    rows = np.concatenate([f[:, 0], f[:, 1]])
-    cols = np.concatenate([f[:, 1], f[:, 2]])
-    graph = coo_matrix((np.ones(len(rows), np.int8), (rows, cols)), shape=(n, n))
-    _, vertex_label = connected_components(graph, directed=False)
-    return vertex_label[f[:, 0]]
+    if not mesh.n_faces:
+        return np.zeros(0, np.int64)
+    vertex_label = kernels().vertex_components(np.ascontiguousarray(mesh.faces, np.int64), int(mesh.n_vertices))
+    return vertex_label[mesh.faces[:, 0]]
 
 
 def vertex_normals(mesh: Mesh) -> np.ndarray:
