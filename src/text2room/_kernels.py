@@ -114,40 +114,23 @@ def _compile() -> SimpleNamespace:
                         bv[p] = v
 
     @numba.njit(cache=True)
-    def shade(fid, bu, bv, faces, colors, rgb, nearest):
-        # per pixel that sees a face: its colour interpolated at the hit (barycentrics clipped to [0, 1], as
-        # float32: the float32 sums einsum makes), clipped to [0, 1], and the corner of largest weight (the
-        # first on a tie, as argmax)
+    def shade(fid, bu, bv, clipped, faces, colors, rgb, nearest):
+        # per pixel that sees a face (fid >= 0), with barycentrics (1 - u - v, u, v) of the hit: its colour
+        # interpolated there (float32 sums, as einsum makes them), clipped to [0, 1], and the corner of
+        # largest weight (the first on a tie, as argmax). clipped: the rasteriser's float64 (u, v), clipped
+        # to [0, 1] before the cast to float32; else a ray caster's float32 (u, v), unclipped
+        one = np.float32(1.0)
         for p in range(fid.shape[0]):
             f = fid[p]
             if f < 0:
                 continue
-            u = min(max(bu[p], 0.0), 1.0)
-            v = min(max(bv[p], 0.0), 1.0)
-            w0, w1, w2 = np.float32(min(max(1.0 - u - v, 0.0), 1.0)), np.float32(u), np.float32(v)
-            a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
-            for ch in range(3):
-                x = w0 * colors[a, ch] + w1 * colors[b, ch]
-                x = x + w2 * colors[c, ch]
-                rgb[p, ch] = min(max(x, np.float32(0.0)), np.float32(1.0))
-            k, best = 0, w0
-            if w1 > best:
-                k, best = 1, w1
-            if w2 > best:
-                k = 2
-            nearest[p] = faces[f, k]
-
-    @numba.njit(cache=True)
-    def shade_hits(ids, uv, faces, colors, rgb, nearest):
-        # shade for a ray caster's hits: its float32 barycentrics (1 - u - v, u, v), unclipped, as
-        # MeshRenderer.render computes them in numpy
-        one = np.float32(1.0)
-        for p in range(ids.shape[0]):
-            f = ids[p]
-            if f < 0:
-                continue
-            w1, w2 = uv[p, 0], uv[p, 1]
-            w0 = (one - w1) - w2
+            if clipped:
+                u = min(max(np.float64(bu[p]), 0.0), 1.0)
+                v = min(max(np.float64(bv[p]), 0.0), 1.0)
+                w0, w1, w2 = np.float32(min(max(1.0 - u - v, 0.0), 1.0)), np.float32(u), np.float32(v)
+            else:
+                w1, w2 = np.float32(bu[p]), np.float32(bv[p])
+                w0 = (one - w1) - w2
             a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
             for ch in range(3):
                 x = w0 * colors[a, ch] + w1 * colors[b, ch]
@@ -222,7 +205,7 @@ def _compile() -> SimpleNamespace:
                     t_hit[r], ids[r], uvs[r, 0], uvs[r, 1] = t, f, u, v
 
     return SimpleNamespace(to_camera=to_camera_f64, rasterize=rasterize, frustum_index=frustum_index,
-                           cast_brute=cast_brute, shade=shade, shade_hits=shade_hits, **_fusion_kernels(numba),
+                           cast_brute=cast_brute, shade=shade, **_fusion_kernels(numba),
                            **_mesh_kernels(numba))
 
 

@@ -115,7 +115,7 @@ class MeshRenderer:
             from ._kernels import kernels
 
             uv = np.ascontiguousarray(hit["primitive_uvs"], np.float32)
-            kernels().shade_hits(ids, uv, self.mesh.faces, self.mesh.colors, rgb, nearest)
+            kernels().shade(ids, uv[:, 0], uv[:, 1], False, self.mesh.faces, self.mesh.colors, rgb, nearest)
         elif valid.any():  # sampled from the texture at the interpolated UVs
             from .texture import sample_texture
 
@@ -213,7 +213,7 @@ class RasterRenderer:
         rgb = np.zeros((H * W, 3), np.float32)
         nearest = np.full(H * W, -1, np.int64)
         if self.n_scene_faces:  # colour and nearest corner per pixel, as MeshRenderer.render computes them
-            kernels().shade(fid, bu, bv, self.mesh.faces, self.mesh.colors, rgb, nearest)
+            kernels().shade(fid, bu, bv, True, self.mesh.faces, self.mesh.colors, rgb, nearest)
         return Render(rgb=rgb.reshape(H, W, 3), depth=depth.reshape(H, W), mask=~valid.reshape(H, W),
                       face_ids=fid.reshape(H, W), nearest_vertex=nearest.reshape(H, W))
 
