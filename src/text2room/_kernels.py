@@ -1,7 +1,9 @@
 """numba kernels of the per-frame work whose cost must not grow with the mesh: rasterising the fused mesh
-(:class:`text2room.render.RasterRenderer`), culling it to a view, and the fusion step's loops over the faces
-and vertices in view (:mod:`text2room.fusion`, :mod:`text2room.consensus`). Plain loops over arrays; every
-kernel writes each output element from one loop iteration only, so results do not depend on thread timing.
+(:class:`text2room.render.RasterRenderer`) and shading renders, culling it to a view, and the fusion step's
+loops over the faces and vertices in view (:mod:`text2room.fusion`, :mod:`text2room.consensus`); and of the
+final mesh's O(M) passes (:mod:`text2room.postprocess`) and the texture bake (:mod:`text2room.texture`). Plain
+loops over arrays, most of them serial; a parallel kernel writes each output element from one loop iteration
+only, so results do not depend on thread timing.
 
 Conventions as in :mod:`text2room.camera`: camera frame OpenCV (x right, y down, z forward), z-depth in metres,
 pixel (i, j) has its centre at (u, v) = (j + 0.5, i + 0.5).
