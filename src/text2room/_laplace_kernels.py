@@ -87,6 +87,26 @@ def components(unknown, known):
 
 
 @njit
+def _row(label, k, known, c, eps, i, j):
+    """Pixel (i, j)'s row of component ``k``'s system: its diagonal (eps plus one per neighbour in the component
+    or known; others, and the image border, are Neumann) and its right-hand side (the known neighbours'
+    values), over the neighbours above, left, right and below, in that order."""
+    H, W = label.shape
+    d = eps
+    s = 0.0
+    for di, dj in ((-1, 0), (0, -1), (0, 1), (1, 0)):
+        a, b = i + di, j + dj
+        if a < 0 or a >= H or b < 0 or b >= W:
+            continue
+        if label[a, b] == k:
+            d += 1.0
+        elif known[a, b]:
+            d += 1.0
+            s += c[a, b]
+    return d, s
+
+
+@njit
 def band_solve(label, rank, solve, sizes, band, known, c, eps):
     """Solve the components with ``solve[k]`` by a banded Cholesky factorisation in row-major order (the
     order of ``rank``; ``band``: their bandwidths in it, as :func:`components` gives them); write the
@@ -121,36 +141,11 @@ def band_solve(label, rank, solve, sizes, band, known, c, eps):
             q = cells[base + t]
             i = q // W
             j = q - i * W
-            d = eps
-            s = 0.0
-            if i > 0:
-                if label[i - 1, j] == k:
-                    d += 1.0
-                    B[t, t - rank[i - 1, j]] = -1.0
-                elif known[i - 1, j]:
-                    d += 1.0
-                    s += c[i - 1, j]
-            if j > 0:
-                if label[i, j - 1] == k:
-                    d += 1.0
-                    B[t, 1] = -1.0
-                elif known[i, j - 1]:
-                    d += 1.0
-                    s += c[i, j - 1]
-            if j + 1 < W:
-                if label[i, j + 1] == k:
-                    d += 1.0
-                elif known[i, j + 1]:
-                    d += 1.0
-                    s += c[i, j + 1]
-            if i + 1 < H:
-                if label[i + 1, j] == k:
-                    d += 1.0
-                elif known[i + 1, j]:
-                    d += 1.0
-                    s += c[i + 1, j]
-            B[t, 0] = d
-            f[base + t] = s
+            if i > 0 and label[i - 1, j] == k:  # the couplings to earlier pixels (the band below the diagonal)
+                B[t, t - rank[i - 1, j]] = -1.0
+            if j > 0 and label[i, j - 1] == k:
+                B[t, 1] = -1.0
+            B[t, 0], f[base + t] = _row(label, k, known, c, eps, i, j)
         # Cholesky, A = L L^T, L stored in B
         for t in range(n):
             lo = max(0, t - b)
@@ -183,41 +178,13 @@ def band_solve(label, rank, solve, sizes, band, known, c, eps):
 def fine_level(label, k, known, c, eps, i0, i1, j0, j1):
     """Diagonal and right-hand side of component ``k`` on its box, padded by one zero cell on each side
     (off-diagonals are -1 between neighbours that both have a diagonal)."""
-    H, W = label.shape
     D = np.zeros((i1 - i0 + 2, j1 - j0 + 2))
     F = np.zeros((i1 - i0 + 2, j1 - j0 + 2))
     for i in range(i0, i1):
         for j in range(j0, j1):
             if label[i, j] != k:
                 continue
-            d = eps
-            s = 0.0
-            if i > 0:
-                if label[i - 1, j] == k:
-                    d += 1.0
-                elif known[i - 1, j]:
-                    d += 1.0
-                    s += c[i - 1, j]
-            if j > 0:
-                if label[i, j - 1] == k:
-                    d += 1.0
-                elif known[i, j - 1]:
-                    d += 1.0
-                    s += c[i, j - 1]
-            if j + 1 < W:
-                if label[i, j + 1] == k:
-                    d += 1.0
-                elif known[i, j + 1]:
-                    d += 1.0
-                    s += c[i, j + 1]
-            if i + 1 < H:
-                if label[i + 1, j] == k:
-                    d += 1.0
-                elif known[i + 1, j]:
-                    d += 1.0
-                    s += c[i + 1, j]
-            D[i - i0 + 1, j - j0 + 1] = d
-            F[i - i0 + 1, j - j0 + 1] = s
+            D[i - i0 + 1, j - j0 + 1], F[i - i0 + 1, j - j0 + 1] = _row(label, k, known, c, eps, i, j)
     return D, F
 
 
