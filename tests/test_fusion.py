@@ -302,3 +302,45 @@ def test_fuse_frame_is_the_array_code_bit_for_bit(monkeypatch):
                 assert a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b)
         assert got.n_filtered_faces > 0 or kw.get("stretch_removal") is False
         assert got.n_removed_faces > 0 or "replace_tolerance" in kw
+
+
+def test_block_frustum_is_the_plain_cull_through_growth_moves_and_compaction(monkeypatch):
+    # many small patches scattered in a room, added frame by frame, so that most vertex and face blocks lie
+    # outside any one view; the culled index and the camera points of its faces must be those of the plain
+    # path (to_camera + frustum_index) bit for bit, after vertices in view move and after compaction
+    import text2room.fusion as fusion
+    from text2room.fusion import FusedMesh, FusionResult
+    from text2room.render import RasterRenderer
+
+    monkeypatch.setattr(fusion, "BLOCK", 64)
+    rng = np.random.default_rng(5)
+    K = Intrinsics.from_fov(60, 32, 32)
+    fused = FusedMesh()
+    views = [View(K, look_at(rng.uniform(-1, 1, 3), rng.uniform(-3, 3, 3))) for _ in range(6)]
+    skipped = 0
+    for step in range(40):
+        n_old = fused.n_vertices
+        centre = rng.uniform(-4, 4, 3)
+        v = (centre + rng.normal(scale=0.05, size=(90, 3))).astype(np.float32)
+        f = rng.integers(0, 90, size=(120, 3)) + n_old
+        if n_old:  # stitched to a few old vertices too
+            f[:5, 0] = rng.integers(0, n_old, 5)
+        replaced = None
+        if fused.n_slots and step % 3 == 0:
+            replaced = rng.uniform(size=fused.n_slots) < 0.3
+        fused.add(FusionResult(None, len(f), len(v), 0, 0, None, v, np.zeros_like(v), f, replaced))
+        if step % 10 == 9:
+            fused.compact_slots()
+        view = views[step % len(views)]
+        index, points = fused.frustum(view, 0.2)
+        n_blocks = -(-fused.n_vertices // 64)
+        skipped += int((~fused._dirty[:n_blocks]).sum())  # blocks it neither transformed nor handed out
+        plain = RasterRenderer(fused.view(), fused.alive, view, 0.2)
+        np.testing.assert_array_equal(index, plain.face_index)
+        used = np.unique(fused.view().faces[index])
+        np.testing.assert_array_equal(points[used], plain.camera_points(view)[used])
+        # move some vertices in view (as refinement does); the next cull must see where they went
+        inside = used[:10]
+        fused.view().vertices[inside] += rng.normal(scale=2.0, size=(len(inside), 3)).astype(np.float32)
+    assert fused.n_slots > 20 * 64  # many face blocks
+    assert skipped > 100  # the test saw blocks culled

@@ -5,11 +5,13 @@ from text2room.mesh import Mesh, box_mesh
 from text2room.postprocess import (
     clean_mesh,
     fill_small_holes,
-    first_occurrences,
+    first_faces,
     is_watertight,
+    poisson_cell_size,
     poisson_reconstruct,
     remove_non_manifold_edges,
     vertex_normals,
+    voxel_average,
     watertight_parts,
 )
 
@@ -43,6 +45,41 @@ def test_poisson_closes_a_hole_and_is_watertight():
     np.testing.assert_allclose(hi - lo, [4.0, 2.6, 4.4], atol=0.1)
     # colours carried over
     assert np.abs(out.colors.mean(0) - [0.8, 0.2, 0.1]).max() < 0.05
+
+
+def test_voxel_average_means_per_voxel_and_orientation():
+    # voxels of 0.5 anchored at the minimum corner (0, 0, 0): two points facing +z in voxel (0,0,0), one
+    # facing +x in (1,0,0), and two facing +z and -z in (0,0,1): the two sides of a thin part stay apart
+    p = np.array([[0.0, 0, 0], [0.2, 0.4, 0.1], [0.7, 0.1, 0.1], [0.1, 0.1, 0.6], [0.2, 0.1, 0.7]])
+    c = np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0], [1, 1, 1.0], [0, 0, 0.0]])
+    n = np.array([[0, 0, 1.0], [0, 0.6, 0.8], [1.0, 0, 0], [0, 0, 1.0], [0, 0, -1.0]])
+    vp, vc, vn = voxel_average(p, c, n, 0.5)
+    # grid index order, then class: (0,0,0) +z; (0,0,1) -z, +z; (1,0,0) +x
+    np.testing.assert_allclose(vp, [[0.1, 0.2, 0.05], [0.2, 0.1, 0.7], [0.1, 0.1, 0.6], [0.7, 0.1, 0.1]])
+    np.testing.assert_allclose(vc, [[0.5, 0.5, 0], [0, 0, 0], [1, 1, 1], [0, 0, 1]])
+    np.testing.assert_allclose(vn, [[0, 0.6 / np.hypot(0.6, 1.8), 1.8 / np.hypot(0.6, 1.8)], [0, 0, -1], [0, 0, 1],
+                                    [1, 0, 0]])
+    # the input order does not change the result's values
+    perm = np.array([4, 2, 0, 3, 1])
+    for a, b in zip(voxel_average(p[perm], c[perm], n[perm], 0.5), (vp, vc, vn), strict=True):
+        np.testing.assert_allclose(a, b)
+    assert voxel_average(p, c, n, 0.0)[0] is p  # size 0: unchanged
+
+
+def test_poisson_cell_size_is_the_octree_cube_over_two_to_the_depth():
+    p = np.array([[0.0, 0, 0], [4.0, 2.6, 1.0]])
+    assert poisson_cell_size(p, 8) == 1.1 * 4.0 / 256
+
+
+def test_voxel_averaged_poisson_keeps_the_room_and_is_watertight():
+    room = dense_room(hole=True)
+    out = poisson_reconstruct(room, depth=7, voxel_cells=2.0)
+    assert is_watertight(out)
+    lo, hi = out.bounds()
+    np.testing.assert_allclose(hi - lo, [4.0, 2.6, 4.4], atol=0.1)
+    again = poisson_reconstruct(room, depth=7, voxel_cells=2.0)
+    np.testing.assert_array_equal(out.vertices, again.vertices)
+    np.testing.assert_array_equal(out.faces, again.faces)
 
 
 def test_vertex_normals_point_inward():
@@ -98,12 +135,14 @@ def test_mesh_kernels_equal_the_numpy_expressions_bit_for_bit():
     assert np.array_equal(sums, expected)
 
 
-def test_first_occurrences_is_numpys_unique_first_index():
-    rows = np.random.default_rng(1).integers(0, 4, size=(500, 3))
-    _, first = np.unique(rows, axis=0, return_index=True)
-    expected = np.zeros(len(rows), bool)
+def test_first_faces_is_numpys_unique_first_index():
+    faces = np.random.default_rng(1).integers(0, 6, size=(2000, 3))  # many repeats, in every corner order
+    _, first = np.unique(np.sort(faces, axis=1), axis=0, return_index=True)
+    expected = np.zeros(len(faces), bool)
     expected[first] = True
-    assert np.array_equal(first_occurrences(rows), expected)
+    assert 50 < expected.sum() < 1000
+    assert np.array_equal(first_faces(faces, 6), expected)
+    assert first_faces(np.zeros((0, 3), np.int64), 0).shape == (0,)
 
 
 def test_non_manifold_edge_keeps_its_two_largest_faces():
@@ -174,3 +213,19 @@ def test_face_components_are_scipys_labels():
     _, vertex_label = connected_components(coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n)), directed=False)
     m = Mesh(rng.normal(size=(n, 3)), np.zeros((n, 3)), f)
     assert np.array_equal(face_components(m), vertex_label[f[:, 0]])
+
+
+def test_compact_keeps_the_used_vertices_in_order_and_renumbers_the_faces():
+    rng = np.random.default_rng(3)
+    v = rng.normal(size=(50, 3)).astype(np.float32)
+    c = rng.uniform(size=(50, 3)).astype(np.float32)
+    f = rng.integers(5, 45, size=(80, 3))  # vertices 0-4 and 45-49 unused, some others too
+    m = Mesh(v, c, f).compact()
+    used = np.zeros(50, bool)
+    used[f.ravel()] = True
+    assert m.n_vertices == used.sum() <= 40
+    np.testing.assert_array_equal(m.vertices, v[used])
+    np.testing.assert_array_equal(m.colors, c[used])
+    np.testing.assert_array_equal(m.vertices[m.faces], v[f])  # the same triangles
+    assert m.faces.dtype == np.int64 and m.faces.flags.c_contiguous
+    assert Mesh(v, c, np.zeros((0, 3), np.int64)).compact().n_vertices == 0

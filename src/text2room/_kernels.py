@@ -21,6 +21,7 @@ PARALLEL_LOCK = threading.Lock()
 must not be entered from two threads at once, and a program may run rooms in threads."""
 _NEAR = 1e-6  # metres: hits nearer than this to the camera plane are ignored
 _EDGE_EPS = 1e-9  # barycentric slack, so that a pixel centre on a shared edge hits at least one of its faces
+_BAND_ROWS = 16  # the rasteriser's bands of image rows, one thread each
 
 
 def kernels() -> SimpleNamespace:
@@ -52,24 +53,25 @@ def _compile() -> SimpleNamespace:
                 out[k, r] = R[r, 0] * x + R[r, 1] * y + R[r, 2] * z + t[r]
         return out
 
-    @numba.njit(cache=True)
+    @numba.njit(cache=True, parallel=True)
     def rasterize(P, faces, index, fx, fy, cx, cy, W, H, zbuf, fid, bu, bv):
-        for k in range(index.shape[0]):
+        # z-buffer of the faces index[k] in index order (a nearer hit replaces a farther one; on a tie the
+        # first face stays), in three parallel passes whose result does not depend on the threads: each
+        # face's pixel box; the faces listed per band of rows (in index order); each band drawn by one thread
+        n = index.shape[0]
+        box = np.empty((n, 4), np.int64)  # j0, j1, i0, i1 (i0 > i1: nothing to draw)
+        for k in numba.prange(n):
+            box[k, 2], box[k, 3] = 1, 0
             f = index[k]
             ia, ib, ic = faces[f, 0], faces[f, 1], faces[f, 2]
-            ax, ay, az = P[ia, 0], P[ia, 1], P[ia, 2]
-            bx, by, bz = P[ib, 0], P[ib, 1], P[ib, 2]
-            qx, qy, qz = P[ic, 0], P[ic, 1], P[ic, 2]
-            if az <= _NEAR and bz <= _NEAR and qz <= _NEAR:
+            if P[ia, 2] <= _NEAR and P[ib, 2] <= _NEAR and P[ic, 2] <= _NEAR:
                 continue
             # bounding box of the part of the triangle in front of the near plane, in pixels
             umin, umax, vmin, vmax = np.inf, -np.inf, np.inf, -np.inf
-            xs = (ax, bx, qx)
-            ys = (ay, by, qy)
-            zs = (az, bz, qz)
             for e in range(3):
-                x0, y0, z0 = xs[e], ys[e], zs[e]
-                x1, y1, z1 = xs[(e + 1) % 3], ys[(e + 1) % 3], zs[(e + 1) % 3]
+                c0, c1 = faces[f, e], faces[f, (e + 1) % 3]
+                x0, y0, z0 = P[c0, 0], P[c0, 1], P[c0, 2]
+                x1, y1, z1 = P[c1, 0], P[c1, 1], P[c1, 2]
                 if z0 > _NEAR:
                     u = fx * x0 / z0 + cx
                     v = fy * y0 / z0 + cy
@@ -84,36 +86,69 @@ def _compile() -> SimpleNamespace:
             j1 = min(W - 1, int(np.floor(umax - 0.5 + 1e-4)))
             i0 = max(0, int(np.ceil(vmin - 0.5 - 1e-4)))
             i1 = min(H - 1, int(np.floor(vmax - 0.5 + 1e-4)))
-            if j0 > j1 or i0 > i1:
-                continue
-            e1x, e1y, e1z = bx - ax, by - ay, bz - az
-            e2x, e2y, e2z = qx - ax, qy - ay, qz - az
-            tx, ty, tz = -ax, -ay, -az  # ray origin (the camera centre) minus corner a
-            qvx, qvy, qvz = ty * e1z - tz * e1y, tz * e1x - tx * e1z, tx * e1y - ty * e1x  # t × e1
-            tq = e2x * qvx + e2y * qvy + e2z * qvz
-            for i in range(i0, i1 + 1):
-                dy = (i + 0.5 - cy) / fy
-                for j in range(j0, j1 + 1):
-                    dx = (j + 0.5 - cx) / fx
-                    # Möller–Trumbore with d = (dx, dy, 1)
-                    px, py, pz = dy * e2z - e2y, e2x - dx * e2z, dx * e2y - dy * e2x  # d × e2
-                    det = e1x * px + e1y * py + e1z * pz
-                    if det == 0.0:
-                        continue
-                    inv = 1.0 / det
-                    u = (tx * px + ty * py + tz * pz) * inv
-                    if u < -_EDGE_EPS or u > 1.0 + _EDGE_EPS:
-                        continue
-                    v = (dx * qvx + dy * qvy + qvz) * inv
-                    if v < -_EDGE_EPS or u + v > 1.0 + _EDGE_EPS:
-                        continue
-                    z = tq * inv
-                    p = i * W + j
-                    if z > _NEAR and z < zbuf[p]:
-                        zbuf[p] = z
-                        fid[p] = f
-                        bu[p] = u
-                        bv[p] = v
+            if j0 <= j1 and i0 <= i1:
+                box[k, 0], box[k, 1], box[k, 2], box[k, 3] = j0, j1, i0, i1
+        rows = _BAND_ROWS
+        nb = (H + rows - 1) // rows
+        chunks = 64
+        size = (n + chunks - 1) // chunks
+        counts = np.zeros((chunks, nb), np.int64)
+        for c in numba.prange(chunks):
+            for k in range(c * size, min(n, (c + 1) * size)):
+                for b in range(box[k, 2] // rows, box[k, 3] // rows + 1):
+                    counts[c, b] += 1
+        start = np.empty((chunks, nb + 1), np.int64)  # band-major: a band's faces in index order
+        total = 0
+        for b in range(nb):
+            for c in range(chunks):
+                start[c, b] = total
+                total += counts[c, b]
+        start[0, nb] = total
+        listed = np.empty(total, np.int64)
+        for c in numba.prange(chunks):
+            at = start[c, :nb].copy()
+            for k in range(c * size, min(n, (c + 1) * size)):
+                for b in range(box[k, 2] // rows, box[k, 3] // rows + 1):
+                    listed[at[b]] = k
+                    at[b] += 1
+        half = (nb + 1) // 2
+        for t in numba.prange(nb):  # (even bands, then odd ones: neighbours go to different threads)
+            b = 2 * t if t < half else 2 * (t - half) + 1
+            r0, r1 = b * rows, min(H, (b + 1) * rows) - 1
+            end = start[0, b + 1] if b + 1 < nb else total
+            for q in range(start[0, b], end):
+                k = listed[q]
+                f = index[k]
+                ia, ib, ic = faces[f, 0], faces[f, 1], faces[f, 2]
+                ax, ay, az = P[ia, 0], P[ia, 1], P[ia, 2]
+                e1x, e1y, e1z = P[ib, 0] - ax, P[ib, 1] - ay, P[ib, 2] - az
+                e2x, e2y, e2z = P[ic, 0] - ax, P[ic, 1] - ay, P[ic, 2] - az
+                tx, ty, tz = -ax, -ay, -az  # ray origin (the camera centre) minus corner a
+                qvx, qvy, qvz = ty * e1z - tz * e1y, tz * e1x - tx * e1z, tx * e1y - ty * e1x  # t × e1
+                tq = e2x * qvx + e2y * qvy + e2z * qvz
+                for i in range(max(box[k, 2], r0), min(box[k, 3], r1) + 1):
+                    dy = (i + 0.5 - cy) / fy
+                    for j in range(box[k, 0], box[k, 1] + 1):
+                        dx = (j + 0.5 - cx) / fx
+                        # Möller–Trumbore with d = (dx, dy, 1)
+                        px, py, pz = dy * e2z - e2y, e2x - dx * e2z, dx * e2y - dy * e2x  # d × e2
+                        det = e1x * px + e1y * py + e1z * pz
+                        if det == 0.0:
+                            continue
+                        inv = 1.0 / det
+                        u = (tx * px + ty * py + tz * pz) * inv
+                        if u < -_EDGE_EPS or u > 1.0 + _EDGE_EPS:
+                            continue
+                        v = (dx * qvx + dy * qvy + qvz) * inv
+                        if v < -_EDGE_EPS or u + v > 1.0 + _EDGE_EPS:
+                            continue
+                        z = tq * inv
+                        p = i * W + j
+                        if z > _NEAR and z < zbuf[p]:
+                            zbuf[p] = z
+                            fid[p] = f
+                            bu[p] = u
+                            bv[p] = v
 
     @numba.njit(cache=True)
     def shade(fid, bu, bv, clipped, faces, colors, rgb, nearest):
@@ -178,6 +213,86 @@ def _compile() -> SimpleNamespace:
                     o += 1
         return out
 
+    @numba.njit(cache=True, parallel=True)
+    def block_frustum(V, R, t, box, dirty, size, refs, faces, use, planes, margin, P):
+        # frustum_index by blocks of `size` vertices and `size` face slots: a vertex block whose bounding box
+        # (box: min xyz, max xyz; recomputed where dirty) lies beyond one of the frustum's planes is skipped,
+        # and so is a face block whose faces (refs[face block, vertex block]: a face of the block may use a
+        # vertex of the block) use only skipped vertex blocks. P gets the camera-frame vertices (as
+        # to_camera_f64) of the other vertex blocks and of every vertex block that a listed face uses; its
+        # other rows are left as they are. Returns the face indices and the vertex blocks whose rows of P it set
+        n, m = V.shape[0], faces.shape[0]
+        nvb, nfb = (n + size - 1) // size, (m + size - 1) // size
+        skip = np.zeros(nvb, np.bool_)
+        inside = np.zeros(n, np.bool_)
+        for b in numba.prange(nvb):
+            lo, hi = b * size, min(n, (b + 1) * size)
+            if dirty[b]:
+                for a in range(3):
+                    box[b, a], box[b, 3 + a] = np.inf, -np.inf
+                for k in range(lo, hi):
+                    for a in range(3):
+                        x = np.float64(V[k, a])
+                        box[b, a], box[b, 3 + a] = min(box[b, a], x), max(box[b, 3 + a], x)
+                dirty[b] = False
+            for q in range(5):  # the near plane (z > -margin), then the four side planes
+                nx, ny, nz = (0.0, 0.0, 1.0) if q == 0 else (planes[q - 1, 0], planes[q - 1, 1], planes[q - 1, 2])
+                top = nx * t[0] + ny * t[1] + nz * t[2]  # the largest signed distance over the box's corners
+                for a in range(3):
+                    w = nx * R[0, a] + ny * R[1, a] + nz * R[2, a]
+                    top += max(w * box[b, a], w * box[b, 3 + a])
+                if top < -margin - 1e-6:  # (a micrometre of slack for the rounding of either test)
+                    skip[b] = True
+                    break
+            if skip[b]:
+                continue
+            for k in range(lo, hi):
+                x, y, z = np.float64(V[k, 0]), np.float64(V[k, 1]), np.float64(V[k, 2])
+                for r in range(3):
+                    P[k, r] = R[r, 0] * x + R[r, 1] * y + R[r, 2] * z + t[r]
+                ok = P[k, 2] > -margin
+                for q in range(4):
+                    if ok:
+                        ok = planes[q, 0] * P[k, 0] + planes[q, 1] * P[k, 1] + planes[q, 2] * P[k, 2] > -margin
+                inside[k] = ok
+        live = np.zeros(nfb, np.bool_)
+        for fb in numba.prange(nfb):
+            for b in range(nvb):
+                if refs[fb, b] and not skip[b]:
+                    live[fb] = True
+                    break
+        counts = np.zeros(nfb + 1, np.int64)
+        for fb in numba.prange(nfb):
+            c = 0
+            if live[fb]:
+                for f in range(fb * size, min(m, (fb + 1) * size)):
+                    if use[f] and (inside[faces[f, 0]] or inside[faces[f, 1]] or inside[faces[f, 2]]):
+                        c += 1
+            counts[fb + 1] = c
+        offsets = np.cumsum(counts)
+        out = np.empty(offsets[nfb], np.int64)
+        for fb in numba.prange(nfb):
+            o = offsets[fb]
+            if live[fb]:
+                for f in range(fb * size, min(m, (fb + 1) * size)):
+                    if use[f] and (inside[faces[f, 0]] or inside[faces[f, 1]] or inside[faces[f, 2]]):
+                        out[o] = f
+                        o += 1
+        need = np.zeros(nvb, np.bool_)
+        for o in range(out.shape[0]):
+            for c in range(3):
+                b = faces[out[o], c] // size
+                if skip[b]:
+                    need[b] = True
+        for b in numba.prange(nvb):
+            if need[b]:
+                for k in range(b * size, min(n, (b + 1) * size)):
+                    x, y, z = np.float64(V[k, 0]), np.float64(V[k, 1]), np.float64(V[k, 2])
+                    for r in range(3):
+                        P[k, r] = R[r, 0] * x + R[r, 1] * y + R[r, 2] * z + t[r]
+            need[b] = need[b] or not skip[b]
+        return out, need
+
     @numba.njit(cache=True)
     def cast_brute(V, faces, index, origins, dirs, t_hit, ids, uvs):
         # every ray against every face (Möller–Trumbore, float64): for a handful of rays, cheaper than a BVH
@@ -207,6 +322,7 @@ def _compile() -> SimpleNamespace:
                     t_hit[r], ids[r], uvs[r, 0], uvs[r, 1] = t, f, u, v
 
     return SimpleNamespace(to_camera=to_camera_f64, rasterize=rasterize, frustum_index=frustum_index,
+                           block_frustum=block_frustum,
                            cast_brute=cast_brute, shade=shade, **_fusion_kernels(numba),
                            **_mesh_kernels(numba))
 
@@ -534,6 +650,50 @@ def _mesh_kernels(numba) -> dict:
                 forward[k] = up
 
     @numba.njit(cache=True)
+    def compact_faces(faces, n_vertices, used, out):
+        # used[v]: a face uses vertex v; out: faces renumbered to the used vertices, in vertex order (the
+        # mask, cumsum and gather of Mesh.compact)
+        for f in range(faces.shape[0]):
+            used[faces[f, 0]] = True
+            used[faces[f, 1]] = True
+            used[faces[f, 2]] = True
+        remap = np.empty(n_vertices, np.int64)
+        count = 0
+        for v in range(n_vertices):
+            remap[v] = count
+            if used[v]:
+                count += 1
+        for f in range(faces.shape[0]):
+            out[f, 0], out[f, 1], out[f, 2] = remap[faces[f, 0]], remap[faces[f, 1]], remap[faces[f, 2]]
+
+    @numba.njit(cache=True)
+    def first_triples(rows, n_values, keep):
+        # keep[k]: row k (3 values in 0 .. n_values - 1, ascending within the row) is the first of its equal
+        # rows; by buckets of the first value (a stable counting sort), each row compared with the earlier
+        # rows of its bucket, O(M) for the small buckets of a mesh's faces
+        n = rows.shape[0]
+        start = np.zeros(n_values + 1, np.int64)
+        for k in range(n):
+            start[rows[k, 0] + 1] += 1
+        for v in range(n_values):
+            start[v + 1] += start[v]
+        fill = start[:-1].copy()
+        members = np.empty(n, np.int64)
+        for k in range(n):
+            members[fill[rows[k, 0]]] = k
+            fill[rows[k, 0]] += 1
+        for v in range(n_values):
+            for p in range(start[v], start[v + 1]):
+                k = members[p]
+                first = True
+                for q in range(start[v], p):
+                    m = members[q]
+                    if rows[m, 1] == rows[k, 1] and rows[m, 2] == rows[k, 2]:
+                        first = False
+                        break
+                keep[k] = first
+
+    @numba.njit(cache=True)
     def uv_raster(P, faces, R, row0, face_of, bary):
         # the texture bake's coverage of texel rows row0 ... row0 + len(face_of) / R - 1: for every texel (i, j)
         # whose centre (j + 0.5, R - i - 0.5) lies in a face's UV triangle (P: (N, 2) float64 UVs in texels,
@@ -609,4 +769,5 @@ def _mesh_kernels(numba) -> dict:
         return label
 
     return {"face_area2": face_area2, "vertex_cross_sums": vertex_cross_sums, "edge_counts": edge_counts,
-            "uv_raster": uv_raster, "interpolate": interpolate, "vertex_components": vertex_components}
+            "first_triples": first_triples, "compact_faces": compact_faces, "uv_raster": uv_raster,
+            "interpolate": interpolate, "vertex_components": vertex_components}

@@ -16,33 +16,45 @@ import numpy as np
 from . import trajectories as traj
 from .camera import Intrinsics, View
 from .config import TrajectoryConfig
-from .render import MeshRenderer, RasterRenderer
+from .render import MeshRenderer, RasterRenderer, Render
 
 
 def mean_depth(renderer: MeshRenderer | RasterRenderer, intrinsics: Intrinsics, E: np.ndarray) -> float:
     """Mean rendered z-depth (metres) of the pixels that see geometry from world-to-camera ``E``, rendered 48
     pixels wide; 0 if none does."""
     small = intrinsics.scaled(48, max(2, round(48 * intrinsics.height / intrinsics.width)))
-    r = renderer.render(View(small, E))
-    return float(r.depth[~r.mask].mean()) if (~r.mask).any() else 0.0
+    return rendered_mean_depth(renderer.render(View(small, E)))
+
+
+def rendered_mean_depth(render: Render) -> float:
+    """Mean z-depth (metres) of the pixels of ``render`` that see geometry; 0 if none does."""
+    seen = ~render.mask
+    return float(render.depth[seen].mean()) if seen.any() else 0.0
 
 
 def adapt_pose(renderer: MeshRenderer | RasterRenderer, frame: traj.Frame, tc: TrajectoryConfig,
                intrinsics: Intrinsics, n_faces: int,
-               whole_mesh: Callable[[], MeshRenderer | RasterRenderer]) -> np.ndarray | None:
+               whole_mesh: Callable[[], MeshRenderer | RasterRenderer],
+               rendered: Render | None = None) -> np.ndarray | None:
     """``frame``'s world-to-camera pose, stepped back while the view is too close (mean rendered depth below
     ``tc.adaptive_min_depth``) and the mean depth keeps growing; ``None`` (discard) if still too close after
     the last step.
 
     ``renderer``: one of the current mesh for the frame's own view (its frustum's faces may be all it holds);
     ``n_faces``: the live faces of the mesh; ``whole_mesh``: makes a renderer of all of them (stepping back
-    looks behind the view), called only when ``renderer`` holds fewer."""
+    looks behind the view), called only when ``renderer`` holds fewer. ``rendered``: optionally the frame's
+    own render at its pose (any size, e.g. the full frame the pipeline renders anyway): its mean depth then
+    decides whether the view is too close, instead of a 48-pixel render (the steps back compare those)."""
     E = np.asarray(frame.world_to_camera, np.float64)
     if not tc.adaptive_distance or n_faces == 0:
         return E
-    d = mean_depth(renderer, intrinsics, E)
+    d = mean_depth(renderer, intrinsics, E) if rendered is None else rendered_mean_depth(rendered)
     if d == 0.0 or d >= tc.adaptive_min_depth:
         return E
+    if rendered is not None:  # the steps compare 48-pixel renders: start from one
+        d = mean_depth(renderer, intrinsics, E)
+        if d == 0.0 or d >= tc.adaptive_min_depth:
+            return E
     if renderer.n_scene_faces < n_faces:  # stepping back looks behind the view: the whole
         renderer = whole_mesh()            # mesh is needed
     args = traj.adaptive_values(frame) if frame.adaptive else None

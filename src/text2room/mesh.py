@@ -68,11 +68,13 @@ class Mesh:
         return Mesh(self.vertices, self.colors, self.faces[~np.asarray(face_mask, bool)])
 
     def compact(self) -> Mesh:
-        """Drop vertices no face uses, renumbering faces."""
+        """Drop vertices no face uses, renumbering faces (the kept vertices stay in order; compiled, O(N + M))."""
+        from ._kernels import kernels
+
         used = np.zeros(len(self.vertices), bool)
-        used[self.faces.ravel()] = True
-        remap = np.cumsum(used) - 1
-        return Mesh(self.vertices[used], self.colors[used], remap[self.faces])
+        faces = np.empty_like(self.faces)
+        kernels().compact_faces(self.faces, len(self.vertices), used, faces)
+        return Mesh.trusted(self.vertices[used], self.colors[used], faces)
 
     @staticmethod
     def concatenate(meshes: list[Mesh]) -> Mesh:

@@ -35,7 +35,7 @@ from .mesh import Mesh
 from .ports import DepthEstimator, Inpainter, Resettable, check_depth, check_inpainted
 from .postprocess import finalize_mesh
 from .progress import progress_bar
-from .render import MeshRenderer, RasterRenderer, frustum_faces
+from .render import MeshRenderer, RasterRenderer, Render, frustum_faces
 
 log = logging.getLogger("text2room")
 
@@ -123,20 +123,24 @@ class Text2RoomPipeline:
         dilate_iterations: int | None = None,
         stage: str = "generation",
         upkeep: float = 0.0,
+        prerendered: tuple[Render, float] | None = None,
     ) -> FrameRecord | None:
         """Render, inpaint, predict, align and fuse one view into the state's mesh, then hand the frame to the
         ``on_frame`` callbacks; None (nothing fused) if the view sees no hole. ``renderer``: one of the
         state's mesh as it is now (:meth:`renderer_for`). ``upkeep``: seconds spent making it (and on the
-        pose), counted into the frame's ``non_model`` timing: everything but the two models."""
+        pose), counted into the frame's ``non_model`` timing: everything but the two models. ``prerendered``:
+        the view's render by ``renderer`` and the seconds it took, if the caller has made it already."""
         cfg, t = self.config, self.state.timings
         mesh = renderer.mesh
         for model in (self.inpainter, self.depth_estimator):  # optional hook: per-frame seeding (resume)
             if isinstance(model, Resettable):
                 model.reset(len(self.state.records))
         # 1. render
-        t0 = time.perf_counter()
-        rendered = renderer.render(view)
-        t["render"].append(time.perf_counter() - t0)
+        if prerendered is None:
+            t0 = time.perf_counter()
+            prerendered = (renderer.render(view), time.perf_counter() - t0)
+        rendered, seconds = prerendered
+        t["render"].append(seconds)
         n_holes = int(rendered.mask.sum())
         if n_holes == 0:
             t["non_model"].append(upkeep + t["render"][-1])
@@ -206,8 +210,12 @@ class Text2RoomPipeline:
         fused, f = self.state.fused, self.config.fusion
         mesh = fused.view()
         bounded = view is not None and f.stretch_removal and fused.n_faces > 0
+        if self.config.render.frame_renderer == "raster" and bounded:
+            assert view is not None  # (bounded)
+            return RasterRenderer(mesh, view=view, culled=fused.frustum(view, frustum_margin(f)))
+        fused.invalidate_blocks()  # whoever uses this renderer may move any vertex
         if self.config.render.frame_renderer == "raster":
-            return RasterRenderer(mesh, fused.alive, view if bounded else None, frustum_margin(f))
+            return RasterRenderer(mesh, fused.alive)
         if not bounded:
             return MeshRenderer(mesh, fused.alive)
         assert view is not None  # (bounded)
@@ -226,18 +234,20 @@ class Text2RoomPipeline:
             start = np.asarray(frame.world_to_camera, np.float64)
             renderer = self.renderer_for(View(self.intrinsics, start))
             self.state.timings["scene_build"].append(time.perf_counter() - t0)
+            t0 = time.perf_counter()  # the frame's render at its own pose: fused if the pose stays
+            prerendered = (renderer.render(View(self.intrinsics, start)), time.perf_counter() - t0)
             t0 = time.perf_counter()
             E = adapt_pose(renderer, frame, self.config.trajectory, self.intrinsics, self.state.fused.n_faces,
-                           lambda: self.renderer_for(None))
+                           lambda: self.renderer_for(None), prerendered[0])
             if E is not None and not np.array_equal(E, start):  # moved back: the frustum changed
-                renderer = self.renderer_for(View(self.intrinsics, E))
+                renderer, prerendered = self.renderer_for(View(self.intrinsics, E)), None
             self.state.timings["adapt"].append(time.perf_counter() - t0)
             if E is None:  # still too close to the geometry after the last step back (§3.4): discarded
                 self.state.stats["discarded_frames"].append(k)
             else:
                 upkeep = self.state.timings["scene_build"][-1] + self.state.timings["adapt"][-1]
                 record = self.step(renderer, View(self.intrinsics, E), frame.prompt, frame.negative_prompt,
-                                   frame.surface_normal_threshold, upkeep=upkeep)
+                                   frame.surface_normal_threshold, upkeep=upkeep, prerendered=prerendered)
                 if record is not None:
                     record.trajectory = frame.trajectory_index
             self.state.next_frame = k + 1

@@ -25,7 +25,7 @@ def clean_mesh(mesh: Mesh, min_component_faces: int = 50) -> Mesh:
     kernels().face_area2(mesh.vertices, faces, area2)
     distinct = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 0] != faces[:, 2])
     faces = faces[distinct & (area2 > 1e-12)]
-    faces = faces[first_occurrences(np.sort(faces, axis=1))]
+    faces = faces[first_faces(faces, mesh.n_vertices)]
     mesh = Mesh(mesh.vertices, mesh.colors, faces).compact()
     if min_component_faces > 1 and mesh.n_faces:
         labels = face_components(mesh)
@@ -34,15 +34,15 @@ def clean_mesh(mesh: Mesh, min_component_faces: int = 50) -> Mesh:
     return mesh
 
 
-def first_occurrences(rows: np.ndarray) -> np.ndarray:
-    """(M,) bool: True at the first of every set of equal rows of ``rows`` (M, K) int (as ``np.unique(rows,
-    axis=0, return_index=True)`` finds them, by one stable lexicographic sort)."""
-    order = np.lexsort(rows.T[::-1])
-    ranked = rows[order]
-    first = np.ones(len(rows), bool)
-    first[1:] = (ranked[1:] != ranked[:-1]).any(1)
-    keep = np.zeros(len(rows), bool)
-    keep[order[first]] = True
+def first_faces(faces: np.ndarray, n_vertices: int) -> np.ndarray:
+    """(M,) bool: True at the first of every set of faces (M, 3) with the same three corners, in any order
+    (the first indices of ``np.unique(np.sort(faces, axis=1), axis=0, return_index=True)``), by a compiled
+    bucket pass over each face's lowest corner, O(M)."""
+    from ._kernels import kernels
+
+    keep = np.zeros(len(faces), bool)
+    if len(faces):
+        kernels().first_triples(np.ascontiguousarray(np.sort(faces, axis=1), np.int64), int(n_vertices), keep)
     return keep
 
 
@@ -69,9 +69,15 @@ def vertex_normals(mesh: Mesh) -> np.ndarray:
 
 
 def poisson_reconstruct(
-    mesh: Mesh, depth: int = 10, density_quantile: float = 0.0, max_points: int = 2_000_000, seed: int = 0
+    mesh: Mesh, depth: int = 10, density_quantile: float = 0.0, max_points: int = 2_000_000, seed: int = 0,
+    voxel_cells: float = 0.0,
 ) -> Mesh:
     """Screened Poisson surface reconstruction of the mesh's coloured, oriented vertices.
+
+    ``voxel_cells`` > 0: the vertices are first averaged per cubic voxel of that many of Poisson's finest
+    octree cells (:func:`poisson_cell_size`; :func:`voxel_average`), which evens out their density and
+    averages the layers that overlapping frames leave where their depths disagree. Then (or with 0 at once)
+    at most ``max_points`` of them are kept, drawn at random with ``seed``.
 
     Single-threaded: open3d's multi-threaded solver gives a slightly different mesh on every call (a few
     faces more or less), and a run must repeat byte for byte."""
@@ -81,20 +87,63 @@ def poisson_reconstruct(
         raise ValueError("cannot run Poisson reconstruction on an empty mesh")
     normals = vertex_normals(mesh)
     ok = np.linalg.norm(normals, axis=1) > 0
-    pts, cols, nrm = mesh.vertices[ok], mesh.colors[ok], normals[ok]
+    pts, cols, nrm = mesh.vertices[ok].astype(np.float64), mesh.colors[ok].astype(np.float64), normals[ok]
+    if voxel_cells > 0:
+        pts, cols, nrm = voxel_average(pts, cols, nrm, voxel_cells * poisson_cell_size(pts, depth))
     if len(pts) > max_points:
         pick = np.random.default_rng(seed).choice(len(pts), max_points, replace=False)
         pts, cols, nrm = pts[pick], cols[pick], nrm[pick]
-    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts.astype(np.float64)))
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
     pcd.normals = o3d.utility.Vector3dVector(nrm)
-    pcd.colors = o3d.utility.Vector3dVector(np.clip(cols, 0, 1).astype(np.float64))
+    pcd.colors = o3d.utility.Vector3dVector(np.clip(cols, 0, 1))
     with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
-        out, densities = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(pcd, depth=depth, linear_fit=False,
-                                                                                    n_threads=1)
+        out, densities = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(
+            pcd, depth=depth, scale=POISSON_SCALE, linear_fit=False, n_threads=1)
     if density_quantile > 0:
         d = np.asarray(densities)
         out.remove_vertices_by_mask(d < np.quantile(d, density_quantile))
     return Mesh.from_open3d(out)
+
+
+POISSON_SCALE = 1.1
+"""Poisson's octree cube over the points' bounding box: its longest side times this (open3d's default)."""
+
+
+def poisson_cell_size(points: np.ndarray, depth: int) -> float:
+    """Edge length, in the points' units (metres), of the finest octree cells of a depth-``depth`` Poisson
+    reconstruction of ``points`` (N, 3): the octree cube is ``POISSON_SCALE`` times the bounding box's longest
+    side, split ``2**depth`` times along each axis."""
+    extent = float(np.max(points.max(0) - points.min(0))) if len(points) else 0.0
+    return POISSON_SCALE * extent / 2**depth
+
+
+def voxel_average(points: np.ndarray, colors: np.ndarray, normals: np.ndarray, size: float
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One point per occupied cubic voxel of edge ``size`` (grid anchored at the points' minimum corner) and
+    normal orientation (the normal's dominant axis and its sign: 6 classes, so that the two sides of a thin
+    part are not merged): the mean position and colour of its points and the normalised sum of their unit
+    normals. Ordered by grid index, then class; deterministic (one stable sort, sums in point order).
+    Returns (points, colors, normals) float64, (K, 3) each."""
+    if size <= 0 or len(points) == 0:
+        return points, colors, normals
+    cell = np.floor((points - points.min(0)) / size).astype(np.int64)
+    dims = cell.max(0) + 1
+    key = (cell[:, 0] * dims[1] + cell[:, 1]) * dims[2] + cell[:, 2]
+    axis = np.abs(normals).argmax(1)  # and by the normal's dominant axis and its sign: the two sides of a
+    side = normals[np.arange(len(normals)), axis] > 0  # thin part (a table top) stay apart
+    key = key * 6 + axis * 2 + side
+    order = np.argsort(key, kind="stable")
+    ranked = key[order]
+    start = np.flatnonzero(np.r_[True, ranked[1:] != ranked[:-1]])
+    count = np.diff(np.r_[start, len(ranked)])[:, None].astype(np.float64)
+
+    def total(a):
+        return np.add.reduceat(np.asarray(a, np.float64)[order], start, axis=0)
+
+    p, c, n = total(points) / count, total(colors) / count, total(normals)
+    norm = np.linalg.norm(n, axis=1, keepdims=True)
+    keep = norm[:, 0] > 1e-9
+    return p[keep], c[keep], n[keep] / norm[keep]
 
 
 def decimate(mesh: Mesh, target_faces: int) -> Mesh:
@@ -264,7 +313,8 @@ def finalize_mesh(mesh: Mesh, config, seed: int = 0, timings: dict | None = None
     t["clean"] = time.perf_counter() - t0
     if config.poisson:
         t0 = time.perf_counter()
-        mesh = poisson_reconstruct(mesh, config.poisson_depth, config.poisson_density_quantile, config.max_points, seed)
+        mesh = poisson_reconstruct(mesh, config.poisson_depth, config.poisson_density_quantile, config.max_points, seed,
+                                   config.poisson_voxel_cells)
         t["poisson"] = time.perf_counter() - t0
         if config.poisson_density_quantile == 0:
             t0 = time.perf_counter()

@@ -167,8 +167,13 @@ class PostprocessConfig:
     quadruples the faces and the time)."""
     poisson_density_quantile: float = setting(0.0, 0.0, 0.5)
     """Vertices below this density quantile are trimmed (0 keeps the result watertight)."""
+    poisson_voxel_cells: float = setting(0.0, 0.0, 16.0)
+    """Poisson's input points are first averaged per voxel of this many finest octree cells and per normal
+    orientation (even density, overlapping frames' layers averaged; ``postprocess.voxel_average``); 0: every
+    vertex of the fused mesh, as the paper. Off by default: ``bench/poisson_input.py`` found no setting that
+    lets depth 8 keep depth 9's F-scores on its 6 scenes."""
     max_points: int = setting(2_000_000, 1000, 100_000_000)
-    """Poisson input points are subsampled to at most this many."""
+    """Poisson input points are subsampled (at random) to at most this many."""
     decimate_faces: int | None = setting(None, 4, 10**9)
     """Quadric decimation of the final mesh to this many faces (None: off)."""
 
