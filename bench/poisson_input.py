@@ -1,6 +1,7 @@
 """The final surface's Poisson settings, side by side on several rooms and seeds: octree depth and the input
 points (every fused vertex, as the paper's pipeline hands them over, or averaged per voxel of a few octree
-cells), with the time of the whole final-surface step and the quality of its result.
+cells and per normal orientation: ``postprocess.poisson_voxel_cells``), with the time of the whole
+final-surface step and the quality of its result.
 
 Generates each scene once (the 3 bench rooms of ``bench/robustness.py`` x seeds, package defaults: realistic
 depth error, consensus fusion, completion; Poisson off, so only the fused mesh is kept) into ``--runs`` (kept
@@ -99,7 +100,7 @@ def finalize_and_score(job: tuple) -> dict:
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", required=True, help="folder for the generated scenes (reused when already there)")
-    ap.add_argument("--variants", nargs="+", default=["9:0", "9:2", "8:0", "8:1.5", "8:2"],
+    ap.add_argument("--variants", nargs="+", default=["9:0", "8:0", "8:1", "8:2", "9:2"],
                     help="DEPTH:VOXEL_CELLS; the first is the reference")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     ap.add_argument("--resolution", type=int, default=None, help="frame size instead of the default 512")

@@ -213,86 +213,6 @@ def _compile() -> SimpleNamespace:
                     o += 1
         return out
 
-    @numba.njit(cache=True, parallel=True)
-    def block_frustum(V, R, t, box, dirty, size, refs, faces, use, planes, margin, P):
-        # frustum_index by blocks of `size` vertices and `size` face slots: a vertex block whose bounding box
-        # (box: min xyz, max xyz; recomputed where dirty) lies beyond one of the frustum's planes is skipped,
-        # and so is a face block whose faces (refs[face block, vertex block]: a face of the block may use a
-        # vertex of the block) use only skipped vertex blocks. P gets the camera-frame vertices (as
-        # to_camera_f64) of the other vertex blocks and of every vertex block that a listed face uses; its
-        # other rows are left as they are. Returns the face indices and the vertex blocks whose rows of P it set
-        n, m = V.shape[0], faces.shape[0]
-        nvb, nfb = (n + size - 1) // size, (m + size - 1) // size
-        skip = np.zeros(nvb, np.bool_)
-        inside = np.zeros(n, np.bool_)
-        for b in numba.prange(nvb):
-            lo, hi = b * size, min(n, (b + 1) * size)
-            if dirty[b]:
-                for a in range(3):
-                    box[b, a], box[b, 3 + a] = np.inf, -np.inf
-                for k in range(lo, hi):
-                    for a in range(3):
-                        x = np.float64(V[k, a])
-                        box[b, a], box[b, 3 + a] = min(box[b, a], x), max(box[b, 3 + a], x)
-                dirty[b] = False
-            for q in range(5):  # the near plane (z > -margin), then the four side planes
-                nx, ny, nz = (0.0, 0.0, 1.0) if q == 0 else (planes[q - 1, 0], planes[q - 1, 1], planes[q - 1, 2])
-                top = nx * t[0] + ny * t[1] + nz * t[2]  # the largest signed distance over the box's corners
-                for a in range(3):
-                    w = nx * R[0, a] + ny * R[1, a] + nz * R[2, a]
-                    top += max(w * box[b, a], w * box[b, 3 + a])
-                if top < -margin - 1e-6:  # (a micrometre of slack for the rounding of either test)
-                    skip[b] = True
-                    break
-            if skip[b]:
-                continue
-            for k in range(lo, hi):
-                x, y, z = np.float64(V[k, 0]), np.float64(V[k, 1]), np.float64(V[k, 2])
-                for r in range(3):
-                    P[k, r] = R[r, 0] * x + R[r, 1] * y + R[r, 2] * z + t[r]
-                ok = P[k, 2] > -margin
-                for q in range(4):
-                    if ok:
-                        ok = planes[q, 0] * P[k, 0] + planes[q, 1] * P[k, 1] + planes[q, 2] * P[k, 2] > -margin
-                inside[k] = ok
-        live = np.zeros(nfb, np.bool_)
-        for fb in numba.prange(nfb):
-            for b in range(nvb):
-                if refs[fb, b] and not skip[b]:
-                    live[fb] = True
-                    break
-        counts = np.zeros(nfb + 1, np.int64)
-        for fb in numba.prange(nfb):
-            c = 0
-            if live[fb]:
-                for f in range(fb * size, min(m, (fb + 1) * size)):
-                    if use[f] and (inside[faces[f, 0]] or inside[faces[f, 1]] or inside[faces[f, 2]]):
-                        c += 1
-            counts[fb + 1] = c
-        offsets = np.cumsum(counts)
-        out = np.empty(offsets[nfb], np.int64)
-        for fb in numba.prange(nfb):
-            o = offsets[fb]
-            if live[fb]:
-                for f in range(fb * size, min(m, (fb + 1) * size)):
-                    if use[f] and (inside[faces[f, 0]] or inside[faces[f, 1]] or inside[faces[f, 2]]):
-                        out[o] = f
-                        o += 1
-        need = np.zeros(nvb, np.bool_)
-        for o in range(out.shape[0]):
-            for c in range(3):
-                b = faces[out[o], c] // size
-                if skip[b]:
-                    need[b] = True
-        for b in numba.prange(nvb):
-            if need[b]:
-                for k in range(b * size, min(n, (b + 1) * size)):
-                    x, y, z = np.float64(V[k, 0]), np.float64(V[k, 1]), np.float64(V[k, 2])
-                    for r in range(3):
-                        P[k, r] = R[r, 0] * x + R[r, 1] * y + R[r, 2] * z + t[r]
-            need[b] = need[b] or not skip[b]
-        return out, need
-
     @numba.njit(cache=True)
     def cast_brute(V, faces, index, origins, dirs, t_hit, ids, uvs):
         # every ray against every face (Möller–Trumbore, float64): for a handful of rays, cheaper than a BVH
@@ -322,7 +242,6 @@ def _compile() -> SimpleNamespace:
                     t_hit[r], ids[r], uvs[r, 0], uvs[r, 1] = t, f, u, v
 
     return SimpleNamespace(to_camera=to_camera_f64, rasterize=rasterize, frustum_index=frustum_index,
-                           block_frustum=block_frustum,
                            cast_brute=cast_brute, shade=shade, **_fusion_kernels(numba),
                            **_mesh_kernels(numba))
 

@@ -72,12 +72,6 @@ class FusedMesh:
         self._w = _with_capacity(w, self.n_vertices)
         self._f = _with_capacity(mesh.faces, self.n_slots)
         self._alive = _with_capacity(np.ones(self.n_slots, bool), self.n_slots)
-        # for frustum(): per block of BLOCK vertices its bounding box (stale where dirty), per block of BLOCK
-        # face slots the vertex blocks its faces use (a superset: dead faces keep theirs)
-        self._box = np.zeros((0, 6))
-        self._dirty = np.zeros(0, bool)
-        self._refs = np.zeros((0, 0), bool)
-        self._index_blocks(0, 0)
 
     @property
     def n_faces(self) -> int:
@@ -120,12 +114,10 @@ class FusedMesh:
         self._v = _append(self._v, self.n_vertices, new_vertices)
         self._c = _append(self._c, self.n_vertices, new_colors)
         self._w = _append(self._w, self.n_vertices, w)
-        n_vertices, n_slots = self.n_vertices, self.n_slots
         self.n_vertices += n_new
         self._f = _append(self._f, self.n_slots, new_faces)
         self._alive = _append(self._alive, self.n_slots, np.ones(len(new_faces), bool))
         self.n_slots += len(new_faces)
-        self._index_blocks(n_vertices, n_slots)
 
     def compact_slots(self) -> bool:
         """Drop the dead face slots (renumbers the faces; call between frames) when they outnumber the live
@@ -136,56 +128,7 @@ class FusedMesh:
         self.n_slots, self.n_dead = len(live), 0
         self._f = _with_capacity(live, self.n_slots)
         self._alive = _with_capacity(np.ones(self.n_slots, bool), self.n_slots)
-        self._refs[:] = False
-        self._index_blocks(self.n_vertices, 0)
         return True
-
-    def _index_blocks(self, n_vertices: int, n_slots: int) -> None:
-        """Bring the block index up to date after vertices from ``n_vertices`` and face slots from ``n_slots``
-        on were written: their vertex blocks become dirty, their face blocks note the vertex blocks they use."""
-        nvb, nfb = -(-self.n_vertices // BLOCK), -(-self.n_slots // BLOCK)
-        if nvb > len(self._box):
-            grow = max(nvb, 2 * len(self._box))
-            self._box = np.concatenate([self._box, np.zeros((grow - len(self._box), 6))])
-            self._dirty = np.concatenate([self._dirty, np.ones(grow - len(self._dirty), bool)])
-        if nvb > self._refs.shape[1] or nfb > self._refs.shape[0]:
-            refs = np.zeros((max(nfb, 2 * self._refs.shape[0]), max(nvb, 2 * self._refs.shape[1])), bool)
-            refs[: self._refs.shape[0], : self._refs.shape[1]] = self._refs
-            self._refs = refs
-        self._dirty[n_vertices // BLOCK: nvb] = True
-        faces = self._f[n_slots: self.n_slots]
-        rows = np.repeat(np.arange(n_slots, self.n_slots) // BLOCK, 3)
-        self._refs[rows, faces.ravel() // BLOCK] = True
-
-    def frustum(self, view: View, margin: float) -> tuple[np.ndarray, np.ndarray]:
-        """The live faces that may lie in ``view``'s frustum, as
-        :func:`~text2room.render.frustum_faces` with ``margin`` (sorted indices into :meth:`view`'s faces), and
-        the (N, 3) float64 camera-frame vertices for ``view`` — valid in every row a listed face uses (and in
-        those of the blocks in the frustum), and bit for bit those of a :class:`~text2room.render.RasterRenderer`.
-        Blocks of :data:`BLOCK` vertices whose bounding box lies outside the frustum are not transformed, and
-        blocks of face slots that use only those are not visited. The vertices of the listed faces may be moved
-        after this call (consensus refinement): their blocks' boxes are recomputed at the next one."""
-        from ._kernels import PARALLEL_LOCK, kernels
-        from .render import _frustum_planes
-
-        points = np.empty((self.n_vertices, 3))
-        E = np.ascontiguousarray(view.world_to_camera, np.float64)
-        block_frustum = kernels().block_frustum  # (compiles under the lock on first use: not inside it)
-        with PARALLEL_LOCK:
-            index, handed = block_frustum(
-                self._v[: self.n_vertices], np.ascontiguousarray(E[:3, :3]), np.ascontiguousarray(E[:3, 3]),
-                self._box, self._dirty, BLOCK, self._refs, self._f[: self.n_slots], self.alive,
-                _frustum_planes(view), float(margin), points)
-        self._dirty[: len(handed)] |= handed
-        return index, points
-
-    def invalidate_blocks(self) -> None:
-        """Mark every vertex block's box stale (after moving vertices that :meth:`frustum` did not hand out)."""
-        self._dirty[:] = True
-
-
-BLOCK = 4096
-"""Vertices, and face slots, per block of :meth:`FusedMesh.frustum`'s culling."""
 
 
 def _with_capacity(a: np.ndarray, n: int) -> np.ndarray:

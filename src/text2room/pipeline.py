@@ -210,12 +210,8 @@ class Text2RoomPipeline:
         fused, f = self.state.fused, self.config.fusion
         mesh = fused.view()
         bounded = view is not None and f.stretch_removal and fused.n_faces > 0
-        if self.config.render.frame_renderer == "raster" and bounded:
-            assert view is not None  # (bounded)
-            return RasterRenderer(mesh, view=view, culled=fused.frustum(view, frustum_margin(f)))
-        fused.invalidate_blocks()  # whoever uses this renderer may move any vertex
         if self.config.render.frame_renderer == "raster":
-            return RasterRenderer(mesh, fused.alive)
+            return RasterRenderer(mesh, fused.alive, view if bounded else None, frustum_margin(f))
         if not bounded:
             return MeshRenderer(mesh, fused.alive)
         assert view is not None  # (bounded)
@@ -234,13 +230,15 @@ class Text2RoomPipeline:
             start = np.asarray(frame.world_to_camera, np.float64)
             renderer = self.renderer_for(View(self.intrinsics, start))
             self.state.timings["scene_build"].append(time.perf_counter() - t0)
-            t0 = time.perf_counter()  # the frame's render at its own pose: fused if the pose stays
-            prerendered = (renderer.render(View(self.intrinsics, start)), time.perf_counter() - t0)
+            t_render = time.perf_counter()  # the frame's render at its own pose: fused if the pose stays
+            prerendered = (renderer.render(View(self.intrinsics, start)), time.perf_counter() - t_render)
             t0 = time.perf_counter()
             E = adapt_pose(renderer, frame, self.config.trajectory, self.intrinsics, self.state.fused.n_faces,
                            lambda: self.renderer_for(None), prerendered[0])
-            if E is not None and not np.array_equal(E, start):  # moved back: the frustum changed
-                renderer, prerendered = self.renderer_for(View(self.intrinsics, E)), None
+            if E is None or not np.array_equal(E, start):  # moved back or discarded: that render was
+                prerendered, t0 = None, t_render                # part of choosing the pose
+                if E is not None:  # moved back: the frustum changed
+                    renderer = self.renderer_for(View(self.intrinsics, E))
             self.state.timings["adapt"].append(time.perf_counter() - t0)
             if E is None:  # still too close to the geometry after the last step back (§3.4): discarded
                 self.state.stats["discarded_frames"].append(k)

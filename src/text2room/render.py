@@ -164,25 +164,15 @@ class RasterRenderer:
 
     ``faces``: optional (F,) bool mask of the faces to render (e.g. the live faces); ``view``: if given, only
     the faces that may lie in its frustum (as :func:`frustum_faces`, with ``margin``) are kept, and
-    :attr:`face_index` lists them, for the fusion step's candidates (``culled``: that index and the camera-frame
-    vertices for ``view``, made already, as :meth:`~text2room.fusion.FusedMesh.frustum` makes them: the rows of
-    vertices that no listed face uses may then be left unset). Face ids in the results index
+    :attr:`face_index` lists them, for the fusion step's candidates. Face ids in the results index
     ``mesh.faces``. :meth:`cast` and :meth:`distance_to_surface` (arbitrary rays) build a
     :class:`MeshRenderer` of the same faces on first use.
     """
 
-    def __init__(self, mesh: Mesh, faces: np.ndarray | None = None, view: View | None = None, margin: float = 0.0,
-                 culled: tuple[np.ndarray, np.ndarray] | None = None):
+    def __init__(self, mesh: Mesh, faces: np.ndarray | None = None, view: View | None = None, margin: float = 0.0):
         self.mesh = mesh
         self._cached = None  # (world_to_camera bytes, camera-frame vertices)
         self._raycaster = None
-        if culled is not None:  # already culled to view (e.g. by FusedMesh.frustum): its index and points
-            if view is None:
-                raise ValueError("RasterRenderer: culled faces need their view")
-            self.face_index, points = culled
-            self.n_scene_faces = len(self.face_index)
-            self._cached = (view.world_to_camera.tobytes(), points)
-            return
         use = np.ones(mesh.n_faces, bool) if faces is None else np.asarray(faces, bool)
         if view is not None and mesh.n_faces:
             frustum_index = kernels().frustum_index
