@@ -50,6 +50,7 @@ print("RESULT " + json.dumps({"wall": wall, "timings_s": run["timings_s"], "per_
 ROWS = [  # (label, where, key)
     ("stage 1 (trajectories)", "timings_s", "stage1_generation"),
     ("  per frame: scene upkeep", "per_frame_ms", "scene_build"),
+    ("  per frame: adaptive step-back", "per_frame_ms", "adapt"),
     ("  per frame: render", "per_frame_ms", "render"),
     ("  per frame: masks", "per_frame_ms", "masks"),
     ("  per frame: align", "per_frame_ms", "align"),
