@@ -127,14 +127,12 @@ def voxel_average(points: np.ndarray, colors: np.ndarray, normals: np.ndarray, s
     if size <= 0 or len(points) == 0:
         return points, colors, normals
     cell = np.floor((points - points.min(0)) / size).astype(np.int64)
-    dims = cell.max(0) + 1
-    key = (cell[:, 0] * dims[1] + cell[:, 1]) * dims[2] + cell[:, 2]
     axis = np.abs(normals).argmax(1)  # and by the normal's dominant axis and its sign: the two sides of a
     side = normals[np.arange(len(normals)), axis] > 0  # thin part (a table top) stay apart
-    key = key * 6 + axis * 2 + side
-    order = np.argsort(key, kind="stable")
+    key = np.column_stack([cell, axis * 2 + side])
+    order = np.lexsort(key.T[::-1])  # (stable: equal keys keep the points' order)
     ranked = key[order]
-    start = np.flatnonzero(np.r_[True, ranked[1:] != ranked[:-1]])
+    start = np.flatnonzero(np.r_[True, (ranked[1:] != ranked[:-1]).any(1)])
     count = np.diff(np.r_[start, len(ranked)])[:, None].astype(np.float64)
 
     def total(a):
