@@ -95,8 +95,9 @@ def _compile() -> SimpleNamespace:
         counts = np.zeros((chunks, nb), np.int64)
         for c in numba.prange(chunks):
             for k in range(c * size, min(n, (c + 1) * size)):
-                for b in range(box[k, 2] // rows, box[k, 3] // rows + 1):
-                    counts[c, b] += 1
+                if box[k, 2] <= box[k, 3]:
+                    for b in range(box[k, 2] // rows, box[k, 3] // rows + 1):
+                        counts[c, b] += 1
         start = np.empty((chunks, nb + 1), np.int64)  # band-major: a band's faces in index order
         total = 0
         for b in range(nb):
@@ -108,9 +109,10 @@ def _compile() -> SimpleNamespace:
         for c in numba.prange(chunks):
             at = start[c, :nb].copy()
             for k in range(c * size, min(n, (c + 1) * size)):
-                for b in range(box[k, 2] // rows, box[k, 3] // rows + 1):
-                    listed[at[b]] = k
-                    at[b] += 1
+                if box[k, 2] <= box[k, 3]:
+                    for b in range(box[k, 2] // rows, box[k, 3] // rows + 1):
+                        listed[at[b]] = k
+                        at[b] += 1
         half = (nb + 1) // 2
         for t in numba.prange(nb):  # (even bands, then odd ones: neighbours go to different threads)
             b = 2 * t if t < half else 2 * (t - half) + 1
