@@ -254,27 +254,29 @@ def remove_non_manifold_edges(mesh: Mesh) -> Mesh:
     through open3d does). On a 2.5M-face Poisson surface: about 1 s, against 17 s in open3d. (The two differ
     where a face lies on two non-manifold edges, which marching cubes' pinches often make: there the visiting
     order decides.)"""
+    from ._kernels import kernels
+
     faces = mesh.faces
-    v = mesh.vertices.astype(np.float64)
-    area = 0.5 * np.linalg.norm(np.cross(v[faces[:, 0]] - v[faces[:, 1]], v[faces[:, 0]] - v[faces[:, 2]]), axis=1)
-    # one pass: after it an edge keeps at most two faces of non-zero area, and those of zero area go below
+    area = np.empty(len(faces))  # twice the area: only compared
+    kernels().face_area2(mesh.vertices, faces, area)
+    # one pass: after it an edge keeps at most two faces of non-zero area, and those of zero area go below;
+    # only the half-edges on edges with more than two faces are grouped (by edge, in key order)
+    half, shared, _ = _half_edges(faces, mesh.n_vertices)
+    crowded = np.flatnonzero(shared > 2)
     n = np.int64(max(mesh.n_vertices, 1))
-    half = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    key = np.minimum(half[:, 0], half[:, 1]) * n + np.maximum(half[:, 0], half[:, 1])
-    order = np.argsort(key, kind="stable")
-    ranked = key[order]
-    start = np.flatnonzero(np.r_[True, ranked[1:] != ranked[:-1]])
+    key = np.minimum(half[crowded, 0], half[crowded, 1]) * n + np.maximum(half[crowded, 0], half[crowded, 1])
+    rank = np.argsort(key, kind="stable")
+    order, ranked = crowded[rank], key[rank]
+    start = np.flatnonzero(np.r_[True, ranked[1:] != ranked[:-1]]) if len(ranked) else np.zeros(0, np.int64)
     count = np.diff(np.r_[start, len(ranked)])
     removed = area <= 0
-    for b in np.flatnonzero(count > 2).tolist():  # a few thousand edges at most: the per-edge rule, in key order
+    for b in range(len(start)):  # a few thousand edges at most: the per-edge rule, in key order
         on_edge = np.sort(order[start[b]:start[b] + count[b]] % len(faces))
         alive = on_edge[~removed[on_edge]]
         if len(alive) > 2:
             smallest = alive[np.lexsort((alive, area[alive]))[: len(alive) - 2]]  # (ties: the first listed)
             removed[smallest] = True
-    area = np.where(removed, 0.0, area)
-    keep = area > 0
-    return Mesh(mesh.vertices, np.clip(mesh.colors, 0, 1), faces[keep])
+    return Mesh(mesh.vertices, np.clip(mesh.colors, 0, 1), faces[~removed])
 
 
 def component_watertightness(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
