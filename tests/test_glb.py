@@ -115,6 +115,45 @@ def test_texels_outside_the_charts_take_a_nearby_charts_colour():
     np.testing.assert_allclose(tex[:, 8, 0], 8.5 / 32, atol=1.5 / 64)  # inside: the ramp
 
 
+def test_bake_kernels_equal_the_numpy_expressions():
+    """The bake's compiled steps give the bytes of the numpy expressions they replaced: texel points (float64
+    mix, then float32), colours at a scene's primitive uvs, and the fill from a labelled distance transform."""
+    from text2room._kernels import kernels
+
+    k = kernels()
+    rng = np.random.default_rng(3)
+    V = rng.random((40, 3)).astype(np.float32)
+    C = rng.random((40, 3)).astype(np.float32)
+    F = rng.integers(0, 40, (30, 3))
+    n = 500
+    face_of = np.where(rng.random(n) < 0.7, rng.integers(0, 30, n), -1)
+    bary = rng.random((n, 3))
+    hit = np.flatnonzero(face_of >= 0)
+    pts = np.empty((len(hit), 3), np.float32)
+    k.texel_points(V, F, face_of, bary, hit, pts)
+    b, fh = bary[hit], F[face_of[hit]]
+    want = (b[:, :1] * V[fh[:, 0]].astype(np.float64) + b[:, 1:2] * V[fh[:, 1]].astype(np.float64)
+            + b[:, 2:] * V[fh[:, 2]].astype(np.float64)).astype(np.float32)
+    assert pts.tobytes() == want.tobytes()
+    ids = rng.integers(0, 30, len(hit)).astype(np.uint32)
+    uv = rng.random((len(hit), 2)).astype(np.float32)
+    tex = np.zeros((n, 3), np.float32)
+    k.texel_colors(C, F, ids, uv, hit, tex)
+    su = uv.astype(np.float64)
+    w = np.stack([1 - su[:, 0] - su[:, 1], su[:, 0], su[:, 1]], -1)
+    fi = F[ids.astype(np.int64)]
+    want = np.zeros((n, 3), np.float32)
+    want[hit] = (w[:, :1] * C[fi[:, 0]].astype(np.float64) + w[:, 1:2] * C[fi[:, 1]].astype(np.float64)
+                 + w[:, 2:] * C[fi[:, 2]].astype(np.float64))
+    assert tex.tobytes() == want.tobytes()
+    inside = face_of >= 0
+    labels = np.zeros(n, np.int32)
+    labels[inside] = np.arange(1, inside.sum() + 1)
+    labels[~inside] = rng.integers(1, inside.sum() + 1, (~inside).sum())
+    k.fill_outside(tex, inside, labels, np.flatnonzero(inside))
+    assert tex.tobytes() == want[np.flatnonzero(inside)[labels - 1]].tobytes()
+
+
 @pytest.mark.slow
 def test_export_command_obj_and_ply(fast_run, tmp_path, capsys):
     import trimesh

@@ -212,3 +212,62 @@ def test_checkpoints_first_last_and_every_interval(monkeypatch, tmp_path):
         State.next_frame, clock["t"] = frame, t
         save(State())
     assert saved == [10, 30, 50]  # the first; the one 31 s after it; the last (19 s after the one before)
+
+
+def test_background_writer_keeps_order_and_hands_back_the_first_error():
+    from text2room.export import BackgroundWriter
+
+    done = []
+    w = BackgroundWriter(max_pending=2)  # (a small queue: submit waits for room)
+    for k in range(20):
+        w.submit(done.append, k)
+    w.wait()
+    assert done == list(range(20))
+
+    def fails():
+        raise OSError(28, "No space left on device")
+
+    w.submit(fails)
+    w.submit(done.append, "after the error")  # skipped
+    with pytest.raises(OSError, match="No space left"):
+        w.wait()
+    with pytest.raises(OSError):  # and raised again, until the writer is done with
+        w.submit(done.append, "later")
+    w.close(raise_errors=False)
+    assert done == list(range(20))
+    with pytest.raises(OSError):
+        w.close()
+
+
+def test_a_background_checkpoint_is_the_state_when_it_was_taken(tmp_path):
+    """The checkpoint written on the writer's thread holds the same bytes as save_checkpoint's, even if the
+    fused mesh changes right after the call (the pipeline goes on with the next frame)."""
+    from text2room import checkpoint
+    from text2room.export import BackgroundWriter
+    from text2room.mesh import Mesh
+    from text2room.pipeline import PipelineState
+
+    rng = np.random.default_rng(0)
+    mesh = Mesh(rng.random((50, 3)).astype(np.float32), rng.random((50, 3)).astype(np.float32),
+                rng.integers(0, 50, (80, 3)))
+    state = PipelineState(mesh, next_frame=7, weights=rng.random(50))
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    checkpoint.save_checkpoint(tmp_path / "a", state, "fp")
+    w = BackgroundWriter()
+    gate = __import__("threading").Event()
+    w.submit(gate.wait)  # the checkpoint waits behind this until the state has changed
+    save = checkpoint.Checkpointer(tmp_path / "b", "fp", n_frames=7, writer=w)
+    w_wait = w.wait
+    w.wait = lambda: None  # (the Checkpointer waits for the writer first: here that would be for ever)
+    save(state)
+    w.wait = w_wait
+    state.fused.view().vertices[:] = 0  # the pipeline moves vertices, and goes on
+    state.fused.weights[:] = 0
+    state.next_frame = 8
+    gate.set()
+    w.close()
+    assert (tmp_path / "b" / checkpoint.CHECKPOINT).read_bytes() == (tmp_path / "a" / checkpoint.CHECKPOINT).read_bytes()
+    loaded = checkpoint.load_checkpoint(tmp_path / "b", "fp")
+    assert loaded is not None and loaded.next_frame == 7
+    np.testing.assert_array_equal(loaded.mesh.vertices, mesh.vertices)

@@ -648,14 +648,39 @@ def _mesh_kernels(numba) -> dict:
                     face_of[p] = f
                     bary[p, 0], bary[p, 1], bary[p, 2] = 1.0 - u - v, u, v
 
-    @numba.njit(cache=True)
-    def interpolate(values, faces, face_of, bary, out):
-        # out[k] = the barycentric mix of the corner values of face face_of[k] (float64 sums)
-        for k in range(face_of.shape[0]):
-            a, b, c = faces[face_of[k], 0], faces[face_of[k], 1], faces[face_of[k], 2]
-            for ch in range(values.shape[1]):
-                out[k, ch] = (bary[k, 0] * np.float64(values[a, ch]) + bary[k, 1] * np.float64(values[b, ch])
-                              + bary[k, 2] * np.float64(values[c, ch]))
+    @numba.njit(cache=True, parallel=True)
+    def texel_points(V, faces, face_of, bary, hit, out):
+        # out[k] = the point of texel hit[k] (face face_of[hit[k]], its corners mixed in float64 with the weights
+        # bary[hit[k]]), as float32
+        for k in numba.prange(hit.shape[0]):
+            p = hit[k]
+            a, b, c = faces[face_of[p], 0], faces[face_of[p], 1], faces[face_of[p], 2]
+            for ch in range(3):
+                out[k, ch] = np.float32(bary[p, 0] * np.float64(V[a, ch]) + bary[p, 1] * np.float64(V[b, ch])
+                                        + bary[p, 2] * np.float64(V[c, ch]))
+
+    @numba.njit(cache=True, parallel=True)
+    def texel_colors(colors, faces, ids, uvs, where, texture):
+        # texture[where[k]] = the colours of face ids[k]'s corners mixed in float64 with the weights
+        # (1 - u - v, u, v), (u, v) = uvs[k] (a ray-casting scene's primitive uvs), as float32
+        for k in numba.prange(ids.shape[0]):
+            f = ids[k]
+            u, v = np.float64(uvs[k, 0]), np.float64(uvs[k, 1])
+            w = 1.0 - u - v
+            a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+            for ch in range(3):
+                texture[where[k], ch] = np.float32(w * np.float64(colors[a, ch]) + u * np.float64(colors[b, ch])
+                                                   + v * np.float64(colors[c, ch]))
+
+    @numba.njit(cache=True, parallel=True)
+    def fill_outside(texture, inside, labels, inside_index):
+        # each texel p not inside: texture[p] = texture[inside_index[labels[p] - 1]] (a nearest inside texel,
+        # labels counting the inside texels from 1); the inside texels are only read
+        for p in numba.prange(inside.shape[0]):
+            if not inside[p]:
+                q = inside_index[labels[p] - 1]
+                for ch in range(3):
+                    texture[p, ch] = texture[q, ch]
 
     @numba.njit(cache=True)
     def vertex_components(faces, n_vertices):
@@ -691,4 +716,5 @@ def _mesh_kernels(numba) -> dict:
 
     return {"face_area2": face_area2, "vertex_cross_sums": vertex_cross_sums, "edge_counts": edge_counts,
             "first_triples": first_triples, "compact_faces": compact_faces, "uv_raster": uv_raster,
-            "interpolate": interpolate, "vertex_components": vertex_components}
+            "texel_points": texel_points, "texel_colors": texel_colors, "fill_outside": fill_outside,
+            "vertex_components": vertex_components}

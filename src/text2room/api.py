@@ -32,7 +32,7 @@ from .checkpoint import (  # noqa: F401
 )
 from .config import Text2RoomConfig, check_config, default_config, fast_config, update
 from .errors import Text2RoomError
-from .export import frame_writer, write_ply
+from .export import BackgroundWriter, frame_writer, write_ply
 from .fusion import FusedMesh
 from .mesh import Mesh
 from .outputs import write_outputs
@@ -238,8 +238,19 @@ def generate(
     be.depth_estimator = depth_estimator or be.depth_estimator
     timings = {"models": time.perf_counter() - t0}
 
-    # 3. resume where the checkpoint says, or start
-    on_frame = frame_writer(staging / "frames") if staging is not None and config.output.save_frames else None
+    # 3. resume where the checkpoint says, or start; frames, checkpoints and the stage-1 mesh are written on a
+    # background thread (the same bytes), which is done before Poisson (it holds the GIL)
+    writer = BackgroundWriter() if staging is not None else None
+    try:
+        return _run(prompt, config, frames, be, staging, out, state, fingerprint, timings, started, progress, writer)
+    finally:
+        if writer is not None:
+            writer.close(raise_errors=False)  # (after a failure; a finished run has waited for its writes)
+
+
+def _run(prompt, config, frames, be, staging, out, state, fingerprint, timings, started, progress, writer):
+    """:func:`generate`'s stages 1 to 3 and the outputs (see there)."""
+    on_frame = frame_writer(staging / "frames", writer) if staging is not None and config.output.save_frames else None
     # (the pipeline checks at run time that they have inpaint() / predict())
     pipe = Text2RoomPipeline(config, cast(Inpainter, be.inpainter), cast(DepthEstimator, be.depth_estimator),
                              progress=progress, on_frame=on_frame)
@@ -248,7 +259,7 @@ def generate(
         log.info("resuming at frame %d of %d", state.next_frame, len(frames))
     elif staging is not None:  # an unfinished run that died before its first checkpoint: start it afresh
         clear(staging)
-    save = Checkpointer(staging, fingerprint, len(frames)) if staging is not None else None
+    save = Checkpointer(staging, fingerprint, len(frames), writer) if staging is not None else None
 
     # 4. stage 1: the trajectories
     t0 = time.perf_counter()
@@ -257,8 +268,10 @@ def generate(
     paths: dict = {}
     stage1 = pipe.state.mesh
     faces = {"stage1": stage1.n_faces}
-    if staging is not None:  # written now, so that its copy need not be kept through stage 2 and Poisson
-        paths["mesh_stage1"] = write_ply(stage1.compact(), staging / "mesh_stage1.ply", fingerprint)
+    if staging is not None:  # written during stage 2; its copy is not kept through Poisson
+        assert writer is not None  # (made with the staging folder)
+        paths["mesh_stage1"] = staging / "mesh_stage1.ply"
+        writer.submit(write_ply, stage1.compact(), paths["mesh_stage1"], fingerprint)
     del stage1
 
     # 5. stage 2: completion
@@ -272,6 +285,8 @@ def generate(
         if isinstance(model, Closeable):
             model.close()
     if staging is not None:
+        assert writer is not None
+        writer.wait()
         paths["mesh_stage2"] = write_ply(stage2.compact(), staging / "mesh_stage2.ply", fingerprint)
 
     # 6. finalize: Poisson and cleanup

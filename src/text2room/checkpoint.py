@@ -22,7 +22,7 @@ import numpy as np
 from .camera import Intrinsics, View
 from .config import Text2RoomConfig, to_dict
 from .errors import Text2RoomError
-from .export import atomic_path
+from .export import BackgroundWriter, atomic_path
 from .mesh import Mesh
 from .pipeline import FrameRecord, PipelineState, records_json
 
@@ -108,25 +108,34 @@ def publish(staging: Path, out: Path) -> None:
 class Checkpointer:
     """The ``checkpoint(state)`` callback of :meth:`~text2room.pipeline.Text2RoomPipeline.run_generation`:
     :func:`save_checkpoint` after the first trajectory, after the last (``state.next_frame == n_frames``), and
-    after any other that ends :data:`CHECKPOINT_INTERVAL_S` or more after the last save ended."""
+    after any other that ends :data:`CHECKPOINT_INTERVAL_S` or more after the last save began.
 
-    def __init__(self, staging: Path, fingerprint: str, n_frames: int):
+    With a ``writer`` (:class:`~text2room.export.BackgroundWriter`, the one the frames go to) a copy of the
+    state is written on its thread, after the frames queued before it (so a checkpoint on disk never runs
+    ahead of the frames), and only once the previous checkpoint is written: the same bytes."""
+
+    def __init__(self, staging: Path, fingerprint: str, n_frames: int, writer: BackgroundWriter | None = None):
         self.staging, self.fingerprint, self.n_frames = staging, fingerprint, n_frames
+        self.writer = writer
         self._last: float | None = None
         self.saves = 0
 
     def __call__(self, state: PipelineState) -> None:
         due = self._last is None or time.perf_counter() - self._last >= CHECKPOINT_INTERVAL_S
         if due or state.next_frame >= self.n_frames:
-            save_checkpoint(self.staging, state, self.fingerprint)
             self._last = time.perf_counter()
+            if self.writer is None:
+                save_checkpoint(self.staging, state, self.fingerprint)
+            else:
+                self.writer.wait()  # the previous checkpoint is written: one copy of the state at a time
+                self.writer.submit(_write_checkpoint, self.staging, checkpoint_arrays(state, self.fingerprint, True))
             self.saves += 1
 
 
-def save_checkpoint(staging: Path, state: PipelineState, fingerprint: str) -> None:
-    """One file, replaced atomically: the mesh, its weights and the state as JSON. The fusion buffers are
-    written as they are (no copy of the mesh), the faces as int32 when the vertex count allows (half the
-    bytes; :func:`load_checkpoint` reads either)."""
+def checkpoint_arrays(state: PipelineState, fingerprint: str, copy: bool = False) -> dict[str, np.ndarray]:
+    """What :func:`save_checkpoint` writes: the mesh, its weights and the state as JSON (``state``, bytes). The
+    fusion buffers are handed over as they are unless ``copy``; the faces as int32 when the vertex count
+    allows (half the bytes; :func:`load_checkpoint` reads either)."""
     meta = json.dumps({"fingerprint": fingerprint, "next_frame": state.next_frame,
                        "records": records_json(state.records),
                        "timings": {k: list(v) for k, v in state.timings.items()},
@@ -134,11 +143,23 @@ def save_checkpoint(staging: Path, state: PipelineState, fingerprint: str) -> No
     fused = state.fused
     live = fused.view()
     faces = live.faces[fused.alive] if fused.n_dead else live.faces
+    faces = faces.astype(np.int32) if live.n_vertices < 2**31 else faces.copy() if copy else faces
+    keep = np.array if copy else np.asarray
+    return {"vertices": keep(live.vertices), "colors": keep(live.colors), "faces": faces,
+            "weights": keep(fused.weights), "state": np.frombuffer(meta.encode(), np.uint8).copy()}
+
+
+def _write_checkpoint(staging: Path, arrays: dict[str, np.ndarray]) -> None:
     with atomic_path(staging / CHECKPOINT) as tmp:
         with open(tmp, "wb") as fh:
-            np.savez(fh, vertices=live.vertices, colors=live.colors,
-                     faces=faces.astype(np.int32) if live.n_vertices < 2**31 else faces,
-                     weights=fused.weights, state=np.frombuffer(meta.encode(), np.uint8))
+            np.savez(fh, vertices=arrays["vertices"], colors=arrays["colors"], faces=arrays["faces"],
+                     weights=arrays["weights"], state=arrays["state"])
+
+
+def save_checkpoint(staging: Path, state: PipelineState, fingerprint: str) -> None:
+    """One file, replaced atomically: the mesh, its weights and the state as JSON (:func:`checkpoint_arrays`,
+    written as they are: no copy of the mesh)."""
+    _write_checkpoint(staging, checkpoint_arrays(state, fingerprint))
 
 
 def load_checkpoint(staging: Path, fingerprint: str) -> PipelineState | None:

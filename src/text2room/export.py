@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import json
 import os
+import queue
 import tempfile
+import threading
 from collections.abc import Callable
 from contextlib import contextmanager
 from pathlib import Path
@@ -194,10 +196,14 @@ def transforms_json(views: list[View], image_paths: list[str]) -> dict:
 
 
 def write_transforms(mesh: Mesh, views: list[View], out_dir: Path) -> Path:
-    """Render the final mesh from ``views`` into ``renders/`` and write nerfstudio's ``transforms.json``."""
-    from .render import MeshRenderer
+    """Render the final mesh from ``views`` into ``renders/`` and write nerfstudio's ``transforms.json``.
 
-    renderer = MeshRenderer(mesh)
+    The renders are z-buffer rasterisations (:class:`~text2room.render.RasterRenderer`: no ray-casting
+    scene to build, which took longer than the views themselves and a few hundred MB for a 2.5M-face
+    surface); they equal ray-cast renders up to float rounding and ties."""
+    from .render import RasterRenderer
+
+    renderer = RasterRenderer(mesh)
     paths = []
     for k, v in enumerate(views):
         rel = f"renders/{k:04d}.png"
@@ -206,15 +212,74 @@ def write_transforms(mesh: Mesh, views: list[View], out_dir: Path) -> Path:
     return write_json(transforms_json(views, paths), out_dir / "transforms.json")
 
 
-def frame_writer(folder: Path) -> Callable:
+def frame_writer(folder: Path, writer: BackgroundWriter | None = None) -> Callable:
     """A pipeline ``on_frame`` callback that writes each fused frame as ``folder/NNNN_rgb.png`` (the inpainted
     image), ``NNNN_mask.png`` (its fusion mask) and ``NNNN_depth.png`` (its aligned depth), NNNN the frame's
-    index (see :func:`write_rgb`, :func:`write_mask`, :func:`write_depth`)."""
+    index (see :func:`write_rgb`, :func:`write_mask`, :func:`write_depth`). With a ``writer``, copies of the
+    three arrays are written on its thread (the same bytes)."""
 
-    def write(record, image: np.ndarray, mask: np.ndarray, depth: np.ndarray) -> None:
-        stem = folder / f"{record.index:04d}"
+    def write_frame(stem: Path, image: np.ndarray, mask: np.ndarray, depth: np.ndarray) -> None:
         write_rgb(image, f"{stem}_rgb.png")
         write_mask(mask, f"{stem}_mask.png")
         write_depth(depth, f"{stem}_depth.png")
 
+    def write(record, image: np.ndarray, mask: np.ndarray, depth: np.ndarray) -> None:
+        stem = folder / f"{record.index:04d}"
+        if writer is None:
+            write_frame(stem, image, mask, depth)
+        else:
+            writer.submit(write_frame, stem, np.array(image), np.array(mask), np.array(depth))
+
     return write
+
+
+class BackgroundWriter:
+    """File writes on one background thread, in the order they were submitted, so that a run does not wait for
+    PNG compression and the disk (both release the GIL): :meth:`submit` queues ``fn(*args)``, :meth:`wait`
+    returns when every queued write is done, :meth:`close` also ends the thread. A write's error is raised by
+    the next :meth:`submit`, :meth:`wait` or :meth:`close` (the writes queued after it are skipped). The
+    bytes are those of the same writes in the foreground; what is handed over must not change afterwards.
+
+    ``max_pending``: queued writes at most (then :meth:`submit` waits), which bounds their memory."""
+
+    def __init__(self, max_pending: int = 16):
+        self._jobs: queue.Queue = queue.Queue(max_pending)
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._work, name="text2room-writer", daemon=True)
+        self._thread.start()
+
+    def _work(self) -> None:
+        while True:
+            job = self._jobs.get()
+            try:
+                if job is None:
+                    return
+                if self._error is None:
+                    job[0](*job[1])
+            except BaseException as err:  # noqa: BLE001 - handed to the submitting thread
+                self._error = err
+            finally:
+                self._jobs.task_done()
+
+    def _raise(self) -> None:
+        if self._error is not None:
+            raise self._error
+
+    def submit(self, fn: Callable, *args) -> None:
+        self._raise()
+        if not self._thread.is_alive():
+            raise RuntimeError("BackgroundWriter.submit after close()")
+        self._jobs.put((fn, args))
+
+    def wait(self) -> None:
+        self._jobs.join()
+        self._raise()
+
+    def close(self, raise_errors: bool = True) -> None:
+        """Finish the queued writes and end the thread; ``raise_errors=False``: keep quiet about a failed write
+        (when the run fails anyway)."""
+        if self._thread.is_alive():
+            self._jobs.put(None)
+            self._thread.join()
+        if raise_errors:
+            self._raise()

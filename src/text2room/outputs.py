@@ -43,6 +43,7 @@ def write_outputs(staging: Path, out: Path, pipe: Text2RoomPipeline, final: Mesh
         tm = textured_mesh(final, o.glb_faces, o.texture_size, steps["glb"])
         t1 = time.perf_counter()
         paths["glb"] = write_glb(tm, staging / "mesh.glb", o.texture_format)
+        del tm  # its texture alone is 200 MB at 4096²: not kept through the other outputs
         steps["glb"]["write"] = time.perf_counter() - t1
         timings["glb"] = time.perf_counter() - t0
     for name, m in extra_meshes.items():

@@ -95,7 +95,7 @@ def bake_texture(vertices: np.ndarray, faces: np.ndarray, uvs: np.ndarray, sourc
 
     Which face covers a texel centre, and where, is a compiled rasterisation of the UV layout
     (``_kernels.uv_raster``); the nearest points are open3d's (Embree), in blocks of 4M texels."""
-    from ._kernels import kernels
+    from ._kernels import PARALLEL_LOCK, kernels
     from ._o3d import o3d, tensor
 
     R = int(resolution)
@@ -119,27 +119,31 @@ def bake_texture(vertices: np.ndarray, faces: np.ndarray, uvs: np.ndarray, sourc
             continue
         # 2. the texel's point on the mesh; 3. its colour: the nearest point of the full-resolution mesh,
         # colours interpolated there
-        points = np.empty((len(hit), 3))
-        k.interpolate(vertices, faces, face_of[hit], bary[hit], points)
+        points = np.empty((len(hit), 3), np.float32)
+        with PARALLEL_LOCK:
+            k.texel_points(vertices, faces, face_of, bary, hit, points)
+        del face_of, bary
         if scene is None:
             scene = o3d.t.geometry.RaycastingScene()
             scene.add_triangles(tensor(np.ascontiguousarray(source.vertices, np.float32)),
                                 tensor(np.ascontiguousarray(source.faces, np.uint32)))
-        near = scene.compute_closest_points(tensor(points.astype(np.float32)))
-        su = near["primitive_uvs"].numpy().astype(np.float64)
-        colors = np.empty((len(hit), 3))
-        k.interpolate(source.colors, src_faces, near["primitive_ids"].numpy().astype(np.int64),
-                      np.stack([1 - su[:, 0] - su[:, 1], su[:, 0], su[:, 1]], -1), colors)
-        texture[r0 * R + hit] = colors
+        near = scene.compute_closest_points(tensor(points))
+        with PARALLEL_LOCK:
+            k.texel_colors(source.colors, src_faces, near["primitive_ids"].numpy(), near["primitive_uvs"].numpy(),
+                           r0 * R + hit, texture)
+        del near, points
+    scene = None  # (freed before the fill)
     if inside.any() and not inside.all():  # each texel outside the charts: a nearest texel inside one
         # (OpenCV's 5x5-mask distance transform: within a few texels of the exact nearest, far from the charts)
         import cv2
 
         _, found = cv2.distanceTransformWithLabels((~inside).reshape(R, R).astype(np.uint8), cv2.DIST_L2, 5,
                                                    labelType=cv2.DIST_LABEL_PIXEL)
-        labels = np.asarray(found, np.int64).ravel()  # (labels count the inside texels, in order, from 1)
-        texture = texture[np.flatnonzero(inside)[labels - 1]]
-    return np.clip(texture.reshape(R, R, 3), 0, 1)
+        # (labels count the inside texels, in order, from 1)
+        with PARALLEL_LOCK:
+            k.fill_outside(texture, inside, np.asarray(found, np.int32).ravel(), np.flatnonzero(inside))
+    np.clip(texture, 0, 1, out=texture)
+    return texture.reshape(R, R, 3)
 
 
 def simplify(mesh: Mesh, max_faces: int) -> Mesh:
