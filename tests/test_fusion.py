@@ -302,3 +302,22 @@ def test_fuse_frame_is_the_array_code_bit_for_bit(monkeypatch):
                 assert a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b)
         assert got.n_filtered_faces > 0 or kw.get("stretch_removal") is False
         assert got.n_removed_faces > 0 or "replace_tolerance" in kw
+
+
+def test_live_faces_equal_the_numpy_mask_and_cast():
+    """FusedMesh.live_faces (a compiled gather) is faces[alive].astype(dtype), in slot order."""
+    from text2room.fusion import FusedMesh
+    from text2room.mesh import Mesh
+
+    rng = np.random.default_rng(5)
+    m = Mesh(rng.random((30, 3)).astype(np.float32), rng.random((30, 3)).astype(np.float32),
+             rng.integers(0, 30, (200, 3)))
+    fused = FusedMesh(m)
+    dead = rng.random(200) < 0.3
+    fused._alive[:200][dead] = False
+    fused.n_dead = int(dead.sum())
+    for dtype in (np.int64, np.int32):
+        got = fused.live_faces(dtype)
+        want = m.faces[~dead].astype(dtype)
+        assert got.dtype == dtype and got.tobytes() == want.tobytes()
+    np.testing.assert_array_equal(fused.to_mesh().faces, m.faces[~dead])

@@ -267,7 +267,8 @@ def test_a_background_checkpoint_is_the_state_when_it_was_taken(tmp_path):
     state.next_frame = 8
     gate.set()
     w.close()
-    assert (tmp_path / "b" / checkpoint.CHECKPOINT).read_bytes() == (tmp_path / "a" / checkpoint.CHECKPOINT).read_bytes()
+    written = (tmp_path / "b" / checkpoint.CHECKPOINT).read_bytes()
+    assert written == (tmp_path / "a" / checkpoint.CHECKPOINT).read_bytes()
     loaded = checkpoint.load_checkpoint(tmp_path / "b", "fp")
     assert loaded is not None and loaded.next_frame == 7
     np.testing.assert_array_equal(loaded.mesh.vertices, mesh.vertices)

@@ -588,6 +588,16 @@ def _mesh_kernels(numba) -> dict:
             out[f, 0], out[f, 1], out[f, 2] = remap[faces[f, 0]], remap[faces[f, 1]], remap[faces[f, 2]]
 
     @numba.njit(cache=True)
+    def live_rows(rows, alive, out):
+        # out: the rows with alive[k], in order, cast to out's dtype (rows[alive].astype(out.dtype))
+        n = 0
+        for k in range(rows.shape[0]):
+            if alive[k]:
+                for c in range(rows.shape[1]):
+                    out[n, c] = rows[k, c]
+                n += 1
+
+    @numba.njit(cache=True)
     def first_triples(rows, n_values, keep):
         # keep[k]: row k (3 values in 0 .. n_values - 1, ascending within the row) is the first of its equal
         # rows; by buckets of the first value (a stable counting sort), each row compared with the earlier
@@ -715,6 +725,7 @@ def _mesh_kernels(numba) -> dict:
         return label
 
     return {"face_area2": face_area2, "vertex_cross_sums": vertex_cross_sums, "edge_counts": edge_counts,
-            "first_triples": first_triples, "compact_faces": compact_faces, "uv_raster": uv_raster,
+            "first_triples": first_triples, "compact_faces": compact_faces, "live_rows": live_rows,
+            "uv_raster": uv_raster,
             "texel_points": texel_points, "texel_colors": texel_colors, "fill_outside": fill_outside,
             "vertex_components": vertex_components}

@@ -142,8 +142,7 @@ def checkpoint_arrays(state: PipelineState, fingerprint: str, copy: bool = False
                        "stats": {k: list(v) for k, v in state.stats.items()}})
     fused = state.fused
     live = fused.view()
-    faces = live.faces[fused.alive] if fused.n_dead else live.faces
-    faces = faces.astype(np.int32) if live.n_vertices < 2**31 else faces.copy() if copy else faces
+    faces = fused.live_faces(np.int32 if live.n_vertices < 2**31 else np.int64)
     keep = np.array if copy else np.asarray
     return {"vertices": keep(live.vertices), "colors": keep(live.colors), "faces": faces,
             "weights": keep(fused.weights), "state": np.frombuffer(meta.encode(), np.uint8).copy()}

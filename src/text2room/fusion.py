@@ -96,8 +96,15 @@ class FusedMesh:
     def to_mesh(self) -> Mesh:
         """The live mesh (a copy): every vertex, the live faces in order."""
         n = self.n_vertices
-        faces = self._f[: self.n_slots]
-        return Mesh.trusted(self._v[:n].copy(), self._c[:n].copy(), faces[self.alive] if self.n_dead else faces.copy())
+        return Mesh.trusted(self._v[:n].copy(), self._c[:n].copy(), self.live_faces())
+
+    def live_faces(self, dtype: type = np.int64) -> np.ndarray:
+        """(F, 3) a copy of the live faces in slot order, as ``dtype``."""
+        from ._kernels import kernels
+
+        out = np.empty((self.n_faces, 3), dtype)
+        kernels().live_rows(self._f[: self.n_slots], self.alive, out)
+        return out
 
     def add(self, result: FusionResult, weights: np.ndarray | None = None) -> None:
         """Apply a :func:`fuse_frame` result made on :meth:`view`: kill the replaced faces, append the new
@@ -124,7 +131,7 @@ class FusedMesh:
         ones (and 100k). Returns whether it did."""
         if self.n_dead <= max(self.n_faces, 100_000):
             return False
-        live = self._f[: self.n_slots][self.alive]
+        live = self.live_faces()
         self.n_slots, self.n_dead = len(live), 0
         self._f = _with_capacity(live, self.n_slots)
         self._alive = _with_capacity(np.ones(self.n_slots, bool), self.n_slots)
