@@ -15,6 +15,7 @@ per-scene differences. Prints figures; asserts nothing.
 
     python bench/poisson_input.py --runs /tmp/t2r-scenes                     # default variants
     python bench/poisson_input.py --runs /tmp/t2r-scenes --variants 9:0 8:1.5 --resolution 256
+    python bench/poisson_input.py --runs /tmp/t2r-scenes --fast --variants 8:0 7:0   # the --fast settings
 
 A variant is ``DEPTH:VOXEL_CELLS`` (``postprocess.poisson_depth`` and ``postprocess.poisson_voxel_cells``).
 """
@@ -44,16 +45,16 @@ cfg = update(default_config(), {"output": {"save_frames": False, "transforms_vie
                                 "postprocess": {"poisson": False}})
 if a["resolution"]:
     cfg = update(cfg, {"camera": {"width": a["resolution"], "height": a["resolution"]}})
-text2room.generate(a["prompt"], a["out"], config=cfg, seed=a["seed"], progress=False)
+text2room.generate(a["prompt"], a["out"], config=cfg, seed=a["seed"], fast=a["fast"], progress=False)
 """
 COLS = ["F@5", "F@10", "CD", "holes", "PSNR", "faces", "seconds"]
 
 
 def generate(job: tuple) -> None:
-    prompt, seed, resolution, out = job
+    prompt, seed, resolution, fast, out = job
     if (Path(out) / "mesh_stage2.ply").exists() and (Path(out) / "run.json").exists():
         return
-    args = json.dumps({"prompt": prompt, "seed": seed, "resolution": resolution, "out": out})
+    args = json.dumps({"prompt": prompt, "seed": seed, "resolution": resolution, "fast": fast, "out": out})
     proc = subprocess.run([sys.executable, "-c", RUNNER, args], capture_output=True, text=True)
     if proc.returncode:
         sys.exit(f"bench/poisson_input.py: generating {out} failed:\n{proc.stderr[-3000:]}")
@@ -104,6 +105,7 @@ def main():
                     help="DEPTH:VOXEL_CELLS; the first is the reference")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     ap.add_argument("--resolution", type=int, default=None, help="frame size instead of the default 512")
+    ap.add_argument("--fast", action="store_true", help="scenes made with --fast (128², 4 frames per trajectory)")
     ap.add_argument("--views", type=int, default=60)
     ap.add_argument("--jobs", type=int, default=2, help="processes at once")
     args = ap.parse_args()
@@ -115,11 +117,12 @@ def main():
         except ValueError:
             sys.exit(f"bench/poisson_input.py: variant {v!r} is not DEPTH:VOXEL_CELLS, e.g. 8:1.5")
     scenes = [(p, s) for p in ROOMS for s in args.seeds]
-    folders = [str(Path(args.runs) / f"{ROOMS.index(p)}-s{s}{'-r' + str(args.resolution) if args.resolution else ''}")
-               for p, s in scenes]
+    tag = ("-r" + str(args.resolution) if args.resolution else "") + ("-fast" if args.fast else "")
+    folders = [str(Path(args.runs) / f"{ROOMS.index(p)}-s{s}{tag}") for p, s in scenes]
     t0 = time.perf_counter()
     with ProcessPoolExecutor(args.jobs) as pool:
-        list(pool.map(generate, [(p, s, args.resolution, f) for (p, s), f in zip(scenes, folders, strict=True)]))
+        list(pool.map(generate, [(p, s, args.resolution, args.fast, f)
+                                 for (p, s), f in zip(scenes, folders, strict=True)]))
         print(f"{len(scenes)} scenes ready in {time.perf_counter() - t0:.0f} s ({args.runs})", flush=True)
         jobs = [(f, d, c, args.views) for d, c in variants for f in folders]
         results = list(pool.map(finalize_and_score, jobs))

@@ -249,6 +249,11 @@ class BackgroundWriter:
         self._thread.start()
 
     def _work(self) -> None:
+        try:  # below the run's own threads (nice 19: Linux sets it per thread), so that it takes a core when the
+            # run leaves one idle rather than slowing the run's parallel kernels
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 19)
+        except (AttributeError, OSError):
+            pass
         while True:
             job = self._jobs.get()
             try:
