@@ -32,7 +32,7 @@ def fast_config(cfg: Text2RoomConfig | None = None) -> Text2RoomConfig:
         trajectory=dataclasses.replace(cfg.trajectory, n_images=cfg.trajectory.n_images or 4),
         completion=dataclasses.replace(cfg.completion, samples_per_cell=6, max_poses=20, score_resolution=64,
                                        min_unobserved_pixels=20),
-        postprocess=dataclasses.replace(cfg.postprocess, poisson_depth=8),
+        postprocess=dataclasses.replace(cfg.postprocess, poisson_depth=7, poisson_voxel_cells=1.0),
         output=dataclasses.replace(cfg.output, transforms_views=8, glb_faces=min(cfg.output.glb_faces, 20_000),
                                    texture_size=min(cfg.output.texture_size, 512)),
     )
