@@ -171,7 +171,8 @@ class PostprocessConfig:
     """Poisson's input points are first averaged per voxel of this many finest octree cells and per normal
     orientation (even density, overlapping frames' layers averaged; ``postprocess.voxel_average``); 0: every
     vertex of the fused mesh, as the paper. Off by default: ``bench/poisson_input.py`` found no setting that
-    lets depth 8 keep depth 9's F-scores on its 6 scenes."""
+    lets depth 8 keep depth 9's F-scores on its 6 scenes. ``--fast`` uses 1 at depth 7 (its 128² frames' points
+    are about a depth-8 cell apart): 0.41× depth 8's time at −0.003 F@5cm over 9 ``--fast`` scenes."""
     max_points: int = setting(2_000_000, 1000, 100_000_000)
     """Poisson input points are subsampled (at random) to at most this many."""
     decimate_faces: int | None = setting(None, 4, 10**9)
