@@ -129,6 +129,25 @@ def test_raster_renderer_agrees_with_the_culled_ray_caster(yaw, pitch, pos):
     assert np.mean(b.face_ids == a.face_ids) > 0.99 and np.mean(b.nearest_vertex == a.nearest_vertex) > 0.99
 
 
+def test_culled_raster_renderer_has_the_camera_points_of_its_faces_and_the_same_picture():
+    """The cull computes the camera-frame points itself, only for the kept faces' corners: exactly the values
+    of a renderer that transformed every vertex, and the same picture bit for bit."""
+    from text2room.camera import to_camera
+    from text2room.render import RasterRenderer
+
+    room = _fine_room()
+    view = View(Intrinsics.from_fov(55, 64, 48), pose_from_yaw_pitch((0.5, 0.2, -1.0), 75, 30))
+    alive = np.random.default_rng(0).random(room.n_faces) < 0.9
+    culled, whole = RasterRenderer(room, alive, view, margin=0.1), RasterRenderer(room, alive)
+    assert 0 < culled.n_scene_faces < alive.sum()
+    corners = np.unique(room.faces[culled.face_index])
+    np.testing.assert_array_equal(culled.camera_points(view)[corners], whole.camera_points(view)[corners])
+    np.testing.assert_allclose(whole.camera_points(view), to_camera(room.vertices, view), atol=1e-6)
+    a, b = culled.render(view), whole.render(view)
+    for name in ("face_ids", "depth", "rgb", "nearest_vertex"):
+        np.testing.assert_array_equal(getattr(b, name), getattr(a, name))
+
+
 def test_raster_leaves_no_crack_where_pixel_centres_hit_vertices_exactly():
     """A surface fused from a frame, seen again from the same pose: every pixel centre lies on a vertex or an
     edge of it (the systematic tie of the pipeline). Not one pixel may fall through."""

@@ -183,36 +183,56 @@ def _compile() -> SimpleNamespace:
             nearest[p] = faces[f, k]
 
     @numba.njit(cache=True, parallel=True)
-    def frustum_index(P, faces, use, planes, margin):
+    def frustum_cull(V, R, t, faces, use, planes, margin, P, inside):
         # the sorted indices of the faces where use is True that may lie in the frustum: a vertex is inside when
-        # it is within margin of every half-space, a face when any corner is; counted and filled per block of
-        # faces, so that the output does not depend on the threads
-        n = P.shape[0]
-        inside = np.empty(n, np.bool_)
+        # its camera-frame point (R V + t, float64, as to_camera_f64) is within margin of every half-space, a
+        # face when any corner is. P (N, 3) gets the camera-frame points of the kept faces' corners only (the
+        # inside vertices, then the others of the kept faces); the other rows are left as they were. Counted
+        # and filled per block of faces, so that the output does not depend on the threads
+        n = V.shape[0]
         for k in numba.prange(n):
-            ok = P[k, 2] > -margin
+            x, y, z = np.float64(V[k, 0]), np.float64(V[k, 1]), np.float64(V[k, 2])
+            p0 = R[0, 0] * x + R[0, 1] * y + R[0, 2] * z + t[0]
+            p1 = R[1, 0] * x + R[1, 1] * y + R[1, 2] * z + t[1]
+            p2 = R[2, 0] * x + R[2, 1] * y + R[2, 2] * z + t[2]
+            ok = p2 > -margin
             for q in range(4):
                 if ok:
-                    ok = planes[q, 0] * P[k, 0] + planes[q, 1] * P[k, 1] + planes[q, 2] * P[k, 2] > -margin
+                    ok = planes[q, 0] * p0 + planes[q, 1] * p1 + planes[q, 2] * p2 > -margin
             inside[k] = ok
+            if ok:
+                P[k, 0], P[k, 1], P[k, 2] = p0, p1, p2
         m = faces.shape[0]
         blocks = 64
         size = (m + blocks - 1) // blocks
+        keep = np.empty(m, np.bool_)
         counts = np.zeros(blocks + 1, np.int64)
         for b in numba.prange(blocks):
             c = 0
             for f in range(b * size, min(m, (b + 1) * size)):
-                if use[f] and (inside[faces[f, 0]] or inside[faces[f, 1]] or inside[faces[f, 2]]):
-                    c += 1
+                kf = use[f] and (inside[faces[f, 0]] or inside[faces[f, 1]] or inside[faces[f, 2]])
+                keep[f] = kf
+                c += kf
             counts[b + 1] = c
         offsets = np.cumsum(counts)
         out = np.empty(offsets[blocks], np.int64)
         for b in numba.prange(blocks):
             o = offsets[b]
             for f in range(b * size, min(m, (b + 1) * size)):
-                if use[f] and (inside[faces[f, 0]] or inside[faces[f, 1]] or inside[faces[f, 2]]):
+                if keep[f]:
                     out[o] = f
                     o += 1
+        # the kept faces' corners outside the frustum (a corner shared by faces of two blocks is written by
+        # both, with the same value)
+        for b in numba.prange(blocks):
+            for k in range(offsets[b], offsets[b + 1]):
+                f = out[k]
+                for e in range(3):
+                    c = faces[f, e]
+                    if not inside[c]:
+                        x, y, z = np.float64(V[c, 0]), np.float64(V[c, 1]), np.float64(V[c, 2])
+                        for r in range(3):
+                            P[c, r] = R[r, 0] * x + R[r, 1] * y + R[r, 2] * z + t[r]
         return out
 
     @numba.njit(cache=True)
@@ -243,7 +263,7 @@ def _compile() -> SimpleNamespace:
                 if t > 0.0 and t < t_hit[r]:
                     t_hit[r], ids[r], uvs[r, 0], uvs[r, 1] = t, f, u, v
 
-    return SimpleNamespace(to_camera=to_camera_f64, rasterize=rasterize, frustum_index=frustum_index,
+    return SimpleNamespace(to_camera=to_camera_f64, rasterize=rasterize, frustum_cull=frustum_cull,
                            cast_brute=cast_brute, shade=shade, **_fusion_kernels(numba),
                            **_mesh_kernels(numba))
 

@@ -175,10 +175,16 @@ class RasterRenderer:
         self._raycaster = None
         use = np.ones(mesh.n_faces, bool) if faces is None else np.asarray(faces, bool)
         if view is not None and mesh.n_faces:
-            frustum_index = kernels().frustum_index
-            points = self.camera_points(view)
+            # one pass over the vertices (camera frame, inside test) and one over the faces; only the kept
+            # faces' corners get their camera-frame points, which is all that rendering and fusion read
+            frustum_cull = kernels().frustum_cull
+            E = np.ascontiguousarray(view.world_to_camera, np.float64)
+            points = np.empty((mesh.n_vertices, 3))
             with PARALLEL_LOCK:
-                index = frustum_index(points, mesh.faces, use, _frustum_planes(view), float(margin))
+                index = frustum_cull(mesh.vertices, np.ascontiguousarray(E[:3, :3]), np.ascontiguousarray(E[:3, 3]),
+                                     mesh.faces, use, _frustum_planes(view), float(margin), points,
+                                     np.empty(mesh.n_vertices, np.bool_))
+            self._cached = (view.world_to_camera.tobytes(), points)
         else:
             index = np.arange(mesh.n_faces) if faces is None else np.flatnonzero(use)
         self.face_index = index
@@ -186,7 +192,8 @@ class RasterRenderer:
 
     def camera_points(self, view: View) -> np.ndarray:
         """(N, 3) float64 the mesh's vertices in ``view``'s camera frame (cached for the last pose; whoever moves
-        vertices of the mesh must update it or make a new renderer)."""
+        vertices of the mesh must update it or make a new renderer). For the ``view`` the renderer was culled
+        to, only the rows of the corners of :attr:`face_index`'s faces are set (the others are undefined)."""
         key = view.world_to_camera.tobytes()
         if self._cached is None or self._cached[0] != key:
             to_camera_f64 = kernels().to_camera
