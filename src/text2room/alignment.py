@@ -52,6 +52,21 @@ def _inliers(residuals: np.ndarray, reference: np.ndarray) -> np.ndarray:
     return np.abs(residuals) <= max(3.0 * mad, 1e-9)
 
 
+def _line_fit(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    """Least-squares ``(γ, β)`` of ``γ x + β ≈ y`` (1-D float64 arrays), in closed form about the means (as
+    accurate as an SVD solve for two unknowns, at a fraction of its cost); the minimum-norm solution, as
+    ``np.linalg.lstsq`` gives it, when every ``x`` is the same."""
+    xm, ym = x.mean(), y.mean()
+    dx = x - xm
+    sxx = float(dx @ dx)
+    if not sxx > 1e-12 * max(float(x @ x), 1e-300):  # (nearly) rank 1: lstsq's minimum-norm answer
+        A = np.stack([x, np.ones(len(x))], 1)
+        (gamma, beta), *_ = np.linalg.lstsq(A, y, rcond=None)
+        return float(gamma), float(beta)
+    gamma = float(dx @ (y - ym)) / sxx
+    return gamma, float(ym - gamma * xm)
+
+
 def fit_scale_shift(
     predicted: np.ndarray, rendered: np.ndarray, observed: np.ndarray, robust_iterations: int = 2,
     shift_prior: float = 0.0,
@@ -72,8 +87,7 @@ def fit_scale_shift(
     y = 1.0 / rendered[observed].astype(np.float64)
     keep = np.ones(len(x), bool)
     for it in range(robust_iterations + 1):
-        A = np.stack([x[keep], np.ones(int(keep.sum()))], 1)
-        (gamma, beta), *_ = np.linalg.lstsq(A, y[keep], rcond=None)
+        gamma, beta = _line_fit(x if it == 0 else x[keep], y if it == 0 else y[keep])
         if it == robust_iterations:
             break
         r = y - (gamma * x + beta)
