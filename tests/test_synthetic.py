@@ -10,7 +10,7 @@ import pytest
 from text2room.camera import Intrinsics, View, look_at, pose_from_yaw_pitch
 from text2room.config import SyntheticConfig
 from text2room.ports import DepthEstimator, Inpainter, check_depth, check_inpainted
-from text2room.render import MeshRenderer
+from text2room.render import MeshRenderer, RasterRenderer
 from text2room.synthetic import (
     FURNITURE_KINDS,
     OracleInpainter,
@@ -269,10 +269,12 @@ def test_oracle_inpainter_keeps_unmasked_pixels_and_fills_with_gt(bedroom, bedro
     out = inpainter.inpaint(image, mask, "a bedroom", "blurry", view)
     assert out.dtype == np.float32 and out.shape == image.shape
     np.testing.assert_array_equal(out[~mask], image[~mask])
-    ref = MeshRenderer(bedroom.mesh).render(view).rgb
+    ref = RasterRenderer(bedroom.mesh).render(view).rgb  # the GT renderer's (the ray caster's up to ties)
     np.testing.assert_array_equal(out[mask], ref[mask])
     full = inpainter.inpaint(np.zeros_like(image), np.ones((64, 64), bool), "a bedroom", "", view)
     np.testing.assert_array_equal(full, ref)
+    ray = MeshRenderer(bedroom.mesh).render(view).rgb
+    assert np.mean(np.abs(full - ray).max(-1) < 1e-5) > 0.995
     check_inpainted(full, image)
 
 
@@ -280,7 +282,7 @@ def test_oracle_inpainter_renders_at_the_image_resolution(bedroom, bedroom_gt):
     inpainter = OracleInpainter(bedroom, bedroom_gt)
     view = View(Intrinsics.from_fov(55.0, 128, 128), pose_from_yaw_pitch(np.zeros(3), 100.0, 0.0))
     out = inpainter.inpaint(np.zeros((32, 32, 3), np.float32), np.ones((32, 32), bool), "", "", view)
-    ref = MeshRenderer(bedroom.mesh).render(View(K64.scaled(32, 32), view.world_to_camera)).rgb
+    ref = RasterRenderer(bedroom.mesh).render(View(K64.scaled(32, 32), view.world_to_camera)).rgb
     np.testing.assert_array_equal(out, ref)
 
 
@@ -289,7 +291,7 @@ def test_oracle_inpainter_renders_at_the_image_resolution(bedroom, bedroom_gt):
 # ---------------------------------------------------------------------------------------------------------
 
 def _gt_depth(room, view):
-    return MeshRenderer(room.mesh).render(view).depth
+    return RasterRenderer(room.mesh).render(view).depth
 
 
 def test_depth_with_severity_zero_is_the_gt(bedroom, bedroom_gt):

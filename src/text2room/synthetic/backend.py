@@ -32,7 +32,7 @@ import numpy as np
 from ..camera import View
 from ..config import SyntheticConfig
 from ..consensus import depth_edges
-from ..render import MeshRenderer, Render
+from ..render import MeshRenderer, RasterRenderer, Render
 from .room import SyntheticRoom, build_room
 
 #: depth (metres) given to pixels whose ray misses the GT room when no pixel hits it
@@ -70,19 +70,21 @@ class WorldFrame:
 
 
 class GroundTruthRenderer:
-    """One :class:`MeshRenderer` of a room's GT mesh, with the last render cached (inpainting and depth
-    prediction usually ask for the same view one after the other)."""
+    """One renderer of a room's GT mesh, with the last render cached (inpainting and depth prediction usually
+    ask for the same view one after the other). By default the rasteriser (:class:`RasterRenderer`: the ray
+    caster's picture up to float rounding and ties, in under half its time for a 512² view of a room);
+    ``renderer``: any other with the same ``render(view)``, e.g. a :class:`MeshRenderer` of ``room.mesh``."""
 
-    def __init__(self, room: SyntheticRoom, renderer: MeshRenderer | None = None):
+    def __init__(self, room: SyntheticRoom, renderer: MeshRenderer | RasterRenderer | None = None):
         self.room = room
         self._renderer = renderer
         self._key = None
         self._last: Render | None = None
 
     @property
-    def renderer(self) -> MeshRenderer:
+    def renderer(self) -> MeshRenderer | RasterRenderer:
         if self._renderer is None:
-            self._renderer = MeshRenderer(self.room.mesh)
+            self._renderer = RasterRenderer(self.room.mesh)
         return self._renderer
 
     def render(self, view: View, height: int | None = None, width: int | None = None) -> Render:
@@ -122,7 +124,7 @@ class OracleInpainter:
     ``frame``: the run's :class:`WorldFrame` (the one the depth estimator is given too, as
     :func:`synthetic_world` does); it is only read. By default the GT room as it is."""
 
-    def __init__(self, room: SyntheticRoom, renderer: MeshRenderer | GroundTruthRenderer | None = None,
+    def __init__(self, room: SyntheticRoom, renderer: MeshRenderer | RasterRenderer | GroundTruthRenderer | None = None,
                  frame: WorldFrame | None = None):
         self.gt = _as_gt(room, renderer)
         self.room = self.gt.room
@@ -162,7 +164,7 @@ class SyntheticDepth:
     """
 
     def __init__(self, room: SyntheticRoom, config: SyntheticConfig | None = None, seed: int = 0,
-                 renderer: MeshRenderer | GroundTruthRenderer | None = None, anchor=None,
+                 renderer: MeshRenderer | RasterRenderer | GroundTruthRenderer | None = None, anchor=None,
                  frame: WorldFrame | None = None):
         self.gt = _as_gt(room, renderer)
         self.room = self.gt.room
