@@ -1,5 +1,6 @@
-"""Speed of our own code (the synthetic backend, so the models cost next to nothing): a baseline checkout and
-this one, side by side in one run, on the same scene; then the cost per frame as the run grows.
+"""Speed of our own code (the synthetic backend, whose models cost little: a render of the GT room each): a
+baseline checkout and this one, side by side in one run, on the same scene; then the cost per frame as the run
+grows.
 
 1. ``--baseline DIR``: a git worktree of an earlier commit, installed in its own venv (``DIR/.venv``), e.g.
 
@@ -15,7 +16,7 @@ this one, side by side in one run, on the same scene; then the cost per frame as
 
 Prints figures; asserts nothing.
 
-    python bench/speed.py --baseline /tmp/t2r-base              # the default run, old vs new (~25 min here)
+    python bench/speed.py --baseline /tmp/t2r-base              # the default run, old vs new (~10 min here)
     python bench/speed.py --baseline /tmp/t2r-base --fast
     python bench/speed.py --frames 100 200 400 --resolution 512  # linearity (this checkout)
 """
@@ -56,6 +57,8 @@ ROWS = [  # (label, where, key)
     ("  per frame: align", "per_frame_ms", "align"),
     ("  per frame: fuse", "per_frame_ms", "fuse"),
     ("  per frame: all non-model", "per_frame_ms", "non_model"),
+    ("  per frame: inpainting model", "per_frame_ms", "inpaint"),
+    ("  per frame: depth model", "per_frame_ms", "depth"),
     ("stage 2: candidate selection", "per_frame_ms", "completion_select"),
     ("stage 2 (completion, all)", "timings_s", "stage2_completion"),
     ("final surface (Poisson + repair)", "timings_s", "postprocess"),
