@@ -5,7 +5,7 @@ from scipy import sparse
 from scipy.sparse import linalg as splinalg
 
 from text2room import _laplace
-from text2room.alignment import align_depth, fit_scale_shift, harmonic_correction
+from text2room.alignment import _line_fit, align_depth, fit_scale_shift, harmonic_correction
 
 
 def scene_depth(h=64, w=80):
@@ -281,3 +281,19 @@ def test_shift_prior_keeps_a_well_spread_fit_and_rescues_a_narrow_one():
         errors[kappa] = abs(1.0 / (g / near_pred + b) / near_true - 1.0)
     assert errors[0.0] > 0.05  # the plain fit turns the warp into a wrong scale/shift pair
     assert errors[0.003] < 0.5 * errors[0.0]
+
+
+def test_closed_form_line_fit_equals_lstsq():
+    """The fit's closed form about the means gives numpy's least-squares answer, on spread and narrow data alike
+    (a frame that sees one wall: disparities within 1 % of each other), and its minimum-norm answer when every x
+    is the same."""
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        n = int(rng.integers(3, 50_000))
+        x = rng.uniform(0.2, 2.0) * (1 + rng.uniform(0.001, 1.0) * rng.random(n))
+        y = rng.uniform(0.5, 2) * x + rng.normal(0, 0.05) + rng.normal(0, 0.01, n)
+        want = np.linalg.lstsq(np.stack([x, np.ones(n)], 1), y, rcond=None)[0]
+        np.testing.assert_allclose(_line_fit(x, y), want, rtol=1e-9, atol=1e-12)
+    x, y = np.full(40, 0.7), rng.random(40)
+    np.testing.assert_allclose(_line_fit(x, y), np.linalg.lstsq(np.stack([x, np.ones(40)], 1), y, rcond=None)[0],
+                               rtol=1e-12)
