@@ -321,3 +321,24 @@ def test_live_faces_equal_the_numpy_mask_and_cast():
         want = m.faces[~dead].astype(dtype)
         assert got.dtype == dtype and got.tobytes() == want.tobytes()
     np.testing.assert_array_equal(fused.to_mesh().faces, m.faces[~dead])
+
+
+def test_compact_slots_keeps_the_live_mesh_and_room_to_grow():
+    """Once the dead slots outnumber the live ones (and 100k), compact_slots drops them: the live mesh is the
+    same, every slot is live, and faces can still be appended."""
+    from text2room.fusion import FusedMesh
+    from text2room.mesh import Mesh
+
+    rng = np.random.default_rng(6)
+    m = Mesh(rng.random((50, 3)).astype(np.float32), rng.random((50, 3)).astype(np.float32),
+             rng.integers(0, 50, (300_000, 3)))
+    fused = FusedMesh(m)
+    dead = rng.random(300_000) < 0.6
+    fused._alive[:300_000][dead] = False
+    fused.n_dead = int(dead.sum())
+    before = fused.to_mesh()
+    assert fused.compact_slots()
+    assert fused.n_slots == fused.n_faces == int((~dead).sum()) and fused.alive.all()
+    np.testing.assert_array_equal(fused.view().faces, m.faces[~dead])
+    np.testing.assert_array_equal(fused.to_mesh().faces, before.faces)
+    assert len(fused._f) >= 2 * fused.n_slots and not fused.compact_slots()

@@ -43,14 +43,18 @@ def _compile() -> SimpleNamespace:
     if numba.config.THREADING_LAYER == "default":  # pyright: ignore[reportPrivateImportUsage, reportAttributeAccessIssue]
         numba.config.THREADING_LAYER = "workqueue"  # pyright: ignore[reportPrivateImportUsage, reportAttributeAccessIssue]
 
+    @numba.njit(cache=True, inline="always")
+    def camera_point(V, R, t, k):  # vertex k of (N, 3) float32 world -> its float64 camera-frame point R V + t
+        x, y, z = np.float64(V[k, 0]), np.float64(V[k, 1]), np.float64(V[k, 2])
+        return (R[0, 0] * x + R[0, 1] * y + R[0, 2] * z + t[0], R[1, 0] * x + R[1, 1] * y + R[1, 2] * z + t[1],
+                R[2, 0] * x + R[2, 1] * y + R[2, 2] * z + t[2])
+
     @numba.njit(cache=True, parallel=True)
     def to_camera_f64(vertices, R, t):  # (N, 3) float32 world -> (N, 3) float64 camera
         n = vertices.shape[0]
         out = np.empty((n, 3), np.float64)
         for k in numba.prange(n):
-            x, y, z = np.float64(vertices[k, 0]), np.float64(vertices[k, 1]), np.float64(vertices[k, 2])
-            for r in range(3):
-                out[k, r] = R[r, 0] * x + R[r, 1] * y + R[r, 2] * z + t[r]
+            out[k, 0], out[k, 1], out[k, 2] = camera_point(vertices, R, t, k)
         return out
 
     @numba.njit(cache=True, parallel=True)
@@ -185,16 +189,13 @@ def _compile() -> SimpleNamespace:
     @numba.njit(cache=True, parallel=True)
     def frustum_cull(V, R, t, faces, use, planes, margin, P, inside):
         # the sorted indices of the faces where use is True that may lie in the frustum: a vertex is inside when
-        # its camera-frame point (R V + t, float64, as to_camera_f64) is within margin of every half-space, a
+        # its camera-frame point (camera_point, as to_camera_f64) is within margin of every half-space, a
         # face when any corner is. P (N, 3) gets the camera-frame points of the kept faces' corners only (the
         # inside vertices, then the others of the kept faces); the other rows are left as they were. Counted
         # and filled per block of faces, so that the output does not depend on the threads
         n = V.shape[0]
         for k in numba.prange(n):
-            x, y, z = np.float64(V[k, 0]), np.float64(V[k, 1]), np.float64(V[k, 2])
-            p0 = R[0, 0] * x + R[0, 1] * y + R[0, 2] * z + t[0]
-            p1 = R[1, 0] * x + R[1, 1] * y + R[1, 2] * z + t[1]
-            p2 = R[2, 0] * x + R[2, 1] * y + R[2, 2] * z + t[2]
+            p0, p1, p2 = camera_point(V, R, t, k)
             ok = p2 > -margin
             for q in range(4):
                 if ok:
@@ -230,9 +231,7 @@ def _compile() -> SimpleNamespace:
                 for e in range(3):
                     c = faces[f, e]
                     if not inside[c]:
-                        x, y, z = np.float64(V[c, 0]), np.float64(V[c, 1]), np.float64(V[c, 2])
-                        for r in range(3):
-                            P[c, r] = R[r, 0] * x + R[r, 1] * y + R[r, 2] * z + t[r]
+                        P[c, 0], P[c, 1], P[c, 2] = camera_point(V, R, t, c)
         return out
 
     @numba.njit(cache=True)

@@ -98,11 +98,11 @@ class FusedMesh:
         n = self.n_vertices
         return Mesh.trusted(self._v[:n].copy(), self._c[:n].copy(), self.live_faces())
 
-    def live_faces(self, dtype: type = np.int64) -> np.ndarray:
-        """(F, 3) a copy of the live faces in slot order, as ``dtype``."""
+    def live_faces(self, dtype: type = np.int64, out: np.ndarray | None = None) -> np.ndarray:
+        """(F, 3) a copy of the live faces in slot order, as ``dtype`` (or written into ``out``, (F, 3))."""
         from ._kernels import kernels
 
-        out = np.empty((self.n_faces, 3), dtype)
+        out = np.empty((self.n_faces, 3), dtype) if out is None else out
         kernels().live_rows(self._f[: self.n_slots], self.alive, out)
         return out
 
@@ -131,10 +131,11 @@ class FusedMesh:
         ones (and 100k). Returns whether it did."""
         if self.n_dead <= max(self.n_faces, 100_000):
             return False
-        live = self.live_faces()
-        self.n_slots, self.n_dead = len(live), 0
-        self._f = _with_capacity(live, self.n_slots)
-        self._alive = _with_capacity(np.ones(self.n_slots, bool), self.n_slots)
+        n = self.n_faces
+        buf = np.empty((max(2 * n, 1024), 3), self._f.dtype)  # (as _with_capacity, gathered straight into it)
+        self.live_faces(out=buf[:n])
+        self._f, self.n_slots, self.n_dead = buf, n, 0
+        self._alive = _with_capacity(np.ones(n, bool), n)
         return True
 
 
