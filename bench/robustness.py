@@ -31,6 +31,7 @@ ROOMS = ["a bedroom with a bed and a wardrobe", "a living room with a sofa, a ta
 LEVELS = [0.0, 0.011, 0.024, 0.036, 0.045]
 METHODS = ["mesh", "consensus"]
 REALISTIC_ABSREL = 0.045
+PROFILE = "realistic"  # the synthetic depth model scaled to each level; an extra config may replace it
 
 
 def run_one(job: tuple) -> dict:
@@ -50,7 +51,7 @@ def run_one(job: tuple) -> dict:
 
     cfg = update(default_config(), {"output": {"save_frames": False, "transforms_views": 1},
                                     "fusion": {"method": method},
-                                    "synthetic": {"profile": "realistic", "severity": level / REALISTIC_ABSREL}})
+                                    "synthetic": {"profile": PROFILE, "severity": level / REALISTIC_ABSREL}})
     cfg = update(cfg, extra)
     out = Path(tmp) / f"{abs(hash((prompt, seed, level, method, json.dumps(extra, sort_keys=True))))}"
     t0 = time.perf_counter()
@@ -65,7 +66,11 @@ def run_one(job: tuple) -> dict:
     cams = random_views_inside(room_free_point_sampler(room["floor_y"], room["ceiling_y"], room["footprint"]),
                                n=views, intrinsics=text2room.Intrinsics.from_fov(55, 128, 128), seed=seed, avoid=gt)
     true_scale = 1.0 / run["first_frame_scale"]
+    final = geometry_metrics(load_mesh(out / "mesh.ply"), gt, n_points=60_000, thresholds=(0.05, 0.1),
+                             center=run["first_camera_center"], seed=seed)
     return {
+        "final_F@5cm": final["fscore@0.05_scaled"], "final_F@10cm": final["fscore@0.1_scaled"],
+        "per_frame_ms": run["per_frame_ms"], "depth_model": run["depth_model"],
         "prompt": prompt, "seed": seed, "level": level, "method": method, "wall_s": wall,
         "F@5cm": g["fscore@0.05_scaled"], "F@10cm": g["fscore@0.1_scaled"], "chamfer": g["chamfer_l1_scaled"],
         "holes": hole_ratio(scale_mesh_about(fused, run["first_camera_center"], g["scale"]), cams),

@@ -110,3 +110,71 @@ def test_multiscale_warp_is_smooth_and_varies_per_frame():
     stack = np.stack([multiscale_field(64, 64, rng) for _ in range(200)])
     assert 0.7 < stack.std() < 1.3  # unit size over draws
     assert np.abs(np.diff(a, axis=1)).max() < 0.2 * np.abs(a).max() + 0.2  # smooth: no pixel-to-pixel jumps
+
+
+# ------------------------------------------------------------------ the completion profile (depth inpainting)
+
+
+@pytest.mark.slow
+def test_completion_profile_holds_its_calibration():
+    """Masked-region MAE of the completion model against the realistic model after its least-squares scale and
+    shift to the known region: 0.63 ± 0.05 (Invisible Stitch on ScanNet: 0.0816 m against 0.1293 m). A subset of
+    ``bench/calibrate_completion.py``'s views (one seed, 96 px); the frozen multiplier was found on the whole."""
+    from text2room.synthetic.calibration import measure_completion
+
+    res = measure_completion(prompts=ROOM_TYPE_PROMPTS, views_per_room=6, resolution=96, seeds=(0,))
+    assert res["views"] == 6 * len(ROOM_TYPE_PROMPTS)
+    assert 0.58 <= res["ratio"] <= 0.68, res
+
+
+def test_completion_profile_reproduces_known_depth_and_errs_more_far_from_it(bedroom, bedroom_gt):
+    import cv2
+
+    from text2room.ports import conditions_on_known_depth
+    from text2room.synthetic.backend import COMPLETION_MODEL, SyntheticCompletionDepth, WorldFrame
+
+    room, gt = bedroom, bedroom_gt
+    model = SyntheticCompletionDepth(room, SyntheticConfig(profile="completion"), seed=3, renderer=gt,
+                                     frame=WorldFrame(1.0))
+    assert conditions_on_known_depth(model) and not conditions_on_known_depth(SyntheticDepth(room, renderer=gt))
+    image = np.zeros((96, 96, 3), np.float32)
+    far, near, on_known = [], [], []
+    for k, yaw in enumerate(range(0, 360, 45)):
+        view = _view(float(yaw))
+        truth = gt.render(view).depth.astype(np.float64)
+        known = truth.copy()
+        known[:, 40:] = 0.0  # the right part is new
+        model.reset(k + 1)
+        out = model.predict(image, view, known.astype(np.float32)).astype(np.float64)
+        err = np.abs(np.log(out / truth))
+        on_known.append(err[:, :40])
+        d = cv2.distanceTransform((known == 0).astype(np.uint8), cv2.DIST_L2, 3)
+        near.append(err[(d > 0) & (d <= 2)])
+        far.append(err[d >= 3 * COMPLETION_MODEL["reach"] * 96])
+    on_known, near, far = (np.concatenate([a.ravel() for a in x]) for x in (on_known, near, far))
+    assert np.median(on_known) < 3 * COMPLETION_MODEL["known_error"]  # the known depth, up to a small smooth error
+    assert np.median(near) < 0.5 * np.median(far)  # anchored at the border, the error grows away from it
+    assert np.median(far) > 0.01
+
+
+def test_completion_profiles_unconditioned_pass_is_the_realistic_models_prediction(bedroom, bedroom_gt):
+    from text2room.synthetic.backend import SyntheticCompletionDepth, WorldFrame
+
+    room, gt = bedroom, bedroom_gt
+    completion = SyntheticCompletionDepth(room, SyntheticConfig(profile="completion"), seed=5, renderer=gt,
+                                          frame=WorldFrame(1.0))
+    realistic = SyntheticDepth(room, SyntheticConfig(profile="realistic"), seed=5, renderer=gt, frame=WorldFrame(1.0))
+    view = _view(100.0)
+    image = np.zeros((96, 96, 3), np.float32)
+    known = gt.render(view).depth.copy()
+    known[:, :30] = 0.0
+    for model in (completion, realistic):
+        model.reset(4)
+    conditioned = completion.predict(image, view, known)
+    votes = completion.predict(image, view, np.zeros_like(known))  # the votes' pass of the same frame
+    np.testing.assert_array_equal(votes, realistic.predict(image, view, known))  # what realistic gives at frame 4
+    assert not np.allclose(votes, conditioned)
+    first = SyntheticCompletionDepth(room, SyntheticConfig(profile="completion"), seed=5, renderer=gt)
+    plain = SyntheticDepth(room, SyntheticConfig(profile="realistic"), seed=5, renderer=gt)
+    np.testing.assert_array_equal(first.predict(image, view, np.zeros_like(known)),  # the first frame: monocular
+                                  plain.predict(image, view, np.zeros_like(known)))

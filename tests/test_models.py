@@ -402,3 +402,113 @@ def test_generate_with_a_missing_model_exits_3_in_one_line(tiny_dirs, tmp_path):
     assert len(errors) == 1 and errors[0].startswith("text2room: error:"), p.stderr
     assert "no-such-model" in errors[0] and "--inpaint-model" in errors[0]
     assert not (tmp_path / "o" / "mesh.ply").exists()
+
+
+# -------------------------------------------------------------------- depth inpainting (Prompt Depth Anything)
+
+
+@pytest.fixture(scope="module")
+def prompt_depth(tiny_dirs, tmp_path_factory):
+    from text2room.models import PromptDepthAnything
+
+    path = tiny_models.save_tiny_prompt_depth_model(tmp_path_factory.mktemp("pda") / "pda")
+    d = PromptDepthAnything(str(path), monocular=TransformersDepth(str(tiny_dirs["depth"]), device="cpu"),
+                            device="cpu")
+    yield d
+    d.close()
+
+
+def _known_left_part(scale=1.0):
+    known = np.zeros((H, W), np.float32)
+    known[:, :50] = scale * np.linspace(2.0, 3.5, 50, dtype=np.float32)[None]
+    return known
+
+
+def test_prompt_depth_declares_conditioning_and_follows_the_known_depth(prompt_depth, depth):
+    from text2room.ports import conditions_on_known_depth
+
+    img, _ = _frame(3)
+    assert conditions_on_known_depth(prompt_depth) and not conditions_on_known_depth(depth)
+    a = check_depth(prompt_depth.predict(img, None, _known_left_part()), (H, W))
+    b = check_depth(prompt_depth.predict(img, None, _known_left_part(2.0)), (H, W))
+    # twice the known depth: twice the prompt (the fill is fitted to it), the same normalised prompt, twice the
+    # output; a monocular model's output would not move at all
+    np.testing.assert_allclose(b, 2.0 * a, rtol=1e-4)
+    assert 2.0 <= float(np.median(a)) <= 3.5  # in the known depth's range, not the monocular model's (~1.5 m)
+    # known_depth 0 everywhere (the first frame, consensus votes): the monocular model's own prediction
+    np.testing.assert_array_equal(prompt_depth.predict(img, None, np.zeros((H, W), np.float32)), depth.predict(img))
+
+
+def test_prompt_keeps_known_pixels_and_fills_the_rest_from_the_fitted_monocular_prediction(prompt_depth):
+    from text2room.models import PromptDepthAnything
+
+    truth = np.linspace(1.5, 4.0, H * W).reshape(H, W)
+
+    class Affine:  # a monocular model exact up to a scale and shift in disparity
+        def predict(self, image, view=None, known_depth=None):
+            return (1.0 / (0.5 / truth + 0.1)).astype(np.float32)
+
+    model = PromptDepthAnything.__new__(PromptDepthAnything)  # the prompt logic alone, without loading weights
+    model.monocular, model.prompt_size, model._cache = Affine(), 4096, None
+    known = np.where(np.arange(W)[None] < 30, truth, 0.0)
+    prompt = model.prompt(np.zeros((H, W, 3), np.float32), known)
+    np.testing.assert_allclose(prompt, truth, rtol=1e-5)  # the fill is exact for an affine-in-disparity model
+    model.prompt_size = 48
+    small = model.prompt(np.zeros((H, W, 3), np.float32), known)
+    assert small.shape == (48, 40)  # longest side prompt_size, the aspect kept
+
+
+def test_load_backend_with_a_prompt_depth_model_and_the_wrong_model_in_either_place(tiny_dirs, tmp_path):
+    from text2room.models import PromptDepthAnything
+
+    pda = tiny_models.save_tiny_prompt_depth_model(tmp_path / "pda")
+    inp, d = load_backend(str(tiny_dirs["inpaint"]), "none", str(tiny_dirs["depth"]), device="cpu", steps=STEPS,
+                          resolution=64, prompt_depth_model=str(pda))
+    try:
+        assert isinstance(d, PromptDepthAnything) and d.conditions_on_known_depth
+        assert d.monocular.model_id == str(tiny_dirs["depth"])
+    finally:
+        inp.close()
+        d.close()
+    with pytest.raises(ModelNotAvailableError, match="--prompt-depth-model") as err:  # PromptDA as the monocular
+        TransformersDepth(str(pda), device="cpu")
+    assert "\n" not in str(err.value)
+    with pytest.raises(ModelNotAvailableError, match="not Prompt Depth Anything"):  # a monocular as PromptDA
+        PromptDepthAnything(str(tiny_dirs["depth"]), monocular=TransformersDepth(str(tiny_dirs["depth"]), device="cpu"),
+                            device="cpu")
+    with pytest.raises(ModelNotAvailableError, match="no-such") as err:
+        PromptDepthAnything(str(tmp_path / "no-such"), monocular=TransformersDepth(str(tiny_dirs["depth"])),
+                            device="cpu")
+    assert "--prompt-depth-model" in str(err.value)
+
+
+@pytest.mark.slow
+def test_generate_with_a_prompt_depth_model_runs_both_stages_through_the_cli(tiny_dirs, tmp_path):
+    import json
+
+    import trimesh
+
+    from text2room.cli import main
+
+    pda = tiny_models.save_tiny_prompt_depth_model(tmp_path / "pda")
+    cfg_path = tmp_path / "cfg.json"
+    cfg_path.write_text(json.dumps(E2E_CONFIG))
+    out = tmp_path / "run"
+    assert main(["generate", "a bedroom with a bed", "--backend", "diffusers", "--inpaint-model",
+                 str(tiny_dirs["inpaint"]), "--depth-model", str(tiny_dirs["depth"]), "--prompt-depth-model", str(pda),
+                 "--t2i-model", "none", "--resolution", "64", "--steps", "2", "--device", "cpu", "--fast", "--out",
+                 str(out), "--config", str(cfg_path), "--quiet"]) == 0
+    run = json.loads((out / "run.json").read_text())
+    assert run["depth_model"]["conditioned_on_known_depth"] is True
+    assert run["depth_model"]["votes"] == "unconditioned" and run["per_frame_ms"]["depth_votes"] > 0
+    assert run["models"]["prompt_depth_model"] == str(pda)
+    assert json.loads((out / "config.json").read_text())["models"]["prompt_depth_model"] == str(pda)
+    assert len(trimesh.load(out / "mesh.ply", process=False).faces) > 0
+    p = subprocess.run([sys.executable, "-m", "text2room.cli", "generate", "a bedroom", "--backend", "diffusers",
+                        "--inpaint-model", str(tiny_dirs["inpaint"]), "--depth-model", str(tiny_dirs["depth"]),
+                        "--prompt-depth-model", str(tmp_path / "missing-pda"), "--t2i-model", "none", "--device",
+                        "cpu", "--out", str(tmp_path / "o")],
+                       capture_output=True, text=True, env={**__import__("os").environ, "HF_HUB_OFFLINE": "1"})
+    assert p.returncode == 3 and "Traceback" not in p.stderr
+    errors = [ln for ln in p.stderr.strip().splitlines() if "error" in ln.lower()]
+    assert len(errors) == 1 and "missing-pda" in errors[0] and "--prompt-depth-model" in errors[0], p.stderr

@@ -121,3 +121,102 @@ def test_every_fused_frame_goes_to_the_on_frame_callbacks():
     pipe.run_generation(frames)
     assert seen and [r for r, *_ in seen] == pipe.state.records and len(count) == len(seen)
     assert seen[0][1:] == ((48, 48, 3), np.dtype(bool), (48, 48))
+
+
+class ConditionedSphereDepth(SphereDepth):
+    """A depth-inpainting model of the sphere: exact when it sees known depth; unconditioned (``known_depth`` 0
+    everywhere) it bends the sphere by up to 30 % across the image, as no scale and shift can undo."""
+
+    conditions_on_known_depth = True
+
+    def __init__(self):
+        self.calls = []
+
+    def predict(self, image, view, known_depth):
+        conditioned = bool((known_depth > 0).any())
+        self.calls.append(conditioned)
+        t = super().predict(image, view, known_depth)
+        if conditioned:
+            return t
+        ramp = np.linspace(0.0, 0.3, t.shape[1], dtype=np.float32)[None]
+        return t * (1.0 + ramp * ramp)
+
+
+def _sphere_run(depth, **settings):
+    cfg = update(small_config(), settings)
+    return text2room.generate("a round room", None, config=cfg, trajectory="living_room", inpainter=ConstantInpainter(),
+                              depth_estimator=depth, progress=False)
+
+
+class BentSphereDepth(ConditionedSphereDepth):
+    """The same model's unconditioned prediction, always (a plain monocular model)."""
+
+    conditions_on_known_depth = False
+
+    def predict(self, image, view, known_depth):
+        return super().predict(image, view, np.zeros_like(known_depth))
+
+
+def test_a_conditioned_models_prediction_is_what_the_alignment_fuses():
+    depth = ConditionedSphereDepth()
+    res = _sphere_run(depth, fusion={"method": "mesh"})
+    assert depth.calls[0] is False and all(depth.calls[1:])  # the first frame knows nothing; later ones condition
+    bent = _sphere_run(BentSphereDepth(), fusion={"method": "mesh"})
+    err = np.abs(np.linalg.norm(res.mesh.vertices, axis=1) - 2.0)
+    err_bent = np.abs(np.linalg.norm(bent.mesh.vertices, axis=1) - 2.0)
+    # only the first frame is bent: the later frames' conditioned (exact) predictions reach the mesh
+    assert np.median(err) < 0.5 * np.median(err_bent)
+
+
+def test_consensus_votes_with_a_conditioned_model():
+    for votes, per_frame in (("unconditioned", 2), ("conditioned", 1), ("none", 1)):
+        depth = ConditionedSphereDepth()
+        _sphere_run(depth, fusion={"method": "consensus", "votes": votes})
+        later = depth.calls[1:]
+        if per_frame == 2:  # each later frame: the conditioned prediction, then an unconditioned one for the votes
+            assert later == [True, False] * (len(later) // 2) and len(later) % 2 == 0
+        else:
+            assert all(later)
+    depth = ConditionedSphereDepth()
+    _sphere_run(depth, fusion={"method": "mesh", "votes": "unconditioned"})  # mesh fusion takes no votes
+    assert all(depth.calls[1:])
+
+
+def test_votes_from_the_unconditioned_pass_carry_its_error_into_the_mesh():
+    # the conditioned prediction repeats the mesh; the unconditioned one is bent: votes from it (and only from
+    # it) move the observed vertices off the sphere
+    meshes = {v: _sphere_run(ConditionedSphereDepth(), fusion={"votes": v}).mesh for v in ("conditioned", "none",
+                                                                                           "unconditioned")}
+    spread = {v: float(np.median(np.abs(np.linalg.norm(m.vertices, axis=1) - 2.0))) for v, m in meshes.items()}
+    assert spread["conditioned"] < 0.01 and spread["none"] < 0.01  # (the first frame alone is bent)
+    assert spread["unconditioned"] > 2 * spread["none"] + 0.01
+
+
+class CountingSphereDepth(SphereDepth):
+    def __init__(self):
+        self.known = []
+
+    def predict(self, image, view, known_depth):
+        self.known.append(bool((known_depth > 0).any()))
+        return super().predict(image, view, known_depth)
+
+
+def test_an_unconditioned_model_is_called_once_per_frame_and_the_votes_setting_is_ignored():
+    a, b = CountingSphereDepth(), CountingSphereDepth()
+    ra = _sphere_run(a, fusion={"votes": "unconditioned"})
+    rb = _sphere_run(b, fusion={"votes": "none"})
+    assert a.known == b.known and a.known[0] is False and all(a.known[1:])  # once a frame, with the known depth
+    assert len(a.known) == ra.n_frames
+    np.testing.assert_array_equal(ra.mesh.vertices, rb.mesh.vertices)
+    np.testing.assert_array_equal(ra.mesh.faces, rb.mesh.faces)
+
+
+def test_a_bad_conditioning_flag_breaks_the_contract():
+    from text2room.errors import PortContractError
+    from text2room.pipeline import Text2RoomPipeline
+
+    class Odd(SphereDepth):
+        conditions_on_known_depth = "yes"
+
+    with pytest.raises(PortContractError, match="conditions_on_known_depth"):
+        Text2RoomPipeline(small_config(), ConstantInpainter(), Odd(), progress=False)

@@ -241,6 +241,32 @@ def save_tiny_depth_model(path, metric: bool = True, with_processor: bool = True
     return path
 
 
+def build_tiny_prompt_depth_model(seed: int = 0):
+    """``(model, image_processor)``: a Prompt Depth Anything model (the depth-inpainting model) with the tiny
+    Dinov2 backbone of :func:`build_tiny_depth_model` and the same 28 px processor. Random weights: its output
+    follows the prompt's range (the model maps its head's output onto the prompt's min..max)."""
+    import torch
+    from transformers import Dinov2Config, PromptDepthAnythingConfig, PromptDepthAnythingForDepthEstimation
+
+    backbone = Dinov2Config(image_size=28, patch_size=14, hidden_size=32, num_hidden_layers=2, num_attention_heads=2,
+                            intermediate_size=64, out_indices=[1, 2], reshape_hidden_states=False,
+                            apply_layernorm=True)
+    config = PromptDepthAnythingConfig(backbone_config=backbone, patch_size=14, reassemble_hidden_size=32,
+                                       reassemble_factors=[2, 1], neck_hidden_sizes=[16, 32], fusion_hidden_size=16,
+                                       head_hidden_size=8, depth_estimation_type="metric", max_depth=1)
+    torch.manual_seed(seed)
+    return PromptDepthAnythingForDepthEstimation(config).eval(), tiny_depth_processor()
+
+
+def save_tiny_prompt_depth_model(path, seed: int = 0) -> Path:
+    """Save the tiny Prompt Depth Anything model and its image processor into ``path``."""
+    path = Path(path)
+    model, processor = build_tiny_prompt_depth_model(seed)
+    model.save_pretrained(path)
+    processor.save_pretrained(path)
+    return path
+
+
 def save_all_tiny_models(root) -> dict[str, Path]:
     """Save the tiny inpainting, text-to-image and (metric) depth models under ``root``; return their folders."""
     root = Path(root)

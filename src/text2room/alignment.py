@@ -176,6 +176,25 @@ PAPER_ALIGNMENT = AlignmentConfig(method="least_squares", shift_prior=0.0)
 """The settings :func:`align_depth` uses when given none: the paper's plain least-squares fit."""
 
 
+def fit_observed(predicted: np.ndarray, rendered: np.ndarray, new_region: np.ndarray,
+                 config: AlignmentConfig | None = None) -> tuple[float, float, bool]:
+    """``(γ, β, fitted)``: the disparity scale and shift of ``config``'s alignment method (None:
+    :data:`PAPER_ALIGNMENT`) that map ``predicted`` onto ``rendered`` at the observed pixels (``rendered > 0``
+    outside ``new_region``; all (H, W), depths in metres). ``(1, 0, False)`` when the method fits nothing or
+    fewer than ``min_observed_pixels`` are observed; a fit with γ <= 0 falls back to the median scale."""
+    c = config if config is not None else PAPER_ALIGNMENT
+    predicted = np.asarray(predicted, np.float64)
+    rendered = np.asarray(rendered, np.float64)
+    how = lookup(ALIGNMENT_METHODS, c.method, "alignment method")
+    observed = (rendered > 0) & ~np.asarray(new_region, bool)
+    fitted = how.fit is not None and int(observed.sum()) >= c.min_observed_pixels
+    gamma, beta = (how.fit(predicted, rendered, observed, shift_prior=c.shift_prior)
+                   if fitted and how.fit is not None else (1.0, 0.0))  # (fitted implies a fit)
+    if fitted and gamma <= 0:  # a degenerate fit: fall back to scale only
+        gamma, beta = float(np.median(predicted[observed] / rendered[observed])), 0.0
+    return gamma, beta, fitted
+
+
 def align_depth(
     predicted: np.ndarray,
     rendered: np.ndarray,
@@ -198,11 +217,7 @@ def align_depth(
     new_region = np.asarray(new_region, bool)
     how = lookup(ALIGNMENT_METHODS, c.method, "alignment method")
     observed = (rendered > 0) & ~new_region
-    fitted = how.fit is not None and int(observed.sum()) >= c.min_observed_pixels
-    gamma, beta = (how.fit(predicted, rendered, observed, shift_prior=c.shift_prior)
-                   if fitted and how.fit is not None else (1.0, 0.0))  # (fitted implies a fit)
-    if fitted and gamma <= 0:  # a degenerate fit: fall back to scale only
-        gamma, beta = float(np.median(predicted[observed] / rendered[observed])), 0.0
+    gamma, beta, fitted = fit_observed(predicted, rendered, new_region, c)
     disparity = gamma / predicted + beta
     if fitted and how.harmonic:
         residual = np.zeros_like(disparity)

@@ -16,6 +16,7 @@ from .checkpoint import publish
 from .export import write_json, write_ply, write_transforms
 from .mesh import Mesh
 from .pipeline import Text2RoomPipeline
+from .ports import model_name
 from .preview import plot_poses, record_groups
 
 
@@ -87,5 +88,15 @@ def run_record(pipe: Text2RoomPipeline, prompt: str, fingerprint: str, faces: di
         "per_frame_ms": {k: 1000 * float(np.median(v)) for k, v in state.timings.items() if v},
         "seam_error_median": float(np.nanmedian(state.stats["seam_error"])) if state.stats["seam_error"] else None,
         "resolution": [config.camera.width, config.camera.height],
+        "depth_model": depth_model_record(pipe),
         **info,
     }
+
+
+def depth_model_record(pipe: Text2RoomPipeline) -> dict:
+    """``run.json``'s ``depth_model``: its name, whether it conditioned on the known depth (the paper's depth
+    inpainting) and, if so with consensus fusion, where the votes came from (``fusion.votes``)."""
+    record = {"name": model_name(pipe.depth_estimator), "conditioned_on_known_depth": pipe.depth_conditioned}
+    if pipe.depth_conditioned and pipe.config.fusion.method == "consensus":
+        record["votes"] = pipe.config.fusion.votes
+    return record

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .adaptive import adapt_pose
-from .alignment import align_depth, seam_error
+from .alignment import align_depth, fit_observed, seam_error
 from .camera import Intrinsics, View
 from .completion import completion_rounds
 from .config import Text2RoomConfig, check_config, to_dict
@@ -32,7 +32,7 @@ from .export import pose_record
 from .fusion import FusedMesh, fusion_method
 from .masks import clean_mask
 from .mesh import Mesh
-from .ports import DepthEstimator, Inpainter, Resettable, check_depth, check_inpainted
+from .ports import DepthEstimator, Inpainter, Resettable, check_depth, check_inpainted, conditions_on_known_depth
 from .postprocess import finalize_mesh
 from .progress import progress_bar
 from .render import MeshRenderer, RasterRenderer, Render, frustum_faces
@@ -105,6 +105,10 @@ class Text2RoomPipeline:
         self.config = config
         self.inpainter = inpainter
         self.depth_estimator = depth_estimator
+        self.depth_conditioned = conditions_on_known_depth(depth_estimator)
+        """Whether the depth model conditions on the known depth (:func:`~text2room.ports.conditions_on_known_depth`):
+        then its prediction is the paper's first alignment stage, and consensus takes its votes as
+        ``fusion.votes`` says."""
         self.progress = progress
         callbacks = [] if on_frame is None else on_frame if isinstance(on_frame, (list, tuple)) else [on_frame]
         self.on_frame: list[Callable] = list(callbacks)
@@ -161,12 +165,23 @@ class Text2RoomPipeline:
                                   image)
             image = np.where(cleaned.inpaint_mask[..., None], out, image)  # known pixels stay exactly
         t["inpaint"].append(time.perf_counter() - t0)
-        # 4. predict depth
+        # 4. predict depth: with a model that conditions on the known depth, that is the paper's first alignment
+        # stage (depth inpainting, d̂ = F_d(I, d)); a plain monocular model ignores it
         t0 = time.perf_counter()
+        f = cfg.fusion
+        consensus = f.method == "consensus"
         known = np.where(fusion_mask, 0.0, rendered.depth).astype(np.float32)
         predicted = check_depth(self.depth_estimator.predict(image, view, known), rendered.mask.shape)
         t["depth"].append(time.perf_counter() - t0)
-        # 5. align
+        votes: np.ndarray | None = predicted  # what consensus moves the observed vertices towards
+        if self.depth_conditioned and consensus and f.votes != "conditioned":
+            votes = None  # a conditioned prediction of the observed pixels repeats the mesh: no new evidence
+            if f.votes == "unconditioned" and known.any():  # an independent one: the same model, unconditioned
+                t0 = time.perf_counter()
+                votes = check_depth(self.depth_estimator.predict(image, view, np.zeros_like(known)),
+                                    rendered.mask.shape)
+                t["depth_votes"].append(time.perf_counter() - t0)
+        # 5. align: the least-squares fit and the smoothing at the mask edges (on top of stage 1, if any)
         t0 = time.perf_counter()
         a = cfg.alignment
         aligned = align_depth(predicted, rendered.depth, fusion_mask, a)
@@ -175,16 +190,17 @@ class Text2RoomPipeline:
             self.state.stats["seam_error"].append(seam_error(aligned.depth, rendered.depth, fusion_mask))
         # 6. fuse
         t0 = time.perf_counter()
-        f = cfg.fusion
         fused = self.state.fused
-        consensus = f.method == "consensus"
         # the rasteriser's camera-frame vertices for this view, kept up to date by the refinement below
         points = renderer.camera_points(view) if isinstance(renderer, RasterRenderer) else None
         if consensus:  # 6a. the observed pixels' prediction, with its own error, refines what they see
             pixel_w = observation_weights(aligned.depth, view, f.edge_radius)
-            if aligned.fitted:
+            if aligned.fitted and votes is not None:
+                scale, shift = aligned.scale, aligned.shift
+                if votes is not predicted:  # the unconditioned prediction: its own two-number fit
+                    scale, shift, _ = fit_observed(votes, rendered.depth, fusion_mask, a)
                 self.state.stats["refined_vertices"].append(refine_from_frame(
-                    mesh, fused.weights, rendered, view, predicted, aligned.scale, aligned.shift, fusion_mask,
+                    mesh, fused.weights, rendered, view, votes, scale, shift, fusion_mask,
                     f.edge_radius, f.max_weight, renderer.face_index, points))
         result = fusion_method(f.method)(
             mesh, rendered, view, image, aligned.depth, fusion_mask, f, normal_threshold=normal_threshold,

@@ -12,6 +12,12 @@ Arrays (all numpy):
 The pipeline never asks which implementation it holds. A port may also have the optional hooks
 :class:`Resettable` (``reset(frame)``) and :class:`Closeable` (``close()``); the pipeline calls them when a
 port has them.
+
+A depth estimator that conditions on ``known_depth`` (a depth-*inpainting* model, the paper's
+``d̂ = F_d(I, d)``, §3.2) says so with the class attribute ``conditions_on_known_depth = True``; the pipeline
+reads it once, with :func:`conditions_on_known_depth`, when it is built. Called with ``known_depth`` 0
+everywhere, such a model must return its plain, unconditioned prediction (the pipeline asks for one to get
+votes on the observed pixels that do not copy the mesh, :mod:`text2room.consensus`).
 """
 
 from __future__ import annotations
@@ -41,9 +47,25 @@ class DepthEstimator(Protocol):
         """Predict (H, W) float32 z-depth in metres, > 0 and finite everywhere.
 
         The scale need not be right: the pipeline aligns the prediction to ``known_depth`` (0 = unknown).
-        Models that can condition on ``known_depth`` (depth inpainting) may use it.
+        Models that condition on ``known_depth`` (depth inpainting) declare ``conditions_on_known_depth =
+        True`` (module docstring).
         """
         ...
+
+
+def conditions_on_known_depth(model) -> bool:
+    """Whether the depth estimator ``model`` conditions its prediction on ``known_depth`` (its attribute
+    ``conditions_on_known_depth``; False when it has none). Anything but a bool breaks the contract."""
+    flag = getattr(model, "conditions_on_known_depth", False)
+    if not isinstance(flag, (bool, np.bool_)):
+        raise PortContractError(f"depth estimator's conditions_on_known_depth is {flag!r}: it must be True or False")
+    return bool(flag)
+
+
+def model_name(model) -> str:
+    """A port's name for ``run.json``: its ``name`` attribute, else its class name."""
+    name = getattr(model, "name", None)
+    return name if isinstance(name, str) and name else type(model).__name__
 
 
 @runtime_checkable

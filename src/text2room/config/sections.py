@@ -103,6 +103,12 @@ class FusionConfig:
     edge_radius: float = setting(0.02, 0.0, 0.5)
     """Consensus: a prediction's weight falls linearly to 0 towards its depth edges over this fraction of the
     image width (depth bleeds across them)."""
+    votes: str = setting("unconditioned", choices=("unconditioned", "conditioned", "none"))
+    """Consensus with a depth model that conditions on the known depth (depth inpainting): what moves the
+    vertices a frame sees again. Such a model's prediction of the observed pixels repeats the mesh, so it is no
+    new evidence about them. 'unconditioned' (default): a second, unconditioned prediction of the same image
+    (one more depth-model call per frame); 'conditioned': the conditioned prediction itself (it freezes the
+    mesh's errors); 'none': no votes (new content only). Unused with a plain monocular model."""
 
 
 @dataclass
@@ -210,6 +216,9 @@ SYNTHETIC_PROFILES: dict[str, dict[str, float]] = {
                       warp_multiscale=0.0739, object_offset=0.1108, smear_pixels=0.0, smear_fraction=0.015,
                       noise=0.0074, same_surface_tolerance=0.2),
 }
+# a depth-completion network (the paper's depth inpainting, F_d(I, d)): conditioned on the known depth, with the
+# realistic profile's errors where it must predict (text2room.synthetic.backend.SyntheticCompletionDepth)
+SYNTHETIC_PROFILES["completion"] = dict(SYNTHETIC_PROFILES["realistic"])
 """Error sizes of the synthetic depth model per ``synthetic.profile``: every field of
 :class:`SyntheticConfig` that is left ``None`` takes its profile's value."""
 
@@ -221,7 +230,9 @@ class SyntheticConfig:
 
     profile: str = setting("realistic", choices=tuple(SYNTHETIC_PROFILES))
     """'realistic' (default: AbsRel 4.5 % after the best per-frame affine fit, the size of published monocular
-    depth error) or 'mild' (AbsRel about 1.1 %, the synthetic model before it was calibrated)."""
+    depth error), 'completion' (a depth-completion model conditioned on the mesh's known depth, the paper's
+    depth inpainting: the realistic errors where it predicts, 0.63 times the realistic masked-region error) or
+    'mild' (AbsRel about 1.1 %, the synthetic model before it was calibrated)."""
     severity: float = setting(1.0, 0.0, 10.0)
     """Multiplies every depth corruption (0 = perfect depth)."""
     first_frame_scale_error: float | None = setting(None, 0.0, 1.0)
@@ -273,6 +284,11 @@ class ModelsConfig:
     inpainting model fills a full mask)."""
     depth_model: str | None = None
     """Depth model id or folder (None: depth-anything/Depth-Anything-V2-Metric-Indoor-Small-hf)."""
+    prompt_depth_model: str | None = None
+    """A depth model that conditions on the known depth, the paper's depth-inpainting stage (§3.2, d̂ = F_d(I,
+    d)): a Prompt Depth Anything id or folder (e.g. depth-anything/prompt-depth-anything-vits-hf). The rendered
+    depth is its prompt; ``depth_model`` still predicts the first frame, fills the prompt's unknown pixels and
+    gives consensus its votes. None: no depth-inpainting stage."""
     depth_output: DepthOutput = setting("auto")
     """What the depth model outputs ('auto': known for the defaults, else read from its config)."""
     start_image: str | None = None

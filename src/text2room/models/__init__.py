@@ -35,17 +35,20 @@ from .diffusers_inpainter import (
     StartFrameInpainter,
     load_start_image,
 )
+from .prompt_depth import DEFAULT_PROMPT_DEPTH_MODEL, PromptDepthAnything
 from .transformers_depth import DEFAULT_DEPTH_MODEL, TransformersDepth, detect_output_kind
 
 __all__ = [
     "DEFAULT_DEPTH_MODEL",
     "DEFAULT_INPAINT_MODEL",
+    "DEFAULT_PROMPT_DEPTH_MODEL",
     "DEFAULT_T2I_MODEL",
     "EXTRA_HINT",
     "DeviceNotAvailableError",
     "DiffusersInpainter",
     "DiffusersText2Image",
     "ModelNotAvailableError",
+    "PromptDepthAnything",
     "StartFrameInpainter",
     "StartImageError",
     "TransformersDepth",
@@ -89,10 +92,11 @@ def load_backend(
     seed: int = 0,
     start_image=None,
     depth_output: str = "auto",
+    prompt_depth_model: str | None = None,
     *,
     attention_slicing: bool | None = None,
     progress: bool = False,
-) -> tuple[StartFrameInpainter, TransformersDepth]:
+) -> tuple[StartFrameInpainter, TransformersDepth | PromptDepthAnything]:
     """Load the inpainting, start-frame and depth models; return ``(inpainter, depth_estimator)`` for the pipeline.
 
     * ``inpaint_model`` / ``t2i_model`` / ``depth_model``: Hub ids or local folders; None means the default
@@ -103,6 +107,9 @@ def load_backend(
     * ``device``: 'auto' | 'cuda' | 'mps' | 'cpu'; fp16 on CUDA, fp32 elsewhere. ``offload``: model CPU offload.
     * ``steps``, ``guidance``, ``seed``: diffusion settings (frame ``k`` uses seed ``seed + k``); ``resolution``: the
       inpainting model's working size (longest side). ``depth_output``: 'auto' | 'depth' | 'disparity'.
+    * ``prompt_depth_model``: a Prompt Depth Anything id or folder, the paper's depth-inpainting stage
+      (:class:`PromptDepthAnything`, conditioned on the rendered depth; ``depth_model`` then fills its prompt and
+      predicts unconditioned frames). None: the monocular ``depth_model`` alone.
 
     The returned inpainter is a :class:`StartFrameInpainter` around a :class:`DiffusersInpainter`; both objects have
     ``close()``. Raises :class:`ModelNotAvailableError`, :class:`DeviceNotAvailableError` or
@@ -128,6 +135,11 @@ def load_backend(
     try:
         depth = TransformersDepth(depth_model or DEFAULT_DEPTH_MODEL, device=device, output=depth_output)
         loaded.append(depth)
+        if prompt_depth_model is not None:
+            conditioned = PromptDepthAnything(prompt_depth_model, monocular=depth, device=device)
+            loaded.remove(depth)  # (the conditioned model closes its monocular one)
+            depth = conditioned
+            loaded.append(depth)
         inner = DiffusersInpainter(inpaint_id, resolution=resolution, **diffusion)
         loaded.append(inner)
         t2i = None

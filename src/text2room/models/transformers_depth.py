@@ -84,8 +84,12 @@ class TransformersDepth(Releasable):
       ``max(disparity) * min_disparity_ratio`` (so the far limit is finite).
     * ``model`` / ``processor`` objects may be passed instead of loading (``model_obj=``, ``processor=``).
 
-    ``known_depth`` is ignored (a plain monocular model); the pipeline aligns the scale.
+    ``known_depth`` is ignored (a plain monocular model); the pipeline aligns the scale. A Prompt Depth Anything
+    model, which conditions on known depth, is refused here: it is :class:`~text2room.models.PromptDepthAnything`'s.
     """
+
+    conditions_on_known_depth = False
+    flag = "--depth-model"
 
     def __init__(
         self,
@@ -111,11 +115,22 @@ class TransformersDepth(Releasable):
             model_obj = self._load_model()
             if processor is None:
                 processor = self._load_processor()
+        model_type = str(getattr(getattr(model_obj, "config", None), "model_type", ""))
+        if model_type == "prompt_depth_anything" and not self.conditions_on_known_depth:
+            raise common.ModelNotAvailableError(
+                self.model_id, self.flag, message=f"model '{self.model_id}' is Prompt Depth Anything, a depth-"
+                f"inpainting model: pass it as --prompt-depth-model (models.prompt_depth_model); {self.flag} takes "
+                f"the monocular model")
         self.model: Any = model_obj.to(self.device, dtype=self.dtype).eval()
         self.processor = processor
         self.output = (detect_output_kind(getattr(model_obj, "config", None), self.model_id) if output == "auto"
                        else output)
         logger.info("depth model %s predicts %s", self.model_id, self.output)
+
+    @property
+    def name(self) -> str:
+        """The model id or folder (``run.json``)."""
+        return self.model_id
 
     # ---------------------------------------------------------------------------------------------------- loading
     def _source(self) -> str:
@@ -127,7 +142,7 @@ class TransformersDepth(Releasable):
         key = "dtype" if major >= 5 else "torch_dtype"
         auto = transformers.AutoModelForDepthEstimation
         return common.load_guarded(lambda: auto.from_pretrained(self._source(), **{key: self.dtype}), self.model_id,
-                            "--depth-model")
+                                   self.flag)
 
     def _load_processor(self):
         transformers = require("transformers")

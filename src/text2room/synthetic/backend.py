@@ -29,6 +29,7 @@ from typing import cast
 import cv2
 import numpy as np
 
+from ..alignment import harmonic_correction
 from ..camera import View
 from ..config import SyntheticConfig
 from ..consensus import depth_edges
@@ -178,6 +179,11 @@ class SyntheticDepth:
         if anchor is not None:
             self.frame.anchor_at(anchor)
 
+    @property
+    def name(self) -> str:
+        """``synthetic/<profile>`` (``run.json``)."""
+        return f"synthetic/{self.config.profile}"
+
     def reset(self, frame: int = 0) -> None:
         """Draw the next frame's corruption as frame ``frame`` (the pipeline calls this before each frame,
         so a resumed run repeats an uninterrupted one)."""
@@ -209,6 +215,30 @@ class SyntheticDepth:
 
         # the realistic profile's components draw from a stream of their own (the mild profile's is unchanged)
         rng_r = np.random.default_rng([self.seed & 0xFFFFFFFF, call, 1])
+        depth = self._shape_errors(depth, gt_render, rng, rng_r)
+        if first:
+            if self.first_frame_scale != 1.0:
+                depth = depth * self.first_frame_scale
+            params["scale"] = self.first_frame_scale
+        else:
+            r = math.log1p(_resolved(cfg.scale_range)) * sev
+            s = math.exp(rng.uniform(-r, r)) if r > 0 else 1.0
+            t = rng.uniform(-1.0, 1.0) * _resolved(cfg.shift_range) * sev
+            if s != 1.0 or t != 0.0:
+                disparity = np.maximum(s / depth + t, SYNTHETIC_MIN_DISPARITY)
+                depth = 1.0 / disparity
+            params.update(disparity_scale=s, disparity_shift=t)
+        depth = self._noise(depth, rng)
+        self.last_params = params
+        return _finite_depth(depth)
+
+    def _shape_errors(self, depth: np.ndarray, gt_render: Render, rng: np.random.Generator,
+                      rng_r: np.random.Generator) -> np.ndarray:
+        """``depth`` (H, W) with the profile's errors of shape: objects misplaced against the shell, smearing
+        across depth edges and the smooth warps (``rng``: the mild profile's stream, ``rng_r``: the realistic
+        profile's)."""
+        H, W = depth.shape
+        cfg, sev = self.config, float(self.config.severity)
         obj = _resolved(cfg.object_offset) * sev
         if obj > 0 and self.room.face_object is not None:  # each object nearer / farther than the shell
             ids = np.where(gt_render.face_ids >= 0, self.room.face_object[np.maximum(gt_render.face_ids, 0)], 0)
@@ -224,24 +254,105 @@ class SyntheticDepth:
         ms = _resolved(cfg.warp_multiscale) * sev
         if ms > 0:
             depth = depth * np.exp(ms * multiscale_field(H, W, rng_r))
-        if first:
-            if self.first_frame_scale != 1.0:
-                depth = depth * self.first_frame_scale
-            params["scale"] = self.first_frame_scale
-        else:
-            r = math.log1p(_resolved(cfg.scale_range)) * sev
-            s = math.exp(rng.uniform(-r, r)) if r > 0 else 1.0
-            t = rng.uniform(-1.0, 1.0) * _resolved(cfg.shift_range) * sev
-            if s != 1.0 or t != 0.0:
-                disparity = np.maximum(s / depth + t, SYNTHETIC_MIN_DISPARITY)
-                depth = 1.0 / disparity
-            params.update(disparity_scale=s, disparity_shift=t)
-        std = _resolved(cfg.noise) * sev
+        return depth
+
+    def _noise(self, depth: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """``depth`` with the profile's relative per-pixel noise."""
+        std = _resolved(self.config.noise) * float(self.config.severity)
         if std > 0:
             depth = depth * np.clip(1.0 + std * rng.standard_normal(depth.shape), 0.5, 1.5)
-        self.last_params = params
-        depth = np.nan_to_num(depth, nan=MISS_DEPTH, posinf=1.0 / SYNTHETIC_MIN_DISPARITY, neginf=1e-3)
-        return np.maximum(depth, 1e-3).astype(np.float32)
+        return depth
+
+
+COMPLETION_MODEL: dict[str, float] = {"error_multiplier": 0.972, "reach": 0.1, "known_error": 0.005}
+"""The ``completion`` profile's depth-completion model (:class:`SyntheticCompletionDepth`), frozen:
+
+* ``reach``: its error grows as ``1 - exp(-e / (reach · W))`` with the distance ``e`` (pixels) from the known
+  region, ``W`` the image width (set before calibration);
+* ``known_error``: the standard deviation of the smooth log-depth error with which it reproduces the known
+  depth (set before calibration);
+* ``error_multiplier``: the one number calibrated (``bench/calibrate_completion.py``: 0.972), on the realistic
+  profile's errors of shape, so that its masked-region MAE is 0.63 times the realistic profile's after the
+  least-squares scale and shift to the known region (Invisible Stitch on ScanNet: 0.0816 m against 0.1293 m);
+  measured 0.1023 m against 0.1625 m over 8 room types x 2 seeds x 8 trajectory steps at 128 px."""
+
+
+class SyntheticCompletionDepth(SyntheticDepth):
+    """Depth-estimator port of ``synthetic.profile = 'completion'``: a model of a depth-*completion* network
+    (the paper's ``d̂ = F_d(I, d)``, IronDepth for inpainting; Invisible Stitch, Prompt Depth Anything) that
+    conditions on the known depth (``conditions_on_known_depth``).
+
+    With known depth (pipeline units, metres; 0 = unknown), on the frame's ``reset`` index ``k``:
+
+    * on known pixels it returns the known depth times ``exp(ε)``, ``ε`` a smooth field of standard
+      deviation ``known_error``;
+    * on unknown pixels the true depth ``t`` times ``exp((1 - w) h + m w E)``: ``h`` the known depth's own
+      log-error against the truth, clipped to ``same_surface_tolerance`` and carried harmonically from the
+      region's border inwards (the prediction is anchored where it meets the known depth, errors included),
+      ``E`` the realistic profile's errors of shape (objects, smearing, the multiscale warp, noise; no
+      per-frame scale and shift: the known depth fixes those), ``m`` the calibrated ``error_multiplier``, and
+      ``w = 1 - exp(-e / (reach · W))`` growing with the distance ``e`` from the known region.
+
+    With no known depth (the first frame, or the pipeline's unconditioned pass for consensus votes) it is the
+    realistic monocular model; for that pass it predicts frame ``k`` exactly as the realistic profile would,
+    from what the picture shows (the known depth of its last conditioned call at the same view). The
+    conditioned prediction draws from streams of its own.
+    """
+
+    conditions_on_known_depth = True
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._shown: tuple[bytes, np.ndarray] | None = None
+
+    @property
+    def multiplier(self) -> float:
+        return float(COMPLETION_MODEL["error_multiplier"])
+
+    def reset(self, frame: int = 0) -> None:
+        super().reset(frame)
+        self._shown = None
+
+    def predict(self, image: np.ndarray, view: View, known_depth: np.ndarray) -> np.ndarray:
+        known = None if known_depth is None else np.asarray(known_depth)
+        key = np.asarray(view.world_to_camera, np.float64).tobytes()
+        if known is None or not np.any(known > 0):  # monocular: the first frame, or the votes' pass
+            if self._shown is not None and self._shown[0] == key:
+                return super().predict(image, view, self._shown[1])
+            return super().predict(image, view, known_depth)
+        self._shown = (key, known)
+        return self._complete(np.asarray(image), view, known.astype(np.float64))
+
+    def _complete(self, image: np.ndarray, view: View, known: np.ndarray) -> np.ndarray:
+        H, W = image.shape[:2]
+        call = self.calls  # the frame's index (``reset``); the monocular pass of the same frame uses it too
+        seed = self.seed & 0xFFFFFFFF
+        rng, rng_r = np.random.default_rng([seed, call, 2]), np.random.default_rng([seed, call, 3])
+        gt_render = self.gt.render(self.frame.gt_view(view), H, W)
+        truth = filled_depth(gt_render) * (self.frame.scale if self.frame.anchor is not None else 1.0)
+        error = np.log(np.maximum(self._noise(self._shape_errors(truth, gt_render, rng, rng_r), rng), 1e-6) / truth)
+        is_known = known > 0
+        unknown = ~is_known
+        tol = math.log1p(max(_resolved(self.config.same_surface_tolerance), 1e-6))
+        h = np.clip(np.log(np.where(is_known, known, truth) / truth), -tol, tol)
+        ring = (cv2.dilate(unknown.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0) & is_known
+        anchored = harmonic_correction(h, ring, unknown)
+        distance = cv2.distanceTransform(unknown.astype(np.uint8), cv2.DIST_L2, 3).astype(np.float64)
+        reach = float(COMPLETION_MODEL["reach"]) * W
+        w = 1.0 - np.exp(-distance / max(reach, 1e-6))
+        sev = float(self.config.severity)
+        new = truth * np.exp((1.0 - w) * anchored + self.multiplier * w * error)  # (error: severity in it)
+        eps = float(COMPLETION_MODEL["known_error"]) * sev * multiscale_field(
+            H, W, np.random.default_rng([seed, call, 4]))
+        out = np.where(is_known, known * np.exp(eps), new)
+        self.last_params = {"call": call, "first": False, "conditioned": True}
+        return _finite_depth(out)
+
+
+def _finite_depth(depth: np.ndarray) -> np.ndarray:
+    """float32 depth, finite and >= 1 mm (NaN: :data:`MISS_DEPTH`)."""
+    depth = np.nan_to_num(depth, nan=MISS_DEPTH, posinf=1.0 / SYNTHETIC_MIN_DISPARITY, neginf=1e-3)
+    return np.maximum(depth, 1e-3).astype(np.float32)
 
 
 def _resolved(value: float | None) -> float:
@@ -308,7 +419,9 @@ def synthetic_world(prompt: str, config: SyntheticConfig | None = None, seed: in
     depth estimator takes it from its first frame)."""
     room = build_room(prompt, seed)
     gt = GroundTruthRenderer(room)
-    frame = WorldFrame(first_frame_scale((config or SyntheticConfig()).resolved(), seed))
+    resolved = (config or SyntheticConfig()).resolved()
+    frame = WorldFrame(first_frame_scale(resolved, seed))
     if anchor is not None:
         frame.anchor_at(anchor)
-    return room, OracleInpainter(room, gt, frame=frame), SyntheticDepth(room, config, seed, gt, frame=frame)
+    model = SyntheticCompletionDepth if resolved.profile == "completion" else SyntheticDepth
+    return room, OracleInpainter(room, gt, frame=frame), model(room, config, seed, gt, frame=frame)
