@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from ..camera import camera_center, yaw_pitch_of
+from . import original
 from .functions import TRAJECTORY_FUNCTIONS, function_parameters
 from .schema import AdaptiveArg, TrajectoryEntry, TrajectoryError
 
@@ -87,12 +88,15 @@ def frames_for(entries: list[TrajectoryEntry], default_prompt: str, default_nega
     entries = list(entries)[:max_trajectories] if max_trajectories else list(entries)
     frames = []
     for t_index, entry in enumerate(entries):
-        n = n_images_override or entry.n_images
+        n = entry.n_images if entry.fn_name == original.START else (n_images_override or entry.n_images)
         params = function_parameters(entry.fn_name)
         fn_args = {**{a.arg: params[a.arg].default for a in entry.adaptive}, **copy.deepcopy(entry.fn_args)}
         adaptive = [{"arg": a.arg, "delta": a.delta, "min": a.min, "max": a.max} for a in entry.adaptive]
         for i in range(n):
-            pose = entry.pose(i, n)
+            try:
+                pose = entry.pose(i, n)
+            except original.FrameCountError as e:
+                raise TrajectoryError(f"trajectory {t_index} ({entry.fn_name}): {e} (the n_images override)") from None
             kind = looks_at_floor_or_ceiling(pose, floor_ceiling_threshold_deg)
             if entry.prompt is not None:
                 prompt = _fill(entry.prompt, default_prompt, default_negative_prompt)

@@ -15,6 +15,7 @@ from typing import Any, TypeGuard
 import numpy as np
 
 from ..camera import pose_from_yaw_pitch
+from . import original as _original
 
 
 def _fraction(i: int, n: int) -> float:
@@ -171,8 +172,14 @@ TRAJECTORY_FUNCTIONS: dict[str, Callable[..., np.ndarray]] = {
     "circle": circle,
     "back_and_forth": back_and_forth,
     "interpolate": interpolate,
+    **{_original.PREFIX + name: fn for name, fn in _original.ORIGINAL_FUNCTIONS.items()},
+    _original.START: _original.start,
 }
-"""fn_name -> ``fn(i, n, **fn_args) -> (4, 4)`` world-to-camera pose."""
+"""fn_name -> ``fn(i, n, **fn_args) -> (4, 4)`` world-to-camera pose. ``original.<name>``: the original
+Text2Room code's functions (:mod:`.original`)."""
+
+OWN_FUNCTIONS = [name for name in TRAJECTORY_FUNCTIONS if not name.startswith(_original.PREFIX)]
+"""The names of our own trajectory functions (without the original's)."""
 
 
 def function_parameters(fn_name: str) -> dict[str, inspect.Parameter]:

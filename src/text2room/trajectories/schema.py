@@ -14,7 +14,8 @@ from typing import Any
 import numpy as np
 
 from ..errors import Text2RoomError, parse_json, read_user_text
-from .functions import TRAJECTORY_FUNCTIONS, _is_number, function_parameters
+from . import original
+from .functions import OWN_FUNCTIONS, TRAJECTORY_FUNCTIONS, _is_number, function_parameters
 
 DEFAULT_N_IMAGES = 10
 
@@ -127,12 +128,13 @@ def _parse_entry(raw: Any, index: int, where: str) -> TrajectoryEntry:
     unknown = [k for k in raw if k not in _ENTRY_FIELDS]
     if unknown:
         raise err(unknown[0], f"unknown field (known: {', '.join(_ENTRY_FIELDS)})")
+    known = f"{', '.join(OWN_FUNCTIONS)}; the original Text2Room's as original.<name>"
     if "fn_name" not in raw:
-        raise err("fn_name", f"missing (one of: {', '.join(TRAJECTORY_FUNCTIONS)})")
+        raise err("fn_name", f"missing (one of: {known})")
     if not isinstance(fn_name, str):
         raise err("fn_name", f"must be a string, got {_type_name(fn_name)}")
     if fn_name not in TRAJECTORY_FUNCTIONS:
-        raise err("fn_name", f"unknown function '{fn_name}' (known: {', '.join(TRAJECTORY_FUNCTIONS)})")
+        raise err("fn_name", f"unknown function '{fn_name}' (known: {known})")
 
     for key in ("prompt", "negative_prompt"):
         if raw.get(key) is not None and not isinstance(raw[key], str):
@@ -204,6 +206,8 @@ def _parse_entry(raw: Any, index: int, where: str) -> TrajectoryEntry:
             pose = entry.pose(i)
             if not np.isfinite(pose).all():
                 raise ValueError("the pose is not finite")
+    except original.FrameCountError as e:
+        raise err("n_images", f"{fn_name}: {e}") from None
     except (ValueError, TypeError, KeyError) as e:
         raise err("fn_args", f"{fn_name} fails with these arguments: {e}") from None
     return entry
@@ -223,7 +227,25 @@ def load_trajectory(path_or_list: str | Path | list) -> list[TrajectoryEntry]:
         raise TrajectoryError(f"{where}a trajectory must be a JSON list of entries, got {_type_name(data)}")
     if not data:
         raise TrajectoryError(f"{where}a trajectory needs at least one entry")
+    try:
+        dialect = original.detect_dialect(data, TRAJECTORY_FUNCTIONS, where)
+    except ValueError as e:
+        raise TrajectoryError(str(e)) from None
+    if dialect == "original":
+        return _load_original(data, where)
     return [_parse_entry(raw, k, where) for k, raw in enumerate(data)]
+
+
+def _load_original(data: list, where: str) -> list[TrajectoryEntry]:
+    """Entries of a file in the original Text2Room's dialect (:mod:`.original`): the start entry, then the
+    file's entries (errors name the file's entry numbers)."""
+    for k, raw in enumerate(data):
+        name = raw.get("fn_name") if isinstance(raw, dict) else None
+        if isinstance(name, str) and name not in original.ORIGINAL_FUNCTIONS:
+            raise TrajectoryError(f"{where}entry {k}: field 'fn_name': unknown function '{name}' of the original "
+                                  f"Text2Room's format (known: {', '.join(original.ORIGINAL_FUNCTIONS)})")
+    entries = [_parse_entry(raw, k, where) for k, raw in enumerate(original.convert_entries(data))]
+    return [_parse_entry(original.start_entry(data), 0, where)] + entries
 
 
 def dumps_trajectory(entries: list[TrajectoryEntry]) -> str:
