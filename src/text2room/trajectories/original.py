@@ -233,8 +233,9 @@ def back_and_forth_backward_reverse2(i: int, n: int, height: float = 0.0, rot: f
 
 
 def sphere_rot(i: int, n: int, radius: float = 4.0, height: float = 0.0, phi: float = 20.0) -> np.ndarray:
-    """The original's ``sphere_rot``: a full orbit of ``radius`` metres looking at the vertical axis, at
-    ``height`` metres (positive = down) and elevation ``phi`` degrees signed by ``height``."""
+    """The original's ``sphere_rot``: a full orbit of ``radius`` metres looking at the vertical axis, the camera
+    at height ``height`` metres (positive = up), looking down by ``phi`` degrees when ``height`` is positive,
+    up when it is negative, level when it is 0."""
     return from_pytorch3d(_sphere(i, n, radius, height, phi, double=False))
 
 

@@ -1,4 +1,8 @@
-"""The packaged trajectory presets (``src/text2room/presets/*.json``) and the choice of one for a prompt."""
+"""The packaged trajectory presets (``src/text2room/presets/*.json``) and the choice of one for a prompt.
+
+``original/<room>`` (``src/text2room/presets/original/*.json``): the original Text2Room code's 11 example
+rooms, vendored unchanged with its MIT licence (``presets/original/LICENSE``), read in its dialect
+(:mod:`.original`)."""
 
 from __future__ import annotations
 
@@ -22,10 +26,17 @@ _PRESET_PATTERNS = [
 ]
 
 
+#: subfolders of ``presets`` whose files are presets named ``<folder>/<file stem>``
+_PRESET_FOLDERS = ("original",)
+
+
 def list_presets() -> list[str]:
-    """Names of the packaged trajectory presets."""
+    """Names of the packaged trajectory presets: ours, then the original's (``original/<room>``)."""
     folder = resources.files("text2room") / "presets"
-    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".json"))
+    names = sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".json"))
+    for sub in _PRESET_FOLDERS:
+        names += sorted(f"{sub}/{p.name[:-5]}" for p in (folder / sub).iterdir() if p.name.endswith(".json"))
+    return names
 
 
 def load_preset(name: str) -> list[TrajectoryEntry]:
@@ -33,7 +44,10 @@ def load_preset(name: str) -> list[TrajectoryEntry]:
     presets = list_presets()
     if name not in presets:
         raise TrajectoryError(f"unknown trajectory preset '{name}' (presets: {', '.join(presets)})")
-    text = (resources.files("text2room") / "presets" / f"{name}.json").read_text()
+    resource = resources.files("text2room") / "presets"
+    for part in name.split("/")[:-1]:
+        resource = resource / part
+    text = (resource / f"{name.split('/')[-1]}.json").read_text()
     try:
         data = json.loads(text)
     except json.JSONDecodeError as e:
