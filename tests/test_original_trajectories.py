@@ -345,3 +345,52 @@ def test_an_n_images_override_below_two_is_a_one_line_error():
     with pytest.raises(traj.TrajectoryError, match=r"^trajectory 5 \(original.back_and_forth_forward_reverse\): "
                                                     r"the original's function needs at least 2 frames"):
         traj.frames_for(entries, "r", "n", n_images_override=1)
+
+
+# ------------------------------------------------------------------ through the command line
+
+
+def _copy_unchanged(room, folder):
+    path = folder / f"{room}.json"
+    path.write_bytes((resources.files("text2room") / "presets" / "original" / f"{room}.json").read_bytes())
+    return path
+
+
+@pytest.mark.parametrize("room", ROOMS)
+def test_preview_runs_each_file_unchanged_on_the_originals_path(room, tmp_path, capsys):
+    from text2room.cli import main
+    from text2room.preview import read_plotted
+
+    path = _copy_unchanged(room, tmp_path)
+    out = tmp_path / "plot.png"
+    assert main(["preview", "--trajectory", str(path), "--prompt", "a room", "--out", str(out)]) == 0
+    plotted = read_plotted(out)
+    raw = _raw(room)
+    assert [len(g["centers"]) for g in plotted] == [1] + [e.get("n_images", 10) for e in raw]
+    centres = np.concatenate([np.array(g["centers"]).reshape(-1, 3) for g in plotted])
+    np.testing.assert_allclose(centres, _original_path(raw) @ W.T, atol=1e-6)
+    assert str(out) in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_a_fast_synthetic_generate_runs_an_original_file_unchanged(tmp_path):
+    """The first trajectories of the original's bedroom, as a file: the run follows its poses (unless moved
+    back, §3.4) and its entries' prompts."""
+    from text2room.cli import main
+
+    path = _copy_unchanged("bedroom", tmp_path)
+    out = tmp_path / "run"
+    assert main(["generate", "a bedroom", "--fast", "--trajectory", str(path), "--no-frames", "--no-completion",
+                 "--quiet", "--set", "trajectory.max_trajectories=4", "--set", "postprocess.poisson=false",
+                 "--out", str(out)]) == 0
+    poses = [p for p in json.loads((out / "poses.json").read_text()) if p["stage"] == "generation"]
+    run = json.loads((out / "run.json").read_text())
+    assert len(poses) + run["discarded_frames"] == 1 + 3 * 4  # the start frame, then 4 per trajectory
+    raw = _raw("bedroom")
+    assert poses[0]["prompt"] == raw[0]["prompt"] and poses[0]["trajectory"] == 0
+    for p in poses[1:]:  # after the start frame: each entry's own prompt, or the first entry's
+        assert p["prompt"] == raw[p["trajectory"] - 1].get("prompt", raw[0]["prompt"])
+    np.testing.assert_allclose(np.array(poses[0]["world_to_camera"]), original.start(0, 1), atol=1e-12)
+    config = json.loads((out / "config.json").read_text())
+    assert [e["fn_name"] for e in config["trajectory"]["trajectory"][:3]] == [
+        "original.start", "original.forward", "original.rot_left_up_down"]
