@@ -394,3 +394,53 @@ def test_a_fast_synthetic_generate_runs_an_original_file_unchanged(tmp_path):
     config = json.loads((out / "config.json").read_text())
     assert [e["fn_name"] for e in config["trajectory"]["trajectory"][:3]] == [
         "original.start", "original.forward", "original.rot_left_up_down"]
+
+
+# ------------------------------------------------------------------ the settings reach the pipeline
+
+
+class _RecordingInpainter:
+    def __init__(self):
+        self.calls = []
+
+    def inpaint(self, image, mask, prompt, negative_prompt, view):
+        self.calls.append((prompt, negative_prompt))
+        out = image.copy()
+        out[mask] = 0.5
+        return out
+
+
+class _PlaneDepth:
+    """A wall 2 m ahead of every view (constant z-depth): its faces turn away from the rays off the axis."""
+
+    def predict(self, image, view, known_depth):
+        return np.full((view.height, view.width), 2.0, np.float32)
+
+
+def _run_entries(data):
+    import text2room
+    from text2room.config import default_config, update
+
+    cfg = update(default_config(), {"camera": {"width": 48, "height": 48}, "output": {"save_frames": False}})
+    inp = _RecordingInpainter()
+    pipe = text2room.Text2RoomPipeline(cfg, inp, _PlaneDepth(), progress=False)
+    pipe.run_generation(traj.frames_for(traj.load_trajectory(data), "a room", "the default negative"))
+    return inp, pipe.state.records
+
+
+@pytest.mark.parametrize("threshold, kept", [(-1, "all"), (0.97, "few")])
+def test_an_entrys_negative_prompt_and_surface_normal_threshold_reach_the_pipeline(threshold, kept):
+    data = [{"prompt": "walls", "negative_prompt": "no cats", "n_images": 3, "fn_name": "rot_left_up_down",
+             "surface_normal_threshold": threshold, "fn_args": {"height": 0.0, "rot": 0.0}}]
+    inp, records = _run_entries(data)
+    assert inp.calls[0] == ("walls", "the default negative")  # the start image: the first prompt, no negative
+    assert inp.calls[1:] == [("walls", "no cats")] * 3
+    start, turns = records[0].new_faces, [r.new_faces for r in records if r.trajectory == 1]
+    assert len(turns) == 3
+    # the start frame uses the config's threshold (0.1: the whole wall, cos >= 0.82 at the corners); the
+    # entry's frames: all of their faces with the filter off, only those within acos(0.97) = 14 degrees of
+    # the axis with 0.97
+    if kept == "all":
+        assert turns == [start] * 3
+    else:
+        assert all(0 < t < 0.35 * start for t in turns)

@@ -28,9 +28,10 @@ def test_preview_of_every_preset_plots_the_frames_of_frames_for(preset, tmp_path
     expected = np.array([np.linalg.inv(f.world_to_camera)[:3, 3] for f in frames])
     np.testing.assert_allclose(centres, expected, atol=1e-12)
     assert len(plotted) == len({f.trajectory_index for f in frames})
-    prompts = [{f.prompt for f in frames if f.trajectory_index == t} for t in sorted({f.trajectory_index
-                                                                                     for f in frames})]
-    assert all(any(p in g["label"] for p in ps) for g, ps in zip(plotted, prompts))  # its prompt is in the legend
+    indices = sorted({f.trajectory_index for f in frames})
+    prompts = [{f.prompt for f in frames if f.trajectory_index == t} for t in indices]
+    # each trajectory's prompt is in the legend
+    assert all(any(p in g["label"] for p in ps) for g, ps in zip(plotted, prompts, strict=True))
     assert str(out) in capsys.readouterr().out
 
 

@@ -278,7 +278,7 @@ def entry_dialect(raw: Any, ours: dict) -> tuple[str | None, str]:
     if not isinstance(raw, dict) or not isinstance(raw.get("fn_name"), str):
         return None, ""
     name = raw["fn_name"]
-    args = raw.get("fn_args") if isinstance(raw.get("fn_args"), dict) else {}
+    args = raw["fn_args"] if isinstance(raw.get("fn_args"), dict) else {}
     if name.startswith(PREFIX) or (name in ours and name not in ORIGINAL_FUNCTIONS):
         return ("ours", f"function '{name}'") if name in ours else (None, "")
     if name not in ORIGINAL_FUNCTIONS:
