@@ -35,10 +35,16 @@ left (counter-clockwise seen from above), positive pitch looks up. Frame ``i`` s
 Prompt engineering (§3.4): a frame of an entry without its own prompt whose camera looks down (up) by more
 than ``floor_ceiling_threshold_deg`` gets a floor (ceiling) prompt, see :func:`frames_for`.
 
+The original Text2Room code's ``trajectory.json`` files are read as they are (:mod:`.original`: its
+functions as ``original.<name>``, converted once from its PyTorch3D poses; how a file is recognised; its
+example rooms as the presets ``original/<room>``; docs/from-the-original.md).
+
 The package: :mod:`.functions` (the trajectory functions), :mod:`.schema` (entries and their validation),
-:mod:`.frames` (frames, prompts, adaptive arguments) and :mod:`.presets` (the packaged presets).
+:mod:`.frames` (frames, prompts, adaptive arguments), :mod:`.presets` (the packaged presets) and
+:mod:`.original` (the original code's dialect).
 """
 
+from . import original
 from .frames import (
     CEILING_PROMPT,
     FLOOR_CEILING_NEGATIVE_PROMPT,
@@ -76,6 +82,7 @@ from .schema import (
 )
 
 __all__ = [
+    "original",
     "TRAJECTORY_FUNCTIONS", "forward", "backward", "rot_left", "rot_right", "sphere_rot", "circle", "back_and_forth",
     "interpolate", "function_parameters", "DEFAULT_N_IMAGES", "TrajectoryError", "AdaptiveArg", "TrajectoryEntry",
     "load_trajectory", "dumps_trajectory", "save_trajectory", "FLOOR_PROMPT", "CEILING_PROMPT",
