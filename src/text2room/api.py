@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import os
+import shutil
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -23,15 +24,17 @@ from .checkpoint import (  # noqa: F401
     CHECKPOINT,
     STAGING,
     Checkpointer,
+    check_out_dir,
     clear,
     load_checkpoint,
     prepare_out_dir,
     publish,
     run_fingerprint,
     save_checkpoint,
+    unlock_staging,
 )
-from .config import Text2RoomConfig, check_config, default_config, fast_config, update
-from .errors import Text2RoomError
+from .config import ModelsConfig, Text2RoomConfig, check_config, default_config, fast_config, update
+from .errors import ArgumentError, PortContractError, Text2RoomError
 from .export import BackgroundWriter, frame_writer, write_ply
 from .fusion import FusedMesh
 from .mesh import Mesh
@@ -151,11 +154,12 @@ def check_budget(config: Text2RoomConfig, n_frames: int, force: bool = False) ->
 
 def resolve_run(prompt: str, config: Text2RoomConfig | None = None, *, trajectory: str | list | None = None,
                 backend: str | None = None, seed: int | None = None, fast: bool = False,
-                backend_options: dict | None = None, custom: bool = False):
+                backend_options: dict | None = None, custom: bool = False, force: bool | None = None):
     """Check a run's inputs and resolve them as :func:`generate` does, before any work: returns the stripped
     prompt, the resolved config (the trajectory's entries and the backend written into it) and the frames.
-    ``backend`` None: the config's. ``run_fingerprint(prompt, config)`` of the result is the run id that
-    ``run.json`` will carry."""
+    ``backend`` None: the config's. ``force`` not None: :func:`check_budget` too, on the frame count, before
+    the frames are made. ``run_fingerprint(prompt, config)`` of the result is the run id that ``run.json``
+    will carry."""
     if not isinstance(prompt, str) or not prompt.strip():
         raise Text2RoomError("the prompt is empty: describe the room, e.g. \"a bedroom with a bed and a wardrobe\"")
     try:
@@ -178,7 +182,12 @@ def resolve_run(prompt: str, config: Text2RoomConfig | None = None, *, trajector
         config = update(config, {"models": dict(backend_options)})
     check_config(config)
     spec = trajectory if trajectory is not None else config.trajectory.trajectory
+    spec = os.fspath(spec) if isinstance(spec, os.PathLike) else spec
     entries = traj.load_trajectory(spec) if isinstance(spec, list) else traj.resolve_trajectory(spec, prompt)
+    if force is not None:  # the memory estimate from the count, before the poses are computed
+        t = config.trajectory
+        kept = entries[: t.max_trajectories] if t.max_trajectories else entries
+        check_budget(config, sum(t.n_images or e.n_images for e in kept), force)
     # the resolved trajectory goes into the config: config.json replays it, and the run id covers it
     config = dataclasses.replace(
         config, backend="custom" if custom else backend,
@@ -219,38 +228,158 @@ def generate(
     the estimate says it will not fit in memory.
     """
     started = time.perf_counter()
+    _check_arguments(prompt=prompt, out_dir=out_dir, config=config, trajectory=trajectory, backend=backend,
+                     backend_options=backend_options, seed=seed, fast=fast, resume=resume, overwrite=overwrite,
+                     force=force, progress=progress)
+    for name, port, method in (("inpainter", inpainter, "inpaint"), ("depth_estimator", depth_estimator, "predict")):
+        if port is not None and not callable(getattr(port, method, None)):
+            raise PortContractError(f"{name} has no {method}() method: see text2room.ports")
     backend = (config or default_config()).backend if backend is None else backend
-    # 1. check inputs, all before any work
+    # 1. check inputs, all before any work and before anything is written
     prompt, config, frames = resolve_run(prompt, config, trajectory=trajectory, backend=backend, seed=seed,
-                                         fast=fast, backend_options=backend_options, custom=inpainter is not None)
-    check_budget(config, len(frames), force)
+                                         fast=fast, backend_options=backend_options, custom=inpainter is not None,
+                                         force=force)
+    _warn_unused(config, backend, inpainter is not None and depth_estimator is not None)
     fingerprint = run_fingerprint(prompt, config)
     out = Path(out_dir) if out_dir is not None else None
-    staging = prepare_out_dir(out, resume=resume, overwrite=overwrite) if out is not None else None
-    state = load_checkpoint(staging, fingerprint) if staging is not None and resume else None
-
-    # 2. models
-    t0 = time.perf_counter()
-    first_center = np.linalg.inv(frames[0].world_to_camera)[:3, 3]  # the first frame is never moved
-    be = (make_backend(backend, prompt, config, first_center) if (inpainter is None or depth_estimator is None)
-          else Backend(None, None))
-    be.inpainter = inpainter or be.inpainter
-    be.depth_estimator = depth_estimator or be.depth_estimator
-    timings = {"models": time.perf_counter() - t0}
-
-    # 3. resume where the checkpoint says, or start; frames, checkpoints and the stage-1 mesh are written on a
-    # background thread (the same bytes), which is done before Poisson (it holds the GIL)
-    writer = BackgroundWriter() if staging is not None else None
+    staging = state = None
     try:
-        return _run(prompt, config, frames, be, staging, out, state, fingerprint, timings, started, progress, writer)
+        if out is not None:
+            check_out_dir(out, resume=resume, overwrite=overwrite)
+            if resume and (out / STAGING).is_dir():  # the checkpoint before the models load: nothing new written
+                staging = prepare_out_dir(out, resume=resume, overwrite=overwrite)
+                state = _load_state(staging, fingerprint, frames, config)
+
+        # 2. models (and their ports checked) before the output folder is touched
+        t0 = time.perf_counter()
+        first_center = np.linalg.inv(frames[0].world_to_camera)[:3, 3]  # the first frame is never moved
+        be = (make_backend(backend, prompt, config, first_center) if (inpainter is None or depth_estimator is None)
+              else Backend(None, None))
+        be.inpainter = inpainter or be.inpainter
+        be.depth_estimator = depth_estimator or be.depth_estimator
+        for name, port, method in (("inpainter", be.inpainter, "inpaint"),
+                                   ("depth estimator", be.depth_estimator, "predict")):
+            if not callable(getattr(port, method, None)):
+                raise PortContractError(f"the {backend} backend's {name} has no {method}() method")
+        timings = {"models": time.perf_counter() - t0}
+        if out is not None and staging is None:
+            staging = prepare_out_dir(out, resume=resume, overwrite=overwrite)
+
+        # 3. resume where the checkpoint says, or start; frames, checkpoints and the stage-1 mesh are written on a
+        # background thread (the same bytes), which is done before Poisson (it holds the GIL)
+        writer = BackgroundWriter() if staging is not None else None
+        try:
+            return _run(prompt, config, frames, be, staging, out, state, fingerprint, timings, started, progress,
+                        writer)
+        except EmptyMeshError:
+            if writer is not None:
+                writer.close(raise_errors=False)
+            if staging is not None:  # no resume can help: the same settings give the same empty mesh
+                unlock_staging(staging)
+                shutil.rmtree(staging, ignore_errors=True)
+                assert out is not None
+                if out.is_dir() and not any(out.iterdir()):
+                    out.rmdir()
+            raise
+        finally:
+            if writer is not None:
+                writer.close(raise_errors=False)  # (after a failure; a finished run has waited for its writes)
     finally:
-        if writer is not None:
-            writer.close(raise_errors=False)  # (after a failure; a finished run has waited for its writes)
+        if staging is not None:
+            unlock_staging(staging)
+
+
+class EmptyMeshError(Text2RoomError):
+    """The fused or final mesh came out empty (or too small to be a room): the settings or the depth cannot
+    make one. The message names the stage and the likely cause."""
+
+
+MIN_FACES = 100
+"""Fewer faces than this after a stage is not a room (the --fast bedroom has about 300k after stage 1)."""
+
+
+def _check_mesh(mesh: Mesh, stage: str, config: Text2RoomConfig, depth_medians: list) -> None:
+    """Raise :class:`EmptyMeshError` if ``mesh`` (after ``stage``) has fewer than :data:`MIN_FACES` faces,
+    naming the likely cause: frames too small, or depth the fusion cannot use (``depth_medians``: the median
+    aligned depth of each fused frame, metres)."""
+    if mesh.n_faces >= MIN_FACES:
+        return
+    w, h = config.camera.width, config.camera.height
+    causes = []
+    if min(w, h) < MIN_RESOLUTION:
+        causes.append(f"the frames are too small ({w}x{h} px: use --resolution {MIN_RESOLUTION} or more)")
+    d = float(np.median(depth_medians)) if depth_medians else None
+    if d is None or not MIN_DEPTH_M <= d <= MAX_DEPTH_M or not causes:
+        seen = f"median {d:.3g} m" if d is not None else "no frame fused"
+        causes.append(f"the depth is unusable ({seen}; it must be z-depth in metres, about {MIN_DEPTH_M:g} to "
+                      f"{MAX_DEPTH_M:g}: uint16 millimetres must be divided by 1000)")
+    raise EmptyMeshError(f"the mesh is empty after {stage} ({mesh.n_faces} faces): likely " + ", or ".join(causes))
+
+
+MIN_RESOLUTION = 64
+"""Frames smaller than this (pixels, the shorter side) are the likely cause of an empty mesh."""
+MIN_DEPTH_M, MAX_DEPTH_M = 0.05, 100.0
+"""A median aligned depth outside this range (metres) is the likely cause of an empty mesh."""
+
+
+def _load_state(staging: Path, fingerprint: str, frames: list, config: Text2RoomConfig):
+    return load_checkpoint(staging, fingerprint, len(frames),
+                           staging / "frames" if config.output.save_frames else None)
+
+
+_BOOL_ARGS = ("fast", "resume", "overwrite", "force", "progress")
+
+
+def _type(v) -> str:
+    return type(v).__name__
+
+
+def _check_arguments(**args) -> None:
+    """:func:`generate`'s arguments of the wrong type: an :class:`ArgumentError` naming the first."""
+
+    def bad(name: str, expected: str):
+        return ArgumentError(f"generate({name}=...) must be {expected}, got {_type(args[name])} {args[name]!r:.60}")
+
+    if not isinstance(args["prompt"], str):
+        raise bad("prompt", "a string")
+    if args["out_dir"] is not None and not isinstance(args["out_dir"], (str, os.PathLike)):
+        raise bad("out_dir", "a folder path (str or Path) or None")
+    if args["config"] is not None and not isinstance(args["config"], Text2RoomConfig):
+        raise bad("config", "a Text2RoomConfig (text2room.config.default_config(), update(...)) or None")
+    if args["trajectory"] is not None and not isinstance(args["trajectory"], (str, os.PathLike, list)):
+        raise bad("trajectory", "a preset name, a trajectory JSON path or a list of entries")
+    if args["backend"] is not None and not isinstance(args["backend"], str):
+        raise bad("backend", "a backend name (str) or None")
+    if args["backend_options"] is not None and not isinstance(args["backend_options"], dict):
+        raise bad("backend_options", "a dict of models settings or None")
+    seed = args["seed"]
+    if seed is not None and (isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer))):
+        raise bad("seed", "an int or None")
+    for name in _BOOL_ARGS:
+        if not isinstance(args[name], (bool, np.bool_)):
+            raise bad(name, "True or False")
+
+
+def _warn_unused(config: Text2RoomConfig, backend: str, own_ports: bool) -> None:
+    """One warning line for the ``models`` settings a run does not use (they are set, but the backend is not
+    'diffusers', or both ports are the caller's), e.g. ``--start-image`` with the synthetic backend."""
+    if backend == "diffusers" and not own_ports:
+        return
+    default = ModelsConfig()
+    unused = [f.name for f in dataclasses.fields(ModelsConfig)
+              if f.name != "resolution" and getattr(config.models, f.name) != getattr(default, f.name)]
+    if unused:
+        who = "your own ports" if own_ports else f"the {backend} backend"
+        flags = ", ".join("--" + n.replace("_", "-") for n in unused)
+        log.warning("warning: %s not used by %s (only by --backend diffusers): ignored", flags, who)
 
 
 def _run(prompt, config, frames, be, staging, out, state, fingerprint, timings, started, progress, writer):
     """:func:`generate`'s stages 1 to 3 and the outputs (see there)."""
-    on_frame = frame_writer(staging / "frames", writer) if staging is not None and config.output.save_frames else None
+    depth_medians: list = []  # (for the message of an empty mesh)
+    on_frame = [lambda record, image, mask, depth: depth_medians.append(float(np.median(depth[::8, ::8])))]
+    if staging is not None and config.output.save_frames:
+        on_frame.append(frame_writer(staging / "frames", writer))
     # (the pipeline checks at run time that they have inpaint() / predict())
     pipe = Text2RoomPipeline(config, cast(Inpainter, be.inpainter), cast(DepthEstimator, be.depth_estimator),
                              progress=progress, on_frame=on_frame)
@@ -267,6 +396,7 @@ def _run(prompt, config, frames, be, staging, out, state, fingerprint, timings, 
     timings["stage1_generation"] = time.perf_counter() - t0
     paths: dict = {}
     stage1 = pipe.state.mesh
+    _check_mesh(stage1, "stage 1", config, depth_medians)
     faces = {"stage1": stage1.n_faces}
     if staging is not None:  # written during stage 2; its copy is not kept through Poisson
         assert writer is not None  # (made with the staging folder)
@@ -280,6 +410,7 @@ def _run(prompt, config, frames, be, staging, out, state, fingerprint, timings, 
     timings["stage2_completion"] = time.perf_counter() - t0
     stage2 = pipe.state.mesh
     faces["stage2"] = stage2.n_faces
+    _check_mesh(stage2, "stage 2", config, depth_medians)
     pipe.state.fused = FusedMesh()  # the fusion buffers are done with: free them before Poisson
     for model in (be.inpainter, be.depth_estimator):  # free model memory before Poisson
         if isinstance(model, Closeable):
@@ -292,7 +423,13 @@ def _run(prompt, config, frames, be, staging, out, state, fingerprint, timings, 
     # 6. finalize: Poisson and cleanup
     t0 = time.perf_counter()
     steps: dict = {}
-    final = finalize_mesh(stage2, config.postprocess, config.seed, steps)
+    try:
+        final = finalize_mesh(stage2, config.postprocess, config.seed, steps)
+    except ValueError as err:  # e.g. Poisson on a mesh the cleanup emptied
+        if isinstance(err, Text2RoomError) or "empty" not in str(err):
+            raise
+        final = Mesh()
+    _check_mesh(final, "the final surface (Poisson and cleanup)", config, depth_medians)
     timings["postprocess"] = time.perf_counter() - t0
     watertight = is_watertight(final)
 

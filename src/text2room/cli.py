@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import errno
 import logging
+import os
 import sys
 import traceback
 from pathlib import Path
@@ -262,6 +263,10 @@ def cmd_preview(args) -> int:
         raise Text2RoomError("--prompt is empty")
     if not args.out.lower().endswith(".png"):
         raise Text2RoomError(f"--out must name a .png file, got '{args.out}'")
+    from .checkpoint import refuse_run_output
+
+    refuse_run_output(Path(args.out))
+    refuse_run_output(cameras_path(args.out))
     path = preview(args.trajectory, args.prompt.strip(), args.out, n_images=args.n_images)
     print(f"text2room: wrote {path} (camera centres in {cameras_path(path)})")
     return 0
@@ -288,6 +293,12 @@ def cmd_video(args) -> int:
         w, h = (int(x) for x in args.size.lower().split("x"))
     except ValueError:
         raise Text2RoomError(f"--size must be WIDTHxHEIGHT, e.g. 640x360, got '{args.size}'") from None
+    if args.out is not None:
+        from .checkpoint import refuse_run_output
+
+        out = Path(args.out)
+        if out.name != "flythrough.mp4" or Path(os.path.abspath(out)).parent != Path(os.path.abspath(args.run_dir)):
+            refuse_run_output(out)  # (its own run's flythrough.mp4 is what `video` makes by default)
     path = make_flythrough(args.run_dir, args.out, fps=args.fps, path_seconds=args.path_seconds,
                            turn_seconds=args.turn_seconds, width=w, height=h, fov_deg=args.fov,
                            progress=not args.quiet)
@@ -308,6 +319,7 @@ def _export_parser(sub):
 
 
 def cmd_export(args) -> int:
+    from .checkpoint import refuse_run_output
     from .errors import Text2RoomError
     from .export import load_mesh, write_ply
     from .postprocess import decimate
@@ -321,6 +333,11 @@ def cmd_export(args) -> int:
     out = Path(args.out) if args.out else run / f"mesh_export.{args.format}"
     if out.suffix.lower() != f".{args.format}":
         raise Text2RoomError(f"--out must end in .{args.format} for --format {args.format}, got '{out}'")
+    refuse_run_output(out)
+    if args.format == "obj":  # (and the MTL and texture beside it)
+        ext = "jpg" if (args.texture_format or "png") == "jpeg" else "png"
+        for side in (out.with_suffix(".mtl"), out.with_name(f"{out.stem}_texture.{ext}")):
+            refuse_run_output(side, "--out's companion file")
     mesh = load_mesh(run / "mesh.ply")
     if args.format == "ply":
         path = write_ply(decimate(mesh, args.faces), out)

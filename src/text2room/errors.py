@@ -4,6 +4,7 @@ Every one derives from :class:`Text2RoomError`, whose message is one actionable 
 the CLI exits with after printing it:
 
 - :class:`Text2RoomError` (2): a user error (a bad prompt, setting, path or file).
+- :class:`ArgumentError` (2): an argument of an API function of the wrong type, named in the message.
 - :class:`ConfigError` (2): a setting out of its range or of the wrong type, named by its dotted key, or a
   name that no registry holds (an unknown backend, alignment or fusion method).
 - ``trajectories.TrajectoryError`` (2): a trajectory file, entry or preset that is invalid.
@@ -39,14 +40,34 @@ class PortContractError(Text2RoomError):
     exit_code = 4
 
 
-def read_user_text(path, what: str, error: type[Text2RoomError] = Text2RoomError) -> str:
+MAX_USER_FILE_BYTES = 64 << 20
+"""The largest file the user names (config, trajectory, spec) that is read: bigger is not a settings file."""
+
+
+def read_user_text(path, what: str, error: type[Text2RoomError] = Text2RoomError,
+                   max_bytes: int = MAX_USER_FILE_BYTES) -> str:
     """The UTF-8 text of a file the user named (``what``: e.g. "config file"), or ``error`` with one line that
-    says why it cannot be read: not found, a folder, not UTF-8, or what the OS said."""
+    says why it cannot be read: not found, a folder, not a regular file (a FIFO, a device), over ``max_bytes``,
+    not UTF-8, or what the OS said."""
+    import os
+    import stat
     from pathlib import Path
 
     path = Path(path)
     try:
-        return path.read_bytes().decode("utf-8")
+        st = os.stat(path)
+        if stat.S_ISDIR(st.st_mode):
+            raise IsADirectoryError
+        if not stat.S_ISREG(st.st_mode):
+            raise error(f"{what} {path} is not a regular file (a device, FIFO or socket)")
+        if st.st_size > max_bytes:
+            raise error(f"{what} {path} is {st.st_size / 1e6:.1f} MB, more than a {what} can be "
+                        f"(at most {max_bytes / 1e6:.0f} MB)")
+        with open(path, "rb") as fh:
+            data = fh.read(max_bytes + 1)
+        if len(data) > max_bytes:  # (it grew while being read)
+            raise error(f"{what} {path} is more than {max_bytes / 1e6:.0f} MB")
+        return data.decode("utf-8")
     except FileNotFoundError:
         raise error(f"{what} not found: {path}") from None
     except IsADirectoryError:
@@ -73,3 +94,8 @@ def parse_json(text: str, where: str = "", error: type[Text2RoomError] = Text2Ro
     except json.JSONDecodeError as err:
         at = f"line {err.lineno}, column {err.colno}" if lines else f"column {err.colno}"
         raise error(f"{where}not valid JSON: {err.msg} at {at}") from None
+
+
+class ArgumentError(Text2RoomError, TypeError):
+    """An argument of a Python API function (e.g. :func:`text2room.generate`) of the wrong type; the message
+    names the argument. A ``TypeError`` too, as Python's own argument errors are."""

@@ -66,10 +66,15 @@ class Closeable(Protocol):
         ...
 
 
+FLOAT_RGB_SLACK = 0.1
+"""How far outside [0, 1] an inpainter's float pixels may be (clipped, e.g. a resize's overshoot)."""
+
+
 def check_inpainted(out, like: np.ndarray) -> np.ndarray:
     """Validate an inpainter's output against the input image; return it as float32 in [0, 1].
 
-    Floats are taken as RGB in [0, 1] (clipped); uint8 as 0..255. Anything else breaks the contract."""
+    Floats are taken as RGB in [0, 1] (a small overshoot, within :data:`FLOAT_RGB_SLACK`, is clipped; floats
+    further out, e.g. 0..255, are refused); uint8 as 0..255. Anything else breaks the contract."""
     out = np.asarray(out)
     if out.shape != like.shape:
         raise PortContractError(f"inpainter returned shape {out.shape}, expected {like.shape} (H, W, 3)")
@@ -79,6 +84,10 @@ def check_inpainted(out, like: np.ndarray) -> np.ndarray:
         raise PortContractError(f"inpainter returned {out.dtype} pixels: return float RGB in [0, 1] or uint8 0..255")
     if not np.isfinite(out).all():
         raise PortContractError("inpainter returned NaN or inf pixels")
+    lo, hi = float(out.min()), float(out.max())
+    if lo < -FLOAT_RGB_SLACK or hi > 1.0 + FLOAT_RGB_SLACK:
+        raise PortContractError(f"inpainter returned float pixels from {lo:.4g} to {hi:.4g}: return float RGB in "
+                                f"[0, 1] (divide 0..255 by 255) or uint8 0..255")
     return np.clip(out.astype(np.float32), 0.0, 1.0)
 
 

@@ -17,6 +17,14 @@ from ..errors import Text2RoomError, parse_json, read_user_text
 from .functions import TRAJECTORY_FUNCTIONS, _is_number, function_parameters
 
 DEFAULT_N_IMAGES = 10
+MAX_N_IMAGES = 1000
+"""The most frames of one entry (as the config's ``trajectory.n_images``)."""
+MAX_ENTRIES = 1000
+"""The most entries of a trajectory (as the config's ``trajectory.max_trajectories``)."""
+MAX_FILE_BYTES = 4 << 20
+"""The largest trajectory file read (a thousand entries take well under 1 MB)."""
+MAX_ARG = 1e4
+"""The largest magnitude of a number in ``fn_args`` and ``adaptive`` (metres or degrees)."""
 
 
 class TrajectoryError(Text2RoomError):
@@ -141,25 +149,28 @@ def _parse_entry(raw: Any, index: int, where: str) -> TrajectoryEntry:
     n_images = raw.get("n_images", DEFAULT_N_IMAGES)
     if n_images is None:
         n_images = DEFAULT_N_IMAGES
-    if isinstance(n_images, bool) or not isinstance(n_images, int) or n_images < 1:
-        raise err("n_images", f"must be a positive int, got {n_images!r}")
+    if isinstance(n_images, bool) or not isinstance(n_images, int) or not 1 <= n_images <= MAX_N_IMAGES:
+        raise err("n_images", f"must be a positive int, at most {MAX_N_IMAGES}, got {n_images!r}")
 
     snt = raw.get("surface_normal_threshold")
-    if snt is not None and (not _is_number(snt) or not math.isfinite(snt)):
-        raise err("surface_normal_threshold", f"must be a number or null (-1 disables the filter), got {snt!r}")
+    if snt is not None and (not _is_number(snt) or not -1 <= snt <= 1):
+        raise err("surface_normal_threshold", f"must be a number in -1..1 or null (-1 disables the filter), "
+                                              f"got {snt!r}")
 
     fn_args = raw.get("fn_args", {})
     if fn_args is None:
         fn_args = {}
     if not isinstance(fn_args, dict):
         raise err("fn_args", f"must be an object, got {_type_name(fn_args)}")
-    params = function_parameters(fn_name)
+    params = _parameters(fn_name)
     for key, value in fn_args.items():
         if key not in params:
             raise err(f"fn_args.{key}", f"{fn_name} takes no argument '{key}' (arguments: {', '.join(params)})")
         expected = _check_value(value, params[key].annotation)
         if expected:
             raise err(f"fn_args.{key}", f"must be {expected}, got {value!r}")
+        if _is_number(value) and not abs(value) <= MAX_ARG:
+            raise err(f"fn_args.{key}", f"must be in -{MAX_ARG:g}..{MAX_ARG:g} (metres or degrees), got {value!r}")
     missing = [k for k, p in params.items() if p.default is inspect.Parameter.empty and k not in fn_args]
     if missing:
         raise err(f"fn_args.{missing[0]}", f"missing required argument of {fn_name}")
@@ -189,8 +200,8 @@ def _parse_entry(raw: Any, index: int, where: str) -> TrajectoryEntry:
             raise err(f"{fld}.arg", f"argument '{arg}' of {fn_name} is not a number")
         for key in ("delta", "min", "max"):
             v = item.get(key)
-            if (key == "delta" or v is not None) and (not _is_number(v) or not math.isfinite(v)):
-                raise err(f"{fld}.{key}", f"must be a number, got {v!r}")
+            if (key == "delta" or v is not None) and (not _is_number(v) or not abs(v) <= MAX_ARG):
+                raise err(f"{fld}.{key}", f"must be a number in -{MAX_ARG:g}..{MAX_ARG:g}, got {v!r}")
         lo, hi = item.get("min"), item.get("max")
         if lo is not None and hi is not None and lo > hi:
             raise err(fld, f"min {lo} is larger than max {hi}")
@@ -209,6 +220,17 @@ def _parse_entry(raw: Any, index: int, where: str) -> TrajectoryEntry:
     return entry
 
 
+_PARAMS: dict[tuple, dict] = {}
+
+
+def _parameters(fn_name: str) -> dict:
+    """``function_parameters(fn_name)``, computed once per function (it inspects the signature)."""
+    key = (fn_name, TRAJECTORY_FUNCTIONS[fn_name])
+    if key not in _PARAMS:
+        _PARAMS[key] = function_parameters(fn_name)
+    return _PARAMS[key]
+
+
 def load_trajectory(path_or_list: str | Path | list) -> list[TrajectoryEntry]:
     """Parse and validate a trajectory: a JSON file path, or an already loaded list of entry dicts (or
     :class:`TrajectoryEntry`). Raises :class:`TrajectoryError` with a one-line message."""
@@ -217,12 +239,14 @@ def load_trajectory(path_or_list: str | Path | list) -> list[TrajectoryEntry]:
     if isinstance(path_or_list, (str, Path)):
         path = Path(path_or_list)
         where = f"{path}: "
-        text = read_user_text(path, "trajectory file", TrajectoryError)
+        text = read_user_text(path, "trajectory file", TrajectoryError, MAX_FILE_BYTES)
         data = parse_json(text, f"{path}: ", TrajectoryError)
     if not isinstance(data, list):
         raise TrajectoryError(f"{where}a trajectory must be a JSON list of entries, got {_type_name(data)}")
     if not data:
         raise TrajectoryError(f"{where}a trajectory needs at least one entry")
+    if len(data) > MAX_ENTRIES:
+        raise TrajectoryError(f"{where}a trajectory has at most {MAX_ENTRIES} entries, this one {len(data)}")
     return [_parse_entry(raw, k, where) for k, raw in enumerate(data)]
 
 
