@@ -149,7 +149,7 @@ def check_out_dir(out: Path, *, resume: bool = False, overwrite: bool = False) -
         return
     what = _describe_folder(out)
     if overwrite:
-        if not what.endswith("run"):
+        if what not in ("an unfinished run", "a finished run"):
             raise Text2RoomError(f"output folder '{out}' holds {what}: --overwrite clears only a text2room "
                                  f"output folder; choose another --out")
     elif resume:
