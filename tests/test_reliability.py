@@ -20,8 +20,7 @@ import numpy as np
 import pytest
 
 import text2room
-from text2room.api import CHECKPOINT, STAGING, EmptyMeshError, register_backend, synthetic_backend
-from text2room.api import BACKENDS, resolve_run
+from text2room.api import BACKENDS, CHECKPOINT, STAGING, EmptyMeshError, resolve_run, synthetic_backend
 from text2room.cli import main
 from text2room.config import default_config, update
 from text2room.errors import ArgumentError, PortContractError, Text2RoomError
@@ -264,7 +263,7 @@ def test_the_lock_is_released_when_a_run_fails(tmp_path, short_config, run_cli):
 def test_a_trajectory_entry_with_a_huge_n_images_is_refused_at_once(tmp_path, run_cli):
     traj = tmp_path / "t.json"
     traj.write_text(json.dumps([{"fn_name": "rot_left", "n_images": 10**12}]))
-    for fast in ([], ["--fast"]):
+    for fast in (["--fast"], []):
         t0 = time.perf_counter()
         code, _, err = run_cli(["generate", PROMPT, "--trajectory", str(traj), "--out", str(tmp_path / "o")] + fast)
         assert_one_line(code, err, "field 'n_images': must be a positive int, at most 1000")
@@ -322,7 +321,6 @@ def test_a_backend_that_fails_to_load_leaves_out_untouched(tmp_path, monkeypatch
         text2room.generate(PROMPT, out, backend="failing", config=update(default_config(), TINY), fast=True,
                            progress=False)
     assert not out.exists()
-    register_backend  # (the public way to add one; monkeypatch keeps BACKENDS clean here)
 
 
 def test_an_input_the_backend_does_not_use_gets_a_warning(tmp_path, run_cli, caplog):

@@ -224,8 +224,13 @@ def generate(
     ``backend_options``: settings of the ``models`` config section (e.g. ``{"steps": 30}``) for 'diffusers'.
     ``inpainter`` / ``depth_estimator``: your own port implementations; when given they replace the
     backend's. ``out_dir=None`` writes nothing and only returns the mesh; a non-empty ``out_dir`` is refused
-    unless ``resume`` (continue its unfinished run) or ``overwrite`` (clear it first). ``force``: run even if
-    the estimate says it will not fit in memory.
+    unless ``resume`` (continue its unfinished run) or ``overwrite`` (remove the files of the text2room run it
+    holds first; nothing else), and so is one inside another run. ``force``: run even if the estimate says it
+    will not fit in memory.
+
+    Everything is checked before ``out_dir`` is written to: the arguments' types (:class:`ArgumentError`), the
+    settings and trajectory, the ports (:class:`PortContractError`) and the backend's models. A mesh that comes
+    out empty raises :class:`EmptyMeshError`.
     """
     started = time.perf_counter()
     _check_arguments(prompt=prompt, out_dir=out_dir, config=config, trajectory=trajectory, backend=backend,

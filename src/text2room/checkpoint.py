@@ -51,13 +51,15 @@ LOCK = ".lock"
 a second process on the same folder is refused; the OS releases the lock when the process ends, however."""
 
 RUN_FILES = ("run.json", "mesh.ply", "mesh_stage1.ply", "mesh_stage2.ply", "mesh.glb", "ground_truth.ply",
-             "poses.json", "trajectory.png", "config.json", "transforms.json", "flythrough.mp4")
+             "poses.json", "trajectory.png", "trajectory_cameras.json", "config.json", "transforms.json",
+             "flythrough.mp4")
 """The files `text2room generate` writes into a run folder (besides ``frames/``, ``renders/`` and the
 backend's own meshes, whose PLY headers carry the run id)."""
 LATER_FILES = ("metrics.json", "viewer.html", "mesh_export.glb", "mesh_export.ply", "mesh_export.obj",
                "mesh_export.mtl", "mesh_export_texture.png", "mesh_export_texture.jpg")
 """What the other subcommands write into a run folder by default (``eval``, ``view``, ``export``)."""
-_RUN_SUBFOLDERS = {"frames": re.compile(r"\d{4,}_(rgb|mask|depth)\.png"), "renders": re.compile(r"\d{4,}\.png")}
+_RUN_SUBFOLDERS = {"frames": re.compile(r"\d{4,}_(rgb|mask|depth)\.png"), "renders": re.compile(r"\d{4,}\.png"),
+                   "eval_views": re.compile(r"view_\d{3,}\.png|cameras\.json")}
 _RUN_ID = re.compile(r"[0-9a-f]{16}")
 
 
