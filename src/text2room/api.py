@@ -366,9 +366,10 @@ def _check_arguments(**args) -> None:
 
 
 def _warn_unused(config: Text2RoomConfig, backend: str, own_ports: bool) -> None:
-    """One warning line for the ``models`` settings a run does not use (they are set, but the backend is not
-    'diffusers', or both ports are the caller's), e.g. ``--start-image`` with the synthetic backend."""
-    if backend == "diffusers" and not own_ports:
+    """One warning line for the ``models`` settings a run does not use (they are set, but the backend is
+    'synthetic', or both ports are the caller's), e.g. ``--start-image`` with the synthetic backend. (A
+    backend you registered may read them: no warning.)"""
+    if backend != "synthetic" and not own_ports:
         return
     default = ModelsConfig()
     unused = [f.name for f in dataclasses.fields(ModelsConfig)
