@@ -93,6 +93,30 @@ class _Geometry:
         self.quad(lo, Y * d[1], X * d[0], mat, c1, c2, pid)  # -z
         self.quad([lo[0], lo[1], hi[2]], X * d[0], Y * d[1], mat, c1, c2, pid)  # +z
 
+    def sheet(self, P, S, T, mat, c1, c2, pid, normal=None):
+        """A mapped grid: vertices ``P`` (nu + 1, nv + 1, 3) with texture coordinates ``S``, ``T`` (nu + 1,
+        nv + 1), two triangles per cell; faces turned to face along ``normal`` (3,) when given, zero-area
+        triangles (a cell that narrows to a point) dropped."""
+        P = np.asarray(P, float)
+        nu, nv = P.shape[0] - 1, P.shape[1] - 1
+        P = P.reshape(-1, 3)
+        faces = _grid_faces(nu, nv)
+        tri = P[faces]
+        cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        area2 = np.linalg.norm(cross, axis=1)
+        faces = faces[area2 > 1e-10]
+        if normal is not None and len(faces) and float((cross[area2 > 1e-10] @ np.asarray(normal, float)).sum()) < 0:
+            faces = faces[:, [0, 2, 1]]
+        S, T = np.asarray(S, float).reshape(-1), np.asarray(T, float).reshape(-1)
+        Sg, Tg = S.reshape(nu + 1, nv + 1), T.reshape(nu + 1, nv + 1)
+        ds = np.repeat(np.abs(np.diff(Sg, axis=0)).mean() if nu else 0.0, len(P))
+        dt = np.repeat(np.abs(np.diff(Tg, axis=1)).mean() if nv else 0.0, len(P))
+        c2 = c1 if c2 is None else c2
+        self.chunks.append((P, S, T, ds, dt, faces + self.n_vertices, self._mat(mat), np.asarray(c1, float),
+                            np.asarray(c2, float), int(pid), len(P)))
+        self.n_vertices += len(P)
+        self.n_faces += len(faces)
+
     def build(self) -> Mesh:
         P = np.concatenate([c[0] for c in self.chunks])
         S = np.concatenate([c[1] for c in self.chunks])
@@ -111,6 +135,28 @@ class _Geometry:
             sel = mat == k
             colors[sel] = SHADERS[name](S[sel], T[sel], c1[sel], c2[sel], pid[sel], ds[sel], dt[sel], self.seed)
         return Mesh(P, np.clip(colors, 0, 1), faces)
+
+
+def trapezoids(rings: list[np.ndarray], cuts=()) -> list[tuple[float, float, np.ndarray, np.ndarray]]:
+    """The region inside the closed polygons ``rings`` (even-odd rule: an outline and its holes), cut into
+    trapezoids between vertical lines (constant first coordinate u) at every vertex and at ``cuts``:
+    [(u0, u1, lo (2,), hi (2,))], ``lo``/``hi`` the second coordinate of the lower/upper side at u0 and u1."""
+    edges = np.concatenate([np.stack([r, np.roll(r, -1, axis=0)], 1) for r in rings])  # (E, 2, 2)
+    us = np.unique(np.round(np.concatenate([np.concatenate(rings)[:, 0], np.asarray(cuts, float)]), 9))
+    out = []
+    for u0, u1 in zip(us[:-1], us[1:], strict=True):
+        if u1 - u0 < 1e-9:
+            continue
+        a, b = edges[:, 0], edges[:, 1]
+        spans = (np.minimum(a[:, 0], b[:, 0]) <= u0 + 1e-9) & (np.maximum(a[:, 0], b[:, 0]) >= u1 - 1e-9)
+        spans &= np.abs(b[:, 0] - a[:, 0]) > 1e-12
+        e = edges[spans]
+        w = [e[:, 0, 1] + (u - e[:, 0, 0]) * (e[:, 1, 1] - e[:, 0, 1]) / (e[:, 1, 0] - e[:, 0, 0]) for u in (u0, u1)]
+        order = np.argsort(w[0] + w[1])
+        w0, w1 = w[0][order], w[1][order]
+        for k in range(0, len(order) - 1, 2):
+            out.append((float(u0), float(u1), np.array([w0[k], w1[k]]), np.array([w0[k + 1], w1[k + 1]])))
+    return out
 
 
 HIDDEN_TOLERANCE = 0.008

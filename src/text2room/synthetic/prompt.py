@@ -221,3 +221,58 @@ def _color_hints(prompt: str) -> dict[str, np.ndarray]:
         if target is not None and target not in hints:
             hints[target] = np.clip(col, 0, 1)
     return hints
+
+
+#: words that ask for a room that is not a box (see :func:`room_shape`)
+_FOOTPRINT_WORDS = {"trapezoid": "trapezoid", "trapezoidal": "trapezoid", "pentagon": "pentagon",
+                    "pentagonal": "pentagon", "chamfered": "pentagon", "bay": "bay"}
+_CEILING_WORDS = {"attic": "sloped", "gabled": "gabled", "gable": "gabled", "skillion": "sloped",
+                  "cathedral": "gabled"}
+_SLOPE_WORDS = {"sloped", "sloping", "slanted", "slanting", "angled", "tilted", "pitched", "raked"}
+_WALL_NOUNS = {"wall", "walls"}
+_CEILING_NOUNS = {"ceiling", "ceilings", "roof"}
+
+
+def room_shape(prompt: str) -> dict[str, object]:
+    """What a prompt asks of the room's shell beyond a box or an L (all keys present, falsy when not asked):
+
+    * ``footprint``: 'trapezoid' ("trapezoid(al)", "angled / slanted wall"), 'pentagon' ("pentagon(al)",
+      "chamfered", "cut corner"), 'bay' ("bay", "bay window") or None;
+    * ``ceiling``: 'sloped' ("attic", "sloped / slanted / angled ceiling", "mono-pitch", "lean-to",
+      "skillion"), 'gabled' ("gabled", "gable", "cathedral", "pitched ceiling / roof") or None;
+    * ``curved_wall``: "curved", "rounded", "round / circular wall";
+    * ``columns``: 0, 1 or 2 ("a round column", "a pillar", "two columns").
+    """
+    tok = _tokens(prompt)
+    footprint = ceiling = None
+    curved, columns = False, 0
+    for i, w in enumerate(tok):
+        nxt = tok[i + 1:i + 3]
+        if w in _FOOTPRINT_WORDS and footprint is None:
+            footprint = _FOOTPRINT_WORDS[w]
+        if w in _CEILING_WORDS and ceiling is None:
+            ceiling = _CEILING_WORDS[w]
+        if w in _SLOPE_WORDS:
+            if set(nxt) & _CEILING_NOUNS and ceiling is None:
+                ceiling = "gabled" if w == "pitched" else "sloped"
+            elif set(nxt) & _WALL_NOUNS and footprint is None:
+                footprint = "trapezoid"
+        if w == "cut" and nxt[:1] == ["corner"] and footprint is None:
+            footprint = "pentagon"
+        if (w == "mono" and nxt[:1] == ["pitch"]) or (w == "lean" and nxt[:1] == ["to"]):
+            ceiling = ceiling or "sloped"
+        if w in ("curved", "rounded") or (w in ("round", "circular") and set(nxt) & _WALL_NOUNS):
+            if not (set(nxt) & {"column", "columns", "pillar", "pillars"}):
+                curved = True
+        if w in ("column", "pillar"):
+            columns = max(columns, 1)
+        if w in ("columns", "pillars"):
+            prev = tok[i - 1] if i else ""
+            prev = tok[i - 2] if prev in ("round", "circular", "white", "stone") and i > 1 else prev
+            columns = max(columns, 1 if prev in ("a", "one", "single") else 2)
+    return {"footprint": footprint, "ceiling": ceiling, "curved_wall": curved, "columns": columns}
+
+
+def asks_for_shape(shape: dict[str, object]) -> bool:
+    """True when :func:`room_shape` asked for anything beyond a box or an L."""
+    return any(bool(v) for v in shape.values())

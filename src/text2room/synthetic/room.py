@@ -25,7 +25,7 @@ from ..geometry import inside_polygon, polygon_distance
 from ..mesh import Mesh
 from . import prompt as prompt_words
 from .furniture import _BUILDERS, _door, _painting, _Parts, _window
-from .geometry import HIDDEN_TOLERANCE, _cull_hidden_faces, _Geometry, _lines
+from .geometry import HIDDEN_TOLERANCE, _cull_hidden_faces, _Geometry, _lines, trapezoids
 from .layout import (
     _NEAR,
     _ORDER,
@@ -35,9 +35,12 @@ from .layout import (
     TALL_KINDS,
     WALL_CLEARANCE,
     _choose_layout,
+    _choose_shaped_layout,
     _Layout,
     _place,
+    _ShapedLayout,
     _to_world,
+    ceiling_heights,
 )
 from .palette import _fixture_style, _kind_style, _palette, _style_type
 from .prompt import COLOR_WORDS, FURNITURE_KINDS, ROOM_TYPES, detect_room_type, furniture_in_prompt
@@ -79,6 +82,75 @@ class SyntheticRoom:
     face_object: np.ndarray | None = None
     """(M,) int per face of ``mesh``: 0 for the room's shell (floor, ceiling, walls, baseboards), k >= 1 for
     the k-th piece of furniture or fixture (all its parts). ``None`` for a room built by hand."""
+    ceiling_planes: np.ndarray | None = None
+    """(P, 3) rows (a, b, c): the ceiling is y = min over rows of a x + b z + c (one row: flat or
+    mono-pitch, two: gabled); ``None``: flat at ``ceiling_y``, which is always the ceiling's highest point."""
+    columns: list = field(default_factory=list)
+    """[(centre (2,) in (x, z), radius)] of round columns from floor to ceiling, metres."""
+    curved: np.ndarray | None = None
+    """(K,) True for the footprint edges (vertex k to k + 1) that approximate a curved wall."""
+
+    def ceiling_height(self, xz: np.ndarray) -> np.ndarray:
+        """(n,) world y of the ceiling above points (n, 2) in (x, z)."""
+        xz = np.asarray(xz, float).reshape(-1, 2)
+        if self.ceiling_planes is None:
+            return np.full(len(xz), float(self.ceiling_y))
+        return ceiling_heights(self.ceiling_planes, xz)
+
+    def planes(self) -> list[dict]:
+        """The true planar elements of the shell: [{"name", "normal" (3,) into the room, "offset" (n . x =
+        offset on the plane), "polygon" (k, 3) its outline, "holes" [(m, 3)] outlines cut out of it}] for the
+        floor (name 'floor'), each ceiling plane ('ceiling' or 'ceiling_0', 'ceiling_1') and each straight
+        wall ('wall_k' for footprint edge k); curved walls and columns are not planes and are left out."""
+        poly, fy = self.footprint, float(self.floor_y)
+        rings = [_circle(c, r) for c, r in self.columns]
+        out = [{"name": "floor", "normal": [0.0, 1.0, 0.0], "offset": fy,
+                "polygon": np.c_[poly[:, 0], np.full(len(poly), fy), poly[:, 1]],
+                "holes": [np.c_[h[:, 0], np.full(len(h), fy), h[:, 1]] for h in rings]}]
+        rows = np.array([[0.0, 0.0, float(self.ceiling_y)]]) if self.ceiling_planes is None else self.ceiling_planes
+        for i, row in enumerate(rows):
+            region = poly
+            for j, other in enumerate(rows):
+                if j != i:  # where row i is the lower one: (row_i - row_j) . (x, z, 1) <= 0
+                    region = _clip_half_plane(region, row - other)
+            if len(region) < 3:
+                continue
+            n = np.array([row[0], -1.0, row[1]])
+            n /= np.linalg.norm(n)
+
+            def lift(xz, row=row):
+                return np.c_[xz[:, 0], xz @ row[:2] + row[2], xz[:, 1]]
+
+            out.append({"name": "ceiling" if len(rows) == 1 else f"ceiling_{i}", "normal": n.tolist(),
+                        "offset": float(-row[2] / np.linalg.norm([row[0], -1.0, row[1]])),
+                        "polygon": lift(region), "holes": [lift(h) for h in rings]})
+        curved = np.zeros(len(poly), bool) if self.curved is None else self.curved
+        for k, (p, q) in enumerate(zip(poly, np.roll(poly, -1, axis=0), strict=True)):
+            if curved[k]:
+                continue
+            a = (q - p) / np.linalg.norm(q - p)
+            n = np.array([-a[1], 0.0, a[0]])
+            top = _edge_top(self, p, q)
+            polygon = np.concatenate([[[p[0], fy, p[1]], [q[0], fy, q[1]]], top[::-1]])
+            out.append({"name": f"wall_{k}", "normal": n.tolist(), "offset": float(n[0] * p[0] + n[2] * p[1]),
+                        "polygon": polygon, "holes": []})
+        for pl in out:
+            pl["polygon"] = np.asarray(pl["polygon"], float)
+        return out
+
+    def shell_info(self) -> dict:
+        """The shell as plain JSON-able data (what ``run.json`` records under "room"): ``floor_y``,
+        ``ceiling_y`` (the highest point), ``footprint``, ``ceiling_planes``, ``columns`` and ``planes``."""
+        rows = np.array([[0.0, 0.0, float(self.ceiling_y)]]) if self.ceiling_planes is None else self.ceiling_planes
+        return {
+            "floor_y": float(self.floor_y), "ceiling_y": float(self.ceiling_y),
+            "footprint": np.asarray(self.footprint).tolist(),
+            "ceiling_planes": np.asarray(rows, float).tolist(),
+            "columns": [{"center": [float(c[0]), float(c[1])], "radius": float(r)} for c, r in self.columns],
+            "planes": [{"name": p["name"], "normal": [float(x) for x in p["normal"]], "offset": float(p["offset"]),
+                        "polygon": np.asarray(p["polygon"]).tolist(),
+                        "holes": [np.asarray(h).tolist() for h in p["holes"]]} for p in self.planes()],
+        }
 
     @property
     def camera_height(self) -> float:
@@ -97,12 +169,18 @@ class SyntheticRoom:
         return np.array([[lo[0], self.floor_y, lo[1]], [hi[0], self.ceiling_y, hi[1]]])
 
     def wall_distance(self, xz: np.ndarray) -> np.ndarray:
-        """(n,) distance of points (n, 2) in (x, z) to the nearest wall (ignores inside/outside)."""
-        return polygon_distance(xz, self.footprint)
+        """(n,) distance of points (n, 2) in (x, z) to the nearest wall or column (ignores inside/outside)."""
+        d = polygon_distance(xz, self.footprint)
+        for c, r in self.columns:
+            d = np.minimum(d, np.abs(np.linalg.norm(np.asarray(xz, float).reshape(-1, 2) - c, axis=1) - r))
+        return d
 
     def inside_footprint(self, xz: np.ndarray) -> np.ndarray:
-        """(n,) True where points (n, 2) in (x, z) lie inside the walls."""
-        return inside_polygon(xz, self.footprint)
+        """(n,) True where points (n, 2) in (x, z) lie inside the walls (and outside every column)."""
+        ok = inside_polygon(xz, self.footprint)
+        for c, r in self.columns:
+            ok &= np.linalg.norm(np.asarray(xz, float).reshape(-1, 2) - c, axis=1) > r
+        return ok
 
     def contains(self, points: np.ndarray, margin: float = 0.1) -> np.ndarray:
         """(n,) True where points (n, 3) lie in the free space: inside the walls by ``margin``, between floor
@@ -110,7 +188,7 @@ class SyntheticRoom:
         pts = np.asarray(points, float).reshape(-1, 3)
         xz = pts[:, [0, 2]]
         ok = self.inside_footprint(xz) & (self.wall_distance(xz) >= margin)
-        ok &= (pts[:, 1] >= self.floor_y + margin) & (pts[:, 1] <= self.ceiling_y - margin)
+        ok &= (pts[:, 1] >= self.floor_y + margin) & (pts[:, 1] <= self.ceiling_height(xz) - margin)
         if len(self.boxes):
             idx = np.flatnonzero(ok)
             for start in range(0, len(idx), 4096):
@@ -159,18 +237,31 @@ def build_room(prompt: str, seed: int = 0) -> SyntheticRoom:
     room_h = float(rng.uniform(2.5, 2.9))
     ceiling_y = floor_y + room_h
 
-    layout = _choose_layout(len(requested), tokens, floor_y, rng)
+    shape = prompt_words.room_shape(prompt)
+    shaped = prompt_words.asks_for_shape(shape)  # else exactly the draws of a box or an L room
+    layout = (_choose_shaped_layout(len(requested), shape, floor_y, room_h, camera_height, rng) if shaped
+              else _choose_layout(len(requested), tokens, floor_y, rng))
     poly = layout.polygon()
     pal = _palette(rng, room_type, style_type, hints, tokens)
     furnisher = _Furnisher(layout, poly, pal, hints, rng)
+    extra: dict = {}
+    if isinstance(layout, _ShapedLayout):
+        for c, r in layout.columns:  # furniture keeps clear of the columns
+            box = np.array([[c[0] - r, floor_y, c[1] - r], [c[0] + r, floor_y + 9.0, c[1] + r]])
+            layout.placed.append(("column", box, False))
+        extra = {"ceiling_planes": layout.planes, "columns": layout.columns, "curved": layout.curved}
     furnisher.put_furniture(requested)
     fixtures = furnisher.put_fixtures(style_type, tokens)
-    mesh, face_object, boxes, box_kinds = _room_mesh(layout, poly, room_h, ceiling_y, furnisher.pieces, pal, rng)
+    if isinstance(layout, _ShapedLayout):
+        mesh, face_object, boxes, box_kinds = _shaped_room_mesh(layout, furnisher.pieces, pal, rng)
+        ceiling_y = float(mesh.vertices[:, 1].max())
+    else:
+        mesh, face_object, boxes, box_kinds = _room_mesh(layout, poly, room_h, ceiling_y, furnisher.pieces, pal, rng)
     return SyntheticRoom(
         face_object=face_object,
         mesh=mesh, prompt=prompt, room_type=room_type, furniture=furnisher.furniture, floor_y=floor_y,
         ceiling_y=ceiling_y, footprint=poly, boxes=np.stack(boxes) if boxes else np.zeros((0, 2, 3)),
-        box_kinds=box_kinds, fixtures=fixtures, requested=list(requested), seed=int(seed),
+        box_kinds=box_kinds, fixtures=fixtures, requested=list(requested), seed=int(seed), **extra,
     )
 
 
@@ -200,7 +291,7 @@ class _Furnisher:
         self.furniture: list[str] = []  # the kinds of furniture placed (fixtures are not listed)
 
     def put(self, kind, builder, mode=None, reserve_front=0.0, ignore=(), tries=(1.0, 0.85, 0.7), record=True,
-            **kw) -> bool:
+            only_edge=None, **kw) -> bool:
         """Build ``kind`` at each scale of ``tries`` until :func:`~.layout._place` finds it a place; keep
         ``reserve_front`` metres in front of it free (a door's swing). False when it fits nowhere."""
         rng, layout = self.rng, self.layout
@@ -208,7 +299,7 @@ class _Furnisher:
         for k in tries:
             parts = builder(rng, st, k, **kw)
             where = _place(layout, self.poly, kind, parts, rng, mode=mode, reserve_front=reserve_front,
-                           ignore_kinds=ignore, near=_NEAR.get(kind, ()))
+                           ignore_kinds=ignore, near=_NEAR.get(kind, ()), only_edge=only_edge)
             if where is None:
                 continue
             anchor, a = where
@@ -234,6 +325,10 @@ class _Furnisher:
         least 2 when the prompt names art); returns the fixtures placed."""
         rng = self.rng
         fixtures: list[str] = []
+        bay = getattr(self.layout, "bay_edge", None)
+        if bay is not None and self.put("window", _window, mode="wall", tries=(1.0, 1.0, 1.0), record=False,
+                                        only_edge=bay, curtains=bool(tokens & {"curtain", "curtains", "drapes"})):
+            fixtures.append("window")  # a bay window: in the bay's front wall, before anything else takes it
         if self.put("door", _door, mode="wall", reserve_front=0.7, tries=(1.0,), record=False):
             fixtures.append("door")
         n_windows = int(rng.integers(0, 2)) if style_type == "bathroom" else int(rng.integers(1, 3))
@@ -322,6 +417,8 @@ def _add_baseboards(geo: _Geometry, poly: np.ndarray, floor_y: float, pal: dict)
     for p, q in zip(poly, np.roll(poly, -1, axis=0), strict=True):
         L = float(np.linalg.norm(q - p))
         a = (q - p) / L
+        if abs(a[0]) > 1e-9 and abs(a[1]) > 1e-9:  # a box along an angled or curved wall would stick out
+            continue
         n = np.array([-a[1], a[0]])
         c = [p, q, p + 0.015 * n, q + 0.015 * n]
         mn, mx = np.min(c, 0), np.max(c, 0)
@@ -352,3 +449,115 @@ def _add_pieces(geo: _Geometry, pieces: list, boxes: list, box_kinds: list, box_
     for part_id, piece in pid_object.items():
         lookup[part_id] = piece
     return lookup
+
+
+# ----------------------------------------------------------------------------------------------------------
+# Rooms that are not boxes: angled and curved walls, columns, sloped and gabled ceilings
+# ----------------------------------------------------------------------------------------------------------
+
+COLUMN_SEGMENTS = 48
+"""Sides of the polygon that stands for a round column (its flats are 0.5 mm deep at a radius of 0.25 m)."""
+
+
+def _circle(centre: np.ndarray, r: float, n: int = COLUMN_SEGMENTS) -> np.ndarray:
+    """(n, 2) counter-clockwise polygon on the circle (its vertices on it) in (x, z)."""
+    a = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    return np.asarray(centre, float) + r * np.stack([np.cos(a), np.sin(a)], -1)
+
+
+def _clip_half_plane(poly: np.ndarray, row: np.ndarray) -> np.ndarray:
+    """The part of polygon (K, 2) where row . (x, z, 1) <= 0 (Sutherland-Hodgman)."""
+    f = poly @ row[:2] + row[2]
+    out = []
+    for k in range(len(poly)):
+        j = (k + 1) % len(poly)
+        if f[k] <= 0:
+            out.append(poly[k])
+        if (f[k] < 0 < f[j]) or (f[j] < 0 < f[k]):
+            t = f[k] / (f[k] - f[j])
+            out.append(poly[k] + t * (poly[j] - poly[k]))
+    return np.array(out).reshape(-1, 2)
+
+
+def _kinks(planes: np.ndarray | None, p: np.ndarray, q: np.ndarray) -> list[float]:
+    """Fractions in (0, 1) along p -> q where the lowest ceiling plane changes (a gable's ridge)."""
+    if planes is None or len(planes) < 2:
+        return []
+    out = []
+    for i in range(len(planes)):
+        for j in range(i + 1, len(planes)):
+            d = planes[i] - planes[j]
+            f0, f1 = float(p @ d[:2] + d[2]), float(q @ d[:2] + d[2])
+            if (f0 < 0 < f1) or (f1 < 0 < f0):
+                out.append(f0 / (f0 - f1))
+    return sorted(out)
+
+
+def _edge_top(room: SyntheticRoom, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """(k, 3) the top edge of the wall p -> q, from p to q, with a corner where the ceiling kinks."""
+    f = np.array([0.0, *_kinks(room.ceiling_planes, p, q), 1.0])
+    xz = p + f[:, None] * (q - p)
+    return np.c_[xz[:, 0], room.ceiling_height(xz), xz[:, 1]]
+
+
+def _shaped_room_mesh(layout: _ShapedLayout, pieces: list, pal: dict,
+                      rng) -> tuple[Mesh, np.ndarray, list[np.ndarray], list[str]]:
+    """:func:`_room_mesh` for a :class:`~.layout._ShapedLayout`: the shell meshed by :func:`_add_shaped_shell`,
+    baseboards along the walls that run along x or z only."""
+    poly, floor_y = layout.poly, layout.floor_y
+    lo, hi = poly.min(0), poly.max(0)
+    grid = np.stack(np.meshgrid(np.linspace(lo[0], hi[0], 41), np.linspace(lo[1], hi[1], 41)), -1).reshape(-1, 2)
+    top = float(ceiling_heights(layout.planes, np.concatenate([poly, grid[inside_polygon(grid, poly)]])).max())
+    geo = _Geometry(_cell_size(poly, top - floor_y, pieces), int(rng.integers(1 << 20)))
+    _add_shaped_shell(geo, layout, pal, rng)
+    boxes, box_kinds, box_pids = _add_baseboards(geo, poly, floor_y, pal)
+    part_object = _add_pieces(geo, pieces, boxes, box_kinds, box_pids)
+    mesh = geo.build()
+    mesh, kept = _cull_hidden_faces(mesh, geo.face_pid, boxes, box_pids,
+                                    shell=(poly, floor_y, float(mesh.vertices[:, 1].max())), return_kept=True)
+    return mesh, part_object[geo.face_pid[kept]], boxes, box_kinds
+
+
+def _add_shaped_shell(geo: _Geometry, layout: _ShapedLayout, pal: dict, rng) -> None:
+    """Floor and ceiling as trapezoid strips of the footprint less the columns (cut along a gable's ridge),
+    the ceiling lifted onto its planes; walls (and the columns' sides) as vertical strips up to the ceiling.
+    Draws whether the floor's planks run along x."""
+    cell, fy, planes = geo.cell, layout.floor_y, layout.planes
+    planks_along_x = rng.random() < 0.5
+    columns = [_circle(c, r) for c, r in layout.columns]
+    rings = [layout.poly] + columns
+    axis, cuts = 0, []
+    if len(planes) == 2:  # slab across the ridge, cut at it
+        axis = 0 if abs(planes[0, 0] - planes[1, 0]) > abs(planes[0, 1] - planes[1, 1]) else 1
+        d = planes[0] - planes[1]
+        cuts = [-d[2] / d[axis]]
+    swap = [axis, 1 - axis]
+    for u0, u1, lo, hi in trapezoids([r[:, swap] for r in rings], cuts):
+        nu = max(1, int(math.ceil((u1 - u0) / cell - 1e-6)))
+        nv = max(1, int(math.ceil(float(np.max(hi - lo)) / cell - 1e-6)))
+        f = np.linspace(0, 1, nu + 1)[:, None]
+        u = np.broadcast_to(u0 + f * (u1 - u0), (nu + 1, nv + 1))
+        bottom, width = lo[0] + f * (lo[1] - lo[0]), (hi[0] - lo[0]) + f * ((hi[1] - lo[1]) - (hi[0] - lo[0]))
+        w = bottom + np.linspace(0, 1, nv + 1)[None, :] * width
+        x, z = (u, w) if axis == 0 else (w, u)
+        S, T = (x, z) if planks_along_x else (z, x)
+        geo.sheet(np.stack([x, np.full_like(x, fy), z], -1), S, T, pal["floor_mat"], pal["floor"], pal["floor_c2"],
+                  pid=1, normal=(0, 1, 0))
+        y = ceiling_heights(planes, np.stack([x.ravel(), z.ravel()], -1)).reshape(x.shape)
+        geo.sheet(np.stack([x, y, z], -1), x, z, "paint", pal["ceiling"], pal["ceiling"], pid=2, normal=(0, -1, 0))
+    s_acc = 0.0
+    for ring, mat, c1, c2 in [(layout.poly, pal["wall_mat"], pal["walls"], pal["wall_c2"])] + [
+            (c[::-1], "paint", pal["white"], pal["white"]) for c in columns]:
+        for p, q in zip(ring, np.roll(ring, -1, axis=0), strict=True):
+            L = float(np.linalg.norm(q - p))
+            a = (q - p) / L
+            su = _lines(0.0, L, cell, [k * L for k in _kinks(planes, p, q)])
+            xz = p + su[:, None] * a
+            h = ceiling_heights(planes, xz) - fy
+            nv = max(1, int(math.ceil(float(h.max()) / cell - 1e-6)))
+            t = np.linspace(0, 1, nv + 1)[None, :]
+            P = np.stack([np.broadcast_to(xz[:, :1], (len(su), nv + 1)), fy + t * h[:, None],
+                          np.broadcast_to(xz[:, 1:], (len(su), nv + 1))], -1)
+            S = np.broadcast_to(s_acc + su[:, None], (len(su), nv + 1))
+            geo.sheet(P, S, t * h[:, None], mat, c1, c2, pid=3, normal=(-a[1], 0, a[0]))
+            s_acc += L
