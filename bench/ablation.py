@@ -33,7 +33,7 @@ from text2room.evaluate import (
     hole_ratio,
     load_mesh,
     random_views_inside,
-    room_free_point_sampler,
+    room_sampler,
     scale_mesh_about,
     stretched_face_ratio,
 )
@@ -60,7 +60,7 @@ def measure(mesh_path: Path, fused_path: Path, run: dict, gt, n_views: int, seed
     fused = load_mesh(fused_path)
     g = geometry_metrics(pred, gt, n_points=60_000, center=run["first_camera_center"], seed=seed)
     room = run["room"]
-    sampler = room_free_point_sampler(room["floor_y"], room["ceiling_y"], room["footprint"])
+    sampler = room_sampler(room)
     views = random_views_inside(sampler, n=n_views, intrinsics=text2room.Intrinsics.from_fov(55, 128, 128), seed=seed,
                                 avoid=gt)
     return {

@@ -63,14 +63,14 @@ def score(out: Path, views: int) -> dict:
         hole_ratio,
         load_mesh,
         random_views_inside,
-        room_free_point_sampler,
+        room_sampler,
         scale_mesh_about,
     )
 
     run = json.loads((out / "run.json").read_text())
     gt = load_mesh(out / "ground_truth.ply")
     room, center, seed = run["room"], run["first_camera_center"], run["seed"]
-    cams = random_views_inside(room_free_point_sampler(room["floor_y"], room["ceiling_y"], room["footprint"]),
+    cams = random_views_inside(room_sampler(room),
                                n=views, intrinsics=text2room.Intrinsics.from_fov(55, 128, 128), seed=seed, avoid=gt)
     row = {}
     for name, file in (("fused", "mesh_stage2.ply"), ("final", "mesh.ply")):

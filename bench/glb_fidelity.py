@@ -11,7 +11,7 @@ import sys
 import numpy as np
 
 import text2room
-from text2room.evaluate import load_mesh, psnr, random_views_inside, room_free_point_sampler
+from text2room.evaluate import load_mesh, psnr, random_views_inside, room_sampler
 from text2room.mesh import Mesh
 from text2room.render import MeshRenderer
 from text2room.texture import read_glb
@@ -20,7 +20,7 @@ run = sys.argv[1]
 full = load_mesh(f"{run}/mesh.ply")
 g = read_glb(f"{run}/mesh.glb")
 room = json.load(open(f"{run}/run.json"))["room"]
-views = random_views_inside(room_free_point_sampler(room["floor_y"], room["ceiling_y"], room["footprint"]), n=10,
+views = random_views_inside(room_sampler(room), n=10,
                             intrinsics=text2room.Intrinsics.from_fov(55, 256, 256), seed=0,
                             avoid=load_mesh(f"{run}/ground_truth.ply"))
 rt = MeshRenderer(Mesh(g.vertices, np.zeros_like(g.vertices), g.faces), uvs=g.uvs, texture=g.texture)

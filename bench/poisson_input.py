@@ -71,7 +71,7 @@ def finalize_and_score(job: tuple) -> dict:
         psnr,
         random_views_inside,
         render_views,
-        room_free_point_sampler,
+        room_sampler,
         scale_mesh_about,
     )
     from text2room.postprocess import finalize_mesh
@@ -86,7 +86,7 @@ def finalize_and_score(job: tuple) -> dict:
     seconds = time.perf_counter() - t0
     gt = load_mesh(out / "ground_truth.ply")
     room, center, seed = run["room"], run["first_camera_center"], run["seed"]
-    cams = random_views_inside(room_free_point_sampler(room["floor_y"], room["ceiling_y"], room["footprint"]),
+    cams = random_views_inside(room_sampler(room),
                                n=views, intrinsics=text2room.Intrinsics.from_fov(55, 128, 128), seed=seed, avoid=gt)
     g = geometry_metrics(final, gt, n_points=100_000, thresholds=(0.05, 0.1), center=center, seed=seed)
     seen = render_views(scale_mesh_about(final, center, g["scale"]), cams)

@@ -26,7 +26,7 @@ from text2room.evaluate import (
     hole_ratio,
     load_mesh,
     random_views_inside,
-    room_free_point_sampler,
+    room_sampler,
     scale_mesh_about,
 )
 from text2room.export import write_ply
@@ -54,7 +54,7 @@ def main():
     cfg = load_config(out / "config.json")
     gt = load_mesh(out / "ground_truth.ply")
     room = run["room"]
-    views = random_views_inside(room_free_point_sampler(room["floor_y"], room["ceiling_y"], room["footprint"]),
+    views = random_views_inside(room_sampler(room),
                                 n=args.views,
                                 intrinsics=text2room.Intrinsics.from_fov(55, args.resolution, args.resolution),
                                 seed=0, avoid=gt)

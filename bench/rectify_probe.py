@@ -29,7 +29,7 @@ from numpy.polynomial import legendre
 
 from text2room.camera import Intrinsics
 from text2room.config import SyntheticConfig
-from text2room.evaluate import random_views_inside, room_free_point_sampler
+from text2room.evaluate import random_views_inside, room_sampler
 from text2room.synthetic.backend import SyntheticDepth
 from text2room.synthetic.calibration import ROOM_TYPE_PROMPTS, _world, affine_absrel
 
@@ -135,7 +135,7 @@ def main():
     for prompt in ROOM_TYPE_PROMPTS:
         for seed in (0, 1):
             room, gt = _world(prompt, seed)
-            sampler = room_free_point_sampler(room.floor_y, room.ceiling_y, room.footprint)
+            sampler = room_sampler(room)
             views = random_views_inside(sampler, n=args.views, intrinsics=K, seed=seed, avoid=room.mesh)
             for k, view in enumerate(views):
                 liar = SyntheticDepth(room, SyntheticConfig(), seed=1000 * seed + k, renderer=gt)

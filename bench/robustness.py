@@ -44,7 +44,7 @@ def run_one(job: tuple) -> dict:
         hole_ratio,
         load_mesh,
         random_views_inside,
-        room_free_point_sampler,
+        room_sampler,
         scale_mesh_about,
     )
 
@@ -62,7 +62,7 @@ def run_one(job: tuple) -> dict:
     g = geometry_metrics(fused, gt, n_points=60_000, thresholds=(0.05, 0.1), center=run["first_camera_center"],
                          seed=seed)
     room = run["room"]
-    cams = random_views_inside(room_free_point_sampler(room["floor_y"], room["ceiling_y"], room["footprint"]),
+    cams = random_views_inside(room_sampler(room),
                                n=views, intrinsics=text2room.Intrinsics.from_fov(55, 128, 128), seed=seed, avoid=gt)
     true_scale = 1.0 / run["first_frame_scale"]
     return {

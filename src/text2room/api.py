@@ -80,9 +80,7 @@ def synthetic_backend(prompt: str, config: Text2RoomConfig, first_camera_center=
         "room": {
             "room_type": room.room_type,
             "furniture": list(room.furniture),
-            "floor_y": float(room.floor_y),
-            "ceiling_y": float(room.ceiling_y),
-            "footprint": np.asarray(room.footprint).tolist(),
+            **room.shell_info(),  # floor_y, ceiling_y, footprint, ceiling_planes, columns, planes
         },
         # the first frame's absolute scale error: the mesh is the GT room scaled by it about the first camera
         "first_frame_scale": float(depth.first_frame_scale),

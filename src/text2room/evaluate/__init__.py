@@ -43,16 +43,24 @@ from .geometry import (
     sample_surface,
     scale_mesh_about,
     stretched_face_ratio,
+    wall_straightness,
 )
 from .images import PSNR_CAP_DB, novel_view_metrics, psnr, ssim
 from .run import check_run_id, evaluate_run, format_table
 from .scorers import DEFAULT_CLIP_MODEL, ClipScorer, InceptionScorer, MetricUnavailable, inception_score_from_probs
-from .views import bounding_box_sampler, hole_ratio, random_views_inside, render_views, room_free_point_sampler
+from .views import (
+    bounding_box_sampler,
+    hole_ratio,
+    random_views_inside,
+    render_views,
+    room_free_point_sampler,
+    room_sampler,
+)
 
 __all__ = [
     "DEFAULT_CLIP_MODEL", "DISTANCE_METHOD", "PSNR_CAP_DB", "ClipScorer", "InceptionScorer", "MetricUnavailable",
     "best_scale_about", "bounding_box_sampler", "check_run_id", "evaluate_run", "face_areas", "format_table",
     "geometry_metrics", "hole_ratio", "inception_score_from_probs", "load_mesh", "novel_view_metrics", "psnr",
-    "random_views_inside", "render_views", "room_free_point_sampler", "sample_surface", "scale_mesh_about", "ssim",
+    "random_views_inside", "render_views", "room_free_point_sampler", "room_sampler", "wall_straightness", "sample_surface", "scale_mesh_about", "ssim",
     "stretched_face_ratio",
 ]

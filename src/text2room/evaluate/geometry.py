@@ -222,3 +222,87 @@ def stretched_face_ratio(mesh: Mesh, edge_threshold: float = FusionConfig.edge_t
         v = v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-12)
         bad |= (mesh.face_normals() * v).sum(1) <= normal_threshold
     return float(bad.mean())
+
+
+WALL_CAPTURE = 0.6
+"""Metres: a surface point counts for a true plane only within this distance of it (walls of a bent
+reconstruction sit 30-56 cm off; the metric is meant to see them, not to skip them)."""
+ON_PLANE = 1e-4
+"""Metres: a reference face whose corners lie this close to a plane (inside its outline) belongs to it."""
+
+
+def _plane_frame(normal: np.ndarray) -> np.ndarray:
+    """(2, 3) two unit vectors spanning the plane of ``normal`` (3,)."""
+    n = np.asarray(normal, np.float64) / np.linalg.norm(normal)
+    u = np.cross(n, [0.0, 1.0, 0.0] if abs(n[1]) < 0.9 else [1.0, 0.0, 0.0])
+    u /= np.linalg.norm(u)
+    return np.stack([u, np.cross(n, u)])
+
+
+def _in_outline(points: np.ndarray, plane: dict) -> np.ndarray:
+    """(n,) True where points (n, 3) project into the plane's polygon and outside its holes."""
+    from ..geometry import inside_polygon
+
+    B = _plane_frame(np.asarray(plane["normal"], np.float64))
+    ok = inside_polygon(points @ B.T, np.asarray(plane["polygon"], np.float64) @ B.T)
+    for hole in plane.get("holes") or ():
+        ok &= ~inside_polygon(points @ B.T, np.asarray(hole, np.float64) @ B.T)
+    return ok
+
+
+def wall_straightness(pred: Mesh, ref: Mesh, planes: Sequence[dict], n_points: int = 200_000, seed: int = 0,
+                      scale: float | None = None, center=None, capture: float = WALL_CAPTURE,
+                      min_points: int = 50) -> dict:
+    """RMS distance (metres) of the result's surface to each true planar element of the shell.
+
+    ``planes``: [{"name", "normal" (3,), "offset" (n . x = offset on it), "polygon" (k, 3), "holes"}] (as
+    :meth:`text2room.synthetic.SyntheticRoom.planes` and ``run.json``'s "room" give them). ``n_points`` points
+    are sampled by area on ``pred`` (scaled by ``scale`` about ``center`` first, when given). A point counts
+    for plane j when it projects into j's polygon (outside its holes), lies within ``capture`` of j, j is the
+    nearest such plane, and it is no farther from j than from the rest of the reference (the reference's
+    faces that lie on no plane: furniture, fixtures, baseboards, curved walls, columns), so that a sofa
+    against a wall does not count as the wall bending. The reference itself scores 0; a wall moved by 5 cm
+    scores 0.05. Returns ``{"rms": {name: m or None (fewer than ``min_points`` points)}, "n": {name: count},
+    "median_rms", "max_rms" (over the planes with a value), "capture_m", "n_points"}``.
+    """
+    if not planes:
+        raise ValueError("no planes to measure the walls against")
+    rng = np.random.default_rng(seed)
+    pts = sample_surface(pred, n_points, rng)
+    if scale is not None and center is not None:
+        c = np.asarray(center, np.float64).reshape(3)
+        pts = c + float(scale) * (pts - c)
+    # the reference's faces on no plane: what a point may be nearer to than to its plane
+    tri = ref.vertices[ref.faces].astype(np.float64)
+    on_any = np.zeros(ref.n_faces, bool)
+    dist = np.full((len(planes), len(pts)), np.inf)
+    for j, pl in enumerate(planes):
+        n = np.asarray(pl["normal"], np.float64)
+        n = n / np.linalg.norm(n)
+        off = float(pl["offset"])
+        near = (np.abs(tri @ n - off) < ON_PLANE).all(1)
+        idx = np.flatnonzero(near)
+        on_any[idx[_in_outline(tri[idx].mean(1), pl)]] = True
+        d = np.abs(pts @ n - off)
+        cand = np.flatnonzero(d <= capture)
+        cand = cand[_in_outline(pts[cand], pl)]
+        dist[j, cand] = d[cand]
+    best = dist.argmin(0)
+    d_best = dist[best, np.arange(len(pts))]
+    rest = ~on_any
+    if rest.any():
+        others = Mesh(ref.vertices, ref.colors, ref.faces[rest])
+        b = ref.bounds()
+        cand = np.flatnonzero(np.isfinite(d_best))
+        d_other = np.full(len(pts), np.inf)
+        d_other[cand] = _Surface(others, 0.5 * (b[0] + b[1])).distance(pts[cand])
+        d_best = np.where(d_best <= d_other, d_best, np.inf)
+    rms: dict = {}
+    count: dict = {}
+    for j, pl in enumerate(planes):
+        sel = (best == j) & np.isfinite(d_best)
+        count[pl["name"]] = int(sel.sum())
+        rms[pl["name"]] = float(np.sqrt(np.mean(d_best[sel] ** 2))) if sel.sum() >= min_points else None
+    vals = [v for v in rms.values() if v is not None]
+    return {"rms": rms, "n": count, "median_rms": float(np.median(vals)) if vals else None,
+            "max_rms": float(np.max(vals)) if vals else None, "capture_m": float(capture), "n_points": int(n_points)}

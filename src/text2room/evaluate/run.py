@@ -18,7 +18,7 @@ from ..camera import Intrinsics
 from ..errors import Text2RoomError
 from ..export import load_mesh, ply_run_id, write_rgb
 from ..mesh import Mesh
-from .geometry import geometry_metrics, scale_mesh_about, stretched_face_ratio
+from .geometry import geometry_metrics, scale_mesh_about, stretched_face_ratio, wall_straightness
 from .images import _novel_view_from_renders
 from .scorers import DEFAULT_CLIP_MODEL, ClipScorer, InceptionScorer, MetricUnavailable
 from .views import hole_ratio, random_views_inside, render_views
@@ -60,8 +60,12 @@ def evaluate_run(run_dir: str | Path, reference: str | Path | Mesh | None = None
     * Reference: ``reference`` (path or Mesh), else ``run_dir/ground_truth.ply`` if present; without one the
       geometry and novel-view metrics are ``{"skipped": ...}``.
     * ``run_dir/run.json`` (optional) gives ``"prompt"`` (for CLIP), ``"first_camera_center"`` [x, y, z]
-      (the centre of the scale fit) and optionally ``"room": {"floor_y", "ceiling_y", "footprint"}`` for the
-      camera positions; otherwise they come from the reference's (else the result's) bounding box.
+      (the centre of the scale fit) and optionally ``"room": {"floor_y", "ceiling_y", "footprint"}`` (with
+      ``ceiling_planes`` and ``columns`` for a ceiling that is not flat, a room with columns) for the camera
+      positions; otherwise they come from the reference's (else the result's) bounding box.
+    * With the room's true ``planes`` in ``run.json`` (a synthetic run records them), ``geometry.walls`` is the
+      wall straightness (:func:`~.geometry.wall_straightness`) of ``mesh.ply`` after the best scale, and
+      ``geometry.walls_fused`` that of the fused surface ``mesh_stage2.ply`` at the same scale.
     * ``n_views`` random views at ``resolution``² pixels give the hole ratio, the novel-view metrics and the
       CLIP / Inception images; the result's renders are saved as ``run_dir/eval_views/view_XXX.png`` with
       their cameras in ``eval_views/cameras.json``, so that they can be re-scored with other models.
@@ -101,6 +105,16 @@ def evaluate_run(run_dir: str | Path, reference: str | Path | Mesh | None = None
         geo = geometry_metrics(pred, ref, n_points, thresholds, seed, center=center)
         if center is None:
             geo["scale"] = {"skipped": "run.json has no first_camera_center"}
+        planes = (room or {}).get("planes")
+        if not planes:
+            geo["walls"] = {"skipped": "run.json's room lists no planes (a synthetic run records them)"}
+        else:
+            s = geo.get("scale") if isinstance(geo.get("scale"), float) else None
+            geo["walls"] = wall_straightness(pred, ref, planes, n_points, seed, scale=s, center=center)
+            fused = run_dir / "mesh_stage2.ply"
+            if fused.is_file():  # the fused surface before Poisson, at the final mesh's scale
+                geo["walls_fused"] = wall_straightness(load_mesh(fused), ref, planes, n_points, seed, scale=s,
+                                                       center=center)
         metrics["geometry"] = geo
 
     # 3. views: the room, else the reference's / the result's bounding box
@@ -164,7 +178,8 @@ def evaluate_run(run_dir: str | Path, reference: str | Path | Mesh | None = None
     return metrics
 
 
-_UNITS = {"accuracy": "m", "completeness": "m", "chamfer_l1": "m", "depth_l1": "m", "psnr": "dB"}
+_UNITS = {"accuracy": "m", "completeness": "m", "chamfer_l1": "m", "depth_l1": "m", "psnr": "dB", "median_rms": "m",
+          "max_rms": "m", "capture_m": "m"}
 
 
 def _flatten(d: dict, prefix: str = "") -> list[tuple[str, object]]:
@@ -189,7 +204,7 @@ def format_table(metrics: dict) -> str:
         elif isinstance(v, (int, float)):
             if name.endswith(("n_points", "n_vertices", "n_faces", ".n", ".width", ".height", ".seed", "n_views")):
                 continue
-            unit = _UNITS.get(name.split(".")[-1].replace("_scaled", ""), "")
+            unit = _UNITS.get(name.split(".")[-1].replace("_scaled", ""), "m" if ".rms." in name else "")
             rows.append((name + (f" ({unit})" if unit else ""), f"{v:.4f}" if isinstance(v, float) else str(v)))
     if not rows:
         return "(no metrics)"

@@ -17,11 +17,17 @@ from ..render import MeshRenderer, Render
 from .geometry import _Surface
 
 
-def room_free_point_sampler(floor_y: float, ceiling_y: float, footprint, margin: float = 0.3
-                            ) -> Callable[[int, np.random.Generator], np.ndarray]:
+def room_free_point_sampler(floor_y: float, ceiling_y: float, footprint, margin: float = 0.3,
+                            ceiling_planes=None, columns=()) -> Callable[[int, np.random.Generator], np.ndarray]:
     """``sample_free_points(n, rng) -> (n, 3)`` for a room given as a floor polygon ``footprint``
     [[x, z], ...] between heights ``floor_y`` and ``ceiling_y``: uniform inside, at least ``margin`` metres
-    from the walls, floor and ceiling."""
+    from the walls, floor and ceiling.
+
+    A ceiling that is not flat: ``ceiling_planes`` [[a, b, c], ...], the ceiling at (x, z) being the lowest
+    a x + b z + c (``ceiling_y`` its highest point); ``columns`` [{"center": [x, z], "radius": r}, ...] are
+    round columns from floor to ceiling, kept ``margin`` away from too."""
+    planes = None if ceiling_planes is None else np.asarray(ceiling_planes, np.float64).reshape(-1, 3)
+    cols = [(np.asarray(c["center"], np.float64), float(c["radius"])) for c in columns]
     poly = np.asarray(footprint, np.float64).reshape(-1, 2)
     if len(poly) < 3:
         raise ValueError(f"room footprint needs at least 3 corners, got {len(poly)}")
@@ -37,6 +43,12 @@ def room_free_point_sampler(floor_y: float, ceiling_y: float, footprint, margin:
             xz = xz[inside_polygon(xz, poly)]
             xz = xz[polygon_distance(xz, poly) > margin]
             y = rng.uniform(y0, y1, len(xz))
+            keep = np.ones(len(xz), bool)
+            if planes is not None:
+                keep &= y <= (xz @ planes[:, :2].T + planes[:, 2]).min(1) - margin
+            for c, r in cols:
+                keep &= np.linalg.norm(xz - c, axis=1) > r + margin
+            xz, y = xz[keep], y[keep]
             out.append(np.stack([xz[:, 0], y, xz[:, 1]], -1))
             have += len(xz)
             if have >= n:
@@ -47,6 +59,16 @@ def room_free_point_sampler(floor_y: float, ceiling_y: float, footprint, margin:
         return pts[:n]
 
     return sample_free_points
+
+
+def room_sampler(room, margin: float = 0.3) -> Callable[[int, np.random.Generator], np.ndarray]:
+    """:func:`room_free_point_sampler` for a room dict (``run.json``'s "room": ``floor_y``, ``ceiling_y``,
+    ``footprint`` and, when the ceiling is not flat or the room has columns, ``ceiling_planes`` and
+    ``columns``) or a :class:`~text2room.synthetic.SyntheticRoom`."""
+    if not isinstance(room, dict):
+        room = room.shell_info()
+    return room_free_point_sampler(room["floor_y"], room["ceiling_y"], room["footprint"], margin=margin,
+                                   ceiling_planes=room.get("ceiling_planes"), columns=room.get("columns") or ())
 
 
 def bounding_box_sampler(mesh: Mesh, shrink: float = 0.2) -> Callable[[int, np.random.Generator], np.ndarray]:
@@ -70,7 +92,8 @@ def random_views_inside(room_or_sampler, n: int = 60, intrinsics: Intrinsics | N
     ``room_or_sampler`` gives the positions:
 
     * a callable ``sample_free_points(n, rng) -> (n, 3)``, or an object with such a method;
-    * a room dict ``{"floor_y", "ceiling_y", "footprint": [[x, z], ...]}`` (:func:`room_free_point_sampler`);
+    * a room dict ``{"floor_y", "ceiling_y", "footprint": [[x, z], ...]}``, optionally with ``ceiling_planes``
+      and ``columns`` (:func:`room_sampler`);
     * a :class:`Mesh` (a plain reference mesh): uniform in its bounding box shrunk by ``shrink`` (20 %),
       kept only if farther than ``min_distance`` (0.3 m) from its surface.
 
@@ -86,8 +109,7 @@ def random_views_inside(room_or_sampler, n: int = 60, intrinsics: Intrinsics | N
         missing = {"floor_y", "ceiling_y", "footprint"} - set(room_or_sampler)
         if missing:
             raise ValueError(f"room description lacks {', '.join(sorted(missing))}")
-        sampler = room_free_point_sampler(room_or_sampler["floor_y"], room_or_sampler["ceiling_y"],
-                                          room_or_sampler["footprint"], margin=min_distance)
+        sampler = room_sampler(room_or_sampler, margin=min_distance)
     elif hasattr(room_or_sampler, "sample_free_points"):
         sampler = room_or_sampler.sample_free_points
     elif callable(room_or_sampler):

@@ -144,7 +144,7 @@ def _boxes_in_polygon(lo: np.ndarray, hi: np.ndarray, poly: np.ndarray, eps: flo
             ta, tb = (blo[:, ax] - p[ax]) / d[ax], (bhi[:, ax] - p[ax]) / d[ax]
             t0, t1 = np.maximum(t0, np.minimum(ta, tb)), np.minimum(t1, np.maximum(ta, tb))
         ok &= ~(t0 < t1)
-    return ok
+    return np.asarray(ok, bool)
 
 
 def ceiling_heights(planes: np.ndarray, xz: np.ndarray) -> np.ndarray:
