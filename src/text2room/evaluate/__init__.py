@@ -61,6 +61,6 @@ __all__ = [
     "DEFAULT_CLIP_MODEL", "DISTANCE_METHOD", "PSNR_CAP_DB", "ClipScorer", "InceptionScorer", "MetricUnavailable",
     "best_scale_about", "bounding_box_sampler", "check_run_id", "evaluate_run", "face_areas", "format_table",
     "geometry_metrics", "hole_ratio", "inception_score_from_probs", "load_mesh", "novel_view_metrics", "psnr",
-    "random_views_inside", "render_views", "room_free_point_sampler", "room_sampler", "wall_straightness", "sample_surface", "scale_mesh_about", "ssim",
-    "stretched_face_ratio",
+    "random_views_inside", "render_views", "room_free_point_sampler", "room_sampler", "sample_surface",
+    "scale_mesh_about", "ssim", "stretched_face_ratio", "wall_straightness",
 ]
