@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -40,8 +41,9 @@ from text2room.evaluate import (
 from text2room.export import write_ply
 from text2room.postprocess import finalize_mesh
 
-ROOMS = ["a bedroom with a bed and a wardrobe", "a living room with a sofa, a table and a lamp",
-         "an office with a desk, a chair and a bookshelf"]
+sys.path.insert(0, str(Path(__file__).parent))
+from robustness import ROOMS  # noqa: E402  (the bench rooms, one list)
+
 # the paper's alignment and fusion; the ablations edit it
 PAPER = {"alignment": {"method": "least_squares", "shift_prior": 0.0}, "fusion": {"method": "mesh"}}
 VARIANTS = {

@@ -1,10 +1,10 @@
 """Robustness to monocular depth error: the paper's mesh fusion against consensus fusion, side by side.
 
 Both fusion methods (``fusion.method`` = 'mesh', the paper's first-come fusion, and 'consensus', ours) run
-on the same scenes in one run: the three bench rooms x 2 seeds, at the depth-error levels AbsRel 0, 1.1, 2.4,
-3.6 and 4.5 % (the realistic synthetic depth profile at severity level / 4.5; its AbsRel after the best
-per-frame affine fit is measured here too and printed beside the nominal level). Every other setting is the
-package default (alignment included), so only the fusion differs. For each level and method it prints the
+on the same scenes in one run: the five bench rooms (:data:`ROOMS`) x 2 seeds, at the depth-error levels
+AbsRel 0, 1.1, 2.4, 3.6 and 4.5 % (the realistic synthetic depth profile at severity level / 4.5; its AbsRel
+after the best per-frame affine fit is measured here too and printed beside the nominal level). Every other
+setting is the package default (alignment included), so only the fusion differs. For each level and method it prints the
 mean over scenes of F@5cm and F@10cm and Chamfer-L1 after the best scale about the first camera, the holes
 of the fused surface (before Poisson) from 60 in-room views, the best scale's relative distance from the one
 that undoes the first frame's scale error, and the fused face count; and writes a PNG plot of F@5cm against
@@ -26,8 +26,11 @@ from pathlib import Path
 
 import numpy as np
 
+#: the bench rooms (bench/ablation.py and the other benches share them): three box / L rooms and two that are
+#: not boxes (a sloped attic ceiling; an angled wall and a round column)
 ROOMS = ["a bedroom with a bed and a wardrobe", "a living room with a sofa, a table and a lamp",
-         "an office with a desk, a chair and a bookshelf"]
+         "an office with a desk, a chair and a bookshelf", "an attic bedroom with a bed and a wardrobe",
+         "a trapezoid living room with a sofa, a table and a round column"]
 LEVELS = [0.0, 0.011, 0.024, 0.036, 0.045]
 METHODS = ["mesh", "consensus"]
 REALISTIC_ABSREL = 0.045
