@@ -240,7 +240,7 @@ def room_shape(prompt: str) -> dict[str, object]:
       "chamfered", "cut corner"), 'bay' ("bay", "bay window") or None;
     * ``ceiling``: 'sloped' ("attic", "sloped / slanted / angled ceiling", "mono-pitch", "lean-to",
       "skillion"), 'gabled' ("gabled", "gable", "cathedral", "pitched ceiling / roof") or None;
-    * ``curved_wall``: "curved", "rounded", "round / circular wall";
+    * ``curved_wall``: "curved / rounded / round / circular / bowed wall(s)";
     * ``columns``: 0, 1 or 2 ("a round column", "a pillar", "two columns").
     """
     tok = _tokens(prompt)
@@ -261,9 +261,8 @@ def room_shape(prompt: str) -> dict[str, object]:
             footprint = "pentagon"
         if (w == "mono" and nxt[:1] == ["pitch"]) or (w == "lean" and nxt[:1] == ["to"]):
             ceiling = ceiling or "sloped"
-        if w in ("curved", "rounded") or (w in ("round", "circular") and set(nxt) & _WALL_NOUNS):
-            if not (set(nxt) & {"column", "columns", "pillar", "pillars"}):
-                curved = True
+        if w in ("curved", "rounded", "round", "circular", "bowed") and set(nxt) & _WALL_NOUNS:
+            curved = True
         if w in ("column", "pillar"):
             columns = max(columns, 1)
         if w in ("columns", "pillars"):
