@@ -1,7 +1,10 @@
 """Procedural ground-truth rooms for the synthetic backend: ``build_room(prompt, seed)``.
 
 A room is a box or L-shaped shell (floor, walls and ceiling facing into the room) plus furniture made of
-closed boxes (outward normals), chosen from the prompt's words. Every surface is subdivided into cells of
+closed boxes (outward normals), chosen from the prompt's words. Shape words (:func:`.prompt.room_shape`) give
+rooms that are not boxes instead: an angled wall, a cut corner or a bay, a curved wall, round columns, a
+sloped (attic) or gabled ceiling (:func:`~.layout._choose_shaped_layout`); their floor and ceiling are meshed
+as trapezoid strips that follow the walls exactly, and :meth:`SyntheticRoom.planes` lists the true planes. Every surface is subdivided into cells of
 about 4 cm and coloured per vertex with procedural patterns (planks, tiles, wallpaper, fabric, ...), so a
 room has on the order of 100k-300k triangles. World frame as in :mod:`text2room.camera` (+y up); the first
 camera stands at the origin, ``camera_height`` above the floor. Faces that touch another solid (the wall
@@ -223,6 +226,8 @@ def build_room(prompt: str, seed: int = 0) -> SyntheticRoom:
     Box or L-shaped footprint of about 3.6-5 m; the origin is the first camera position (>= 1.4 m from every
     wall, ``camera_height`` in [1.3, 1.6] m above the floor); furniture from the prompt's words (else the room
     type's defaults) against the walls, outside a clear cylinder of radius 1.1 m around the origin's vertical.
+    A prompt with shape words (:func:`.prompt.room_shape`) gets that shape instead; every other prompt draws
+    exactly what it drew before shapes existed.
     """
     prompt = str(prompt)
     rng = np.random.default_rng([int(seed) & 0xFFFFFFFF, zlib.crc32(prompt.encode("utf-8"))])
