@@ -5,10 +5,11 @@ closed boxes (outward normals), chosen from the prompt's words. Shape words (:fu
 rooms that are not boxes instead: an angled wall, a cut corner or a bay, a curved wall, round columns, a
 sloped (attic) or gabled ceiling (:func:`~.layout._choose_shaped_layout`); their floor and ceiling are meshed
 as trapezoid strips that follow the walls exactly, and :meth:`SyntheticRoom.planes` lists the true planes.
-Every surface is subdivided into cells of about 4 cm and coloured per vertex with procedural patterns
-(planks, tiles, wallpaper, fabric, ...), so a room has on the order of 100k-300k triangles. World frame as in :mod:`text2room.camera` (+y up); the first
-camera stands at the origin, ``camera_height`` above the floor. Faces that touch another solid (the wall
-behind a wardrobe, the wardrobe's back) are culled: the mesh is the surface of the union of the solids.
+Every surface is subdivided into cells of about 4 cm and coloured per vertex with procedural patterns (planks,
+tiles, wallpaper, fabric, ...), so a room has on the order of 100k-300k triangles. World frame as in
+:mod:`text2room.camera` (+y up); the first camera stands at the origin, ``camera_height`` above the floor.
+Faces that touch another solid (the wall behind a wardrobe, the wardrobe's back) are culled: the mesh is the
+surface of the union of the solids.
 
 The steps live beside this module: :mod:`.prompt` (what the prompt asks for), :mod:`.layout` (the footprint
 and where each piece goes), :mod:`.furniture` (pieces as closed boxes), :mod:`.palette` (colours and
