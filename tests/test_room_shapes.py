@@ -242,11 +242,20 @@ def test_wall_straightness_is_zero_for_the_truth_and_the_offset_of_a_moved_wall(
     assert exact["max_rms"] < 1e-6 and min(exact["n"].values()) > 500
     moved = wall_straightness(_moved(room, "wall_1", 0.05), room.mesh, planes, n_points=60_000)
     assert moved["rms"]["wall_1"] == pytest.approx(0.05, abs=1e-5)
+    assert moved["mean"]["wall_1"] == pytest.approx(0.05, abs=1e-5)  # moved into the room: positive
+    assert moved["missing"] == []
     others = [v for k, v in moved["rms"].items() if k != "wall_1" and v is not None]
     assert max(others) < 0.01  # only the corner strips (nearer to the next plane than 5 cm) spill over
     ceiling = [p["name"] for p in planes if p["name"].startswith("ceiling")][-1]
     lowered = wall_straightness(_moved(room, ceiling, 0.03), room.mesh, planes, n_points=60_000)
     assert lowered["rms"][ceiling] == pytest.approx(0.03, abs=1e-5)
+    # a wall the result lacks (nothing of it within the capture distance) is reported missing, not straight
+    (pl,) = [p for p in planes if p["name"] == "wall_1"]
+    v = room.mesh.vertices.astype(np.float64)
+    on = (np.abs(v @ np.asarray(pl["normal"]) - pl["offset"]) < 1e-5)[room.mesh.faces].all(1)
+    without = Mesh(room.mesh.vertices, room.mesh.colors, room.mesh.faces[~on])
+    far = wall_straightness(without, room.mesh, planes, n_points=60_000)
+    assert far["rms"]["wall_1"] is None and far["missing"] == ["wall_1"] and far["max_rms"] < 1e-6
 
 
 def test_wall_straightness_undoes_the_scale_about_the_first_camera():

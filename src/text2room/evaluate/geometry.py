@@ -262,8 +262,10 @@ def wall_straightness(pred: Mesh, ref: Mesh, planes: Sequence[dict], n_points: i
     nearest such plane, and it is no farther from j than from the rest of the reference (the reference's
     faces that lie on no plane: furniture, fixtures, baseboards, curved walls, columns), so that a sofa
     against a wall does not count as the wall bending. The reference itself scores 0; a wall moved by 5 cm
-    scores 0.05. Returns ``{"rms": {name: m or None (fewer than ``min_points`` points)}, "n": {name: count},
-    "median_rms", "max_rms" (over the planes with a value), "capture_m", "n_points"}``.
+    scores 0.05. Returns ``{"rms": {name: m or None (fewer than ``min_points`` points)}, "mean": {name: signed
+    mean distance, m, positive into the room}, "n": {name: count}, "median_rms", "max_rms" (over the planes
+    with a value), "missing" (the planes without one: nothing of the result within ``capture`` of them),
+    "capture_m", "n_points"}``.
     """
     if not planes:
         raise ValueError("no planes to measure the walls against")
@@ -298,11 +300,18 @@ def wall_straightness(pred: Mesh, ref: Mesh, planes: Sequence[dict], n_points: i
         d_other[cand] = _Surface(others, 0.5 * (b[0] + b[1])).distance(pts[cand])
         d_best = np.where(d_best <= d_other, d_best, np.inf)
     rms: dict = {}
+    mean: dict = {}
     count: dict = {}
     for j, pl in enumerate(planes):
         sel = (best == j) & np.isfinite(d_best)
+        n = np.asarray(pl["normal"], np.float64)
+        signed = pts[sel] @ (n / np.linalg.norm(n)) - float(pl["offset"])
         count[pl["name"]] = int(sel.sum())
-        rms[pl["name"]] = float(np.sqrt(np.mean(d_best[sel] ** 2))) if sel.sum() >= min_points else None
+        ok = sel.sum() >= min_points
+        rms[pl["name"]] = float(np.sqrt(np.mean(d_best[sel] ** 2))) if ok else None
+        mean[pl["name"]] = float(signed.mean()) if ok else None
     vals = [v for v in rms.values() if v is not None]
-    return {"rms": rms, "n": count, "median_rms": float(np.median(vals)) if vals else None,
-            "max_rms": float(np.max(vals)) if vals else None, "capture_m": float(capture), "n_points": int(n_points)}
+    return {"rms": rms, "mean": mean, "n": count, "median_rms": float(np.median(vals)) if vals else None,
+            "max_rms": float(np.max(vals)) if vals else None,
+            "missing": [k for k, v in rms.items() if v is None], "capture_m": float(capture),
+            "n_points": int(n_points)}
