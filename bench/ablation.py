@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -33,15 +34,16 @@ from text2room.evaluate import (
     hole_ratio,
     load_mesh,
     random_views_inside,
-    room_free_point_sampler,
+    room_sampler,
     scale_mesh_about,
     stretched_face_ratio,
 )
 from text2room.export import write_ply
 from text2room.postprocess import finalize_mesh
 
-ROOMS = ["a bedroom with a bed and a wardrobe", "a living room with a sofa, a table and a lamp",
-         "an office with a desk, a chair and a bookshelf"]
+sys.path.insert(0, str(Path(__file__).parent))
+from robustness import ROOMS  # noqa: E402  (the bench rooms, one list)
+
 # the paper's alignment and fusion; the ablations edit it
 PAPER = {"alignment": {"method": "least_squares", "shift_prior": 0.0}, "fusion": {"method": "mesh"}}
 VARIANTS = {
@@ -60,7 +62,7 @@ def measure(mesh_path: Path, fused_path: Path, run: dict, gt, n_views: int, seed
     fused = load_mesh(fused_path)
     g = geometry_metrics(pred, gt, n_points=60_000, center=run["first_camera_center"], seed=seed)
     room = run["room"]
-    sampler = room_free_point_sampler(room["floor_y"], room["ceiling_y"], room["footprint"])
+    sampler = room_sampler(room)
     views = random_views_inside(sampler, n=n_views, intrinsics=text2room.Intrinsics.from_fov(55, 128, 128), seed=seed,
                                 avoid=gt)
     return {
