@@ -1,6 +1,7 @@
 """The paper's depth-inpainting stage (§3.2, d̂ = F_d(I, d)) against a plain monocular model, in one run.
 
-On the robustness bench's scenes (its three rooms x 2 seeds, ``--fast`` settings unless ``--full``), at the
+On the robustness bench's scenes (its first three rooms x 2 seeds by default, the box rooms its earlier figures
+used; ``--rooms 5`` adds the attic and the trapezoid room; ``--fast`` settings unless ``--full``), at the
 realistic error level, each variant runs with:
 
 * the ``realistic`` synthetic depth profile: a plain monocular model, aligned by the least-squares fit alone;
@@ -50,22 +51,24 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--full", action="store_true", help="default settings instead of --fast (slow)")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
+    ap.add_argument("--rooms", type=int, default=3, help="the first N of the robustness bench's rooms (default 3)")
     ap.add_argument("--views", type=int, default=60)
     ap.add_argument("--jobs", type=int, default=2, help="worker processes")
     ap.add_argument("--json", default=None, help="also write the per-run figures here")
     args = ap.parse_args()
     t_start = time.perf_counter()
+    rooms = ROOMS[: args.rooms]
     rows: dict[str, list[dict]] = {k: [] for k in VARIANTS}
     with tempfile.TemporaryDirectory() as tmp, ProcessPoolExecutor(args.jobs) as pool:
         jobs = [(p, s, REALISTIC_ABSREL, method, args.full, args.views, tmp, extra) for name, (method, extra)
-                in VARIANTS.items() for p in ROOMS for s in args.seeds]
-        names = [name for name in VARIANTS for _ in ROOMS for _ in args.seeds]
+                in VARIANTS.items() for p in rooms for s in args.seeds]
+        names = [name for name in VARIANTS for _ in rooms for _ in args.seeds]
         for name, r in zip(names, pool.map(run_one, jobs), strict=True):
             rows[name].append(r)
             print(f"  {name[:40]:<40} {r['prompt'][:24]:<24} seed {r['seed']} fused F@5cm {r['F@5cm']:.3f} "
                   f"final {r['final_F@5cm']:.3f}", flush=True)
-    n = len(ROOMS) * len(args.seeds)
-    print(f"\nDepth inpainting (the paper's stage 1) at the realistic error level — {len(ROOMS)} rooms x "
+    n = len(rooms) * len(args.seeds)
+    print(f"\nDepth inpainting (the paper's stage 1) at the realistic error level — {len(rooms)} rooms x "
           f"{len(args.seeds)} seeds = {n} scenes, {'default' if args.full else '--fast'} settings, mean over "
           f"scenes; geometry after the best scale about the first camera; {time.perf_counter() - t_start:.0f} s")
     cols = ["F@5cm", "F@10cm", "holes", "final_F@5cm", "final_F@10cm"]

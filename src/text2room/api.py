@@ -40,7 +40,7 @@ from .fusion import FusedMesh
 from .mesh import Mesh
 from .outputs import write_outputs
 from .pipeline import Text2RoomPipeline
-from .ports import Closeable, DepthEstimator, Inpainter
+from .ports import Closeable, DepthEstimator, Inpainter, conditions_on_known_depth
 from .postprocess import finalize_mesh, is_watertight
 from .registry import lookup, register
 
@@ -264,6 +264,7 @@ def generate(
                                    ("depth estimator", be.depth_estimator, "predict")):
             if not callable(getattr(port, method, None)):
                 raise PortContractError(f"the {backend} backend's {name} has no {method}() method")
+        conditions_on_known_depth(be.depth_estimator)  # a flag that is not a bool breaks the contract here
         timings = {"models": time.perf_counter() - t0}
         if out is not None and staging is None:
             staging = prepare_out_dir(out, resume=resume, overwrite=overwrite)
