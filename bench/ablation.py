@@ -79,8 +79,8 @@ def main():
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     ap.add_argument("--views", type=int, default=60)
     ap.add_argument("--json", default=None, help="also write the per-run figures here")
-    ap.add_argument("--profile", default="realistic", choices=["realistic", "mild"],
-                    help="synthetic depth error profile (default: realistic)")
+    ap.add_argument("--profile", default="realistic", choices=["realistic", "mild", "completion"],
+                    help="synthetic depth profile (default realistic; completion: conditioned on the known depth)")
     args = ap.parse_args()
     base = update(default_config(), {"output": {"save_frames": False, "transforms_views": 1},
                                      "synthetic": {"profile": args.profile}})

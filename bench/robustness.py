@@ -98,19 +98,24 @@ def main():
     ap.add_argument("--jobs", type=int, default=2, help="worker processes")
     ap.add_argument("--plot", default="bench/robustness.png", help="PNG of F@5cm against AbsRel")
     ap.add_argument("--json", default=None, help="also write the per-run figures here")
+    ap.add_argument("--profile", default="realistic", choices=["realistic", "completion"],
+                    help="the synthetic depth model scaled to each level: 'completion' conditions on the known depth")
+    ap.add_argument("--rooms", type=int, default=len(ROOMS), help="the first N bench rooms (default all)")
     args = ap.parse_args()
     t_start = time.perf_counter()
     rows = []
+    rooms, extra = ROOMS[: args.rooms], {"synthetic": {"profile": args.profile}}
     with tempfile.TemporaryDirectory() as tmp, ProcessPoolExecutor(args.jobs) as pool:
-        jobs = [(p, s, lv, m, args.full, args.views, tmp) for lv in args.levels for p in ROOMS for s in args.seeds
-                for m in METHODS]
+        jobs = [(p, s, lv, m, args.full, args.views, tmp, extra) for lv in args.levels for p in rooms
+                for s in args.seeds for m in METHODS]
         absrel = dict(zip(args.levels, pool.map(measured_absrel, args.levels), strict=True))
         for r in pool.map(run_one, jobs):
             rows.append(r)
             print(f"  AbsRel {r['level']:.3f} {r['prompt'][:26]:<26} seed {r['seed']} {r['method']:<9} "
                   f"F@5cm {r['F@5cm']:.3f} F@10cm {r['F@10cm']:.3f} holes {r['holes']:.4f}", flush=True)
-    n = len(ROOMS) * len(args.seeds)
-    print(f"\nRobustness to depth error — {len(ROOMS)} rooms x {len(args.seeds)} seeds = {n} scenes per cell, "
+    n = len(rooms) * len(args.seeds)
+    print(f"\nRobustness to depth error, {args.profile} profile — {len(rooms)} rooms x {len(args.seeds)} seeds = "
+          f"{n} scenes per cell, "
           f"{'default' if args.full else '--fast'} settings, mean over scenes; fused surface before Poisson; "
           f"geometry after the best scale about the first camera; {time.perf_counter() - t_start:.0f} s")
     cols = ["F@5cm", "F@10cm", "chamfer", "holes", "scale_error", "faces", "wall_s"]
