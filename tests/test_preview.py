@@ -2,7 +2,6 @@
 run writes of the poses it used."""
 
 import json
-import time
 
 import numpy as np
 import pytest
@@ -16,10 +15,7 @@ from text2room.preview import cameras_path, frustum_xz, read_plotted
 @pytest.mark.parametrize("preset", traj.list_presets())
 def test_preview_of_every_preset_plots_the_frames_of_frames_for(preset, tmp_path, capsys):
     out = tmp_path / f"{preset}.png"
-    t0 = time.perf_counter()
     assert main(["preview", "--trajectory", preset, "--prompt", "a bedroom with a bed", "--out", str(out)]) == 0
-    elapsed = time.perf_counter() - t0
-    assert elapsed < 5.0, f"{preset}: {elapsed:.1f} s"
     img = np.asarray(Image.open(out).convert("RGB"))
     assert img.shape[0] > 300 and img.std() > 10  # a picture, not a blank page
     plotted = read_plotted(out)

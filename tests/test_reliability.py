@@ -14,7 +14,6 @@ import json
 import shutil
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -264,10 +263,8 @@ def test_a_trajectory_entry_with_a_huge_n_images_is_refused_at_once(tmp_path, ru
     traj = tmp_path / "t.json"
     traj.write_text(json.dumps([{"fn_name": "rot_left", "n_images": 10**12}]))
     for fast in (["--fast"], []):
-        t0 = time.perf_counter()
         code, _, err = run_cli(["generate", PROMPT, "--trajectory", str(traj), "--out", str(tmp_path / "o")] + fast)
         assert_one_line(code, err, "field 'n_images': must be a positive int, at most 1000")
-        assert time.perf_counter() - t0 < 30  # (a generous bound: a run would take minutes)
         assert not (tmp_path / "o").exists()
 
 

@@ -185,7 +185,9 @@ def test_preset_cameras_stay_inside_and_below_the_ceiling(prompt):
     from text2room.trajectories import list_presets, load_preset
 
     pos = []
-    for name in list_presets():
+    # our own presets (the original Text2Room's, original/*, were made for its generated scenes, which grow with
+    # the inpainter's content: their camera paths leave a room of the synthetic world's size)
+    for name in (n for n in list_presets() if not n.startswith("original/")):
         for entry in load_preset(name):
             variants = [entry] + [dataclasses.replace(entry, fn_args={**entry.fn_args, a.arg: a.max})
                                   for a in entry.adaptive if a.max is not None]  # adaptive args at their limit

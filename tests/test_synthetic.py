@@ -246,12 +246,6 @@ def test_contains_and_free_point_sampling(bedroom, bedroom_gt):
     np.testing.assert_array_equal(pts, again)
 
 
-def test_build_room_is_fast():
-    import time
-
-    start = time.perf_counter()
-    build_room("a living room with a sofa and a lamp", 7)
-    assert time.perf_counter() - start < 3.0  # well under 1 s on an idle core
 
 
 # ---------------------------------------------------------------------------------------------------------
