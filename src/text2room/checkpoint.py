@@ -323,7 +323,8 @@ def checkpoint_arrays(state: PipelineState, fingerprint: str, copy: bool = False
     meta = json.dumps({"fingerprint": fingerprint, "next_frame": state.next_frame,
                        "records": records_json(state.records),
                        "timings": {k: list(v) for k, v in state.timings.items()},
-                       "stats": {k: list(v) for k, v in state.stats.items()}})
+                       "stats": {k: list(v) for k, v in state.stats.items()},
+                       **({"structure_at": state.structure_at} if state.structure_at else {})})
     fused = state.fused
     live = fused.view()
     faces = fused.live_faces(np.int32 if live.n_vertices < 2**31 else np.int64)
@@ -379,6 +380,7 @@ def load_checkpoint(staging: Path, fingerprint: str, n_frames: int | None = None
         raise damaged(why)
     state = PipelineState(mesh=mesh, next_frame=int(next_frame), weights=weights)
     state.records.extend(records)
+    state.structure_at = int(data.get("structure_at", 0))  # (structure.every_frames: where the stage last ran)
     for k, v in data["timings"].items():
         state.timings[k] = list(v)
     for k, v in data.get("stats", {}).items():

@@ -89,8 +89,17 @@ def run_record(pipe: Text2RoomPipeline, prompt: str, fingerprint: str, faces: di
         "seam_error_median": float(np.nanmedian(state.stats["seam_error"])) if state.stats["seam_error"] else None,
         "resolution": [config.camera.width, config.camera.height],
         "depth_model": depth_model_record(pipe),
+        **({"structure": structure_record(state)} if config.structure.enabled else {}),
         **info,
     }
+
+
+def structure_record(state) -> dict:
+    """``run.json``'s ``structure`` (with ``structure.enabled``): per call of the stage (after each trajectory)
+    its seconds, planes, captured vertices and median vertex move (m)."""
+    keys = ("planes", "captured", "median_move_m")
+    return {"seconds": [float(x) for x in state.timings["structure"]],
+            **{k: list(state.stats[f"structure_{k}"]) for k in keys}}
 
 
 def depth_model_record(pipe: Text2RoomPipeline) -> dict:

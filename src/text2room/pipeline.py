@@ -36,6 +36,7 @@ from .ports import DepthEstimator, Inpainter, Resettable, check_depth, check_inp
 from .postprocess import finalize_mesh
 from .progress import progress_bar
 from .render import MeshRenderer, RasterRenderer, Render, frustum_faces
+from .structure import StructureStage
 
 log = logging.getLogger("text2room")
 
@@ -63,6 +64,8 @@ class PipelineState:
     def __init__(self, mesh: Mesh | None = None, next_frame: int = 0, weights: np.ndarray | None = None):
         self.fused = FusedMesh(mesh, weights)
         self.next_frame = next_frame
+        self.structure_at = 0
+        """Fused frames when the structure stage last ran (:mod:`text2room.structure`)."""
         self.records: list[FrameRecord] = []
         self.timings: dict = defaultdict(list)
         self.stats: dict = defaultdict(list)
@@ -268,6 +271,14 @@ class Text2RoomPipeline:
             bar.update(1)
             bar.set_postfix(faces=self.state.fused.n_faces, refresh=False)
             last_of_trajectory = k + 1 == len(frames) or frames[k + 1].trajectory_index != frame.trajectory_index
+            sc = self.config.structure
+            due = k + 1 == len(frames) or len(self.state.records) - self.state.structure_at >= sc.every_frames
+            if last_of_trajectory and sc.enabled and due:  # world-frame planes pin the bending
+                self.state.structure_at = len(self.state.records)
+                figures = StructureStage(self.config.structure, self.config.seed).after_trajectory(self.state)
+                self.state.timings["structure"].append(figures.pop("seconds"))
+                for key, value in figures.items():
+                    self.state.stats[f"structure_{key}"].append(value)
             if checkpoint is not None and last_of_trajectory:
                 checkpoint(self.state)
         bar.close()

@@ -35,6 +35,7 @@ from .sections import (  # noqa: F401
     OutputConfig,
     PostprocessConfig,
     RenderConfig,
+    StructureConfig,
     SyntheticConfig,
     Text2RoomConfig,
     TextureFormat,

@@ -305,6 +305,50 @@ class ModelsConfig:
 
 
 @dataclass
+class StructureConfig:
+    """World-frame structure priors (:mod:`text2room.structure`): after each trajectory, the large planes of the
+    fused mesh (floor, walls, ceilings at any orientation) are detected and a smooth displacement field bends the
+    whole mesh onto them. Off by default."""
+
+    enabled: bool = False
+    """Run the stage (off: the pipeline is exactly as without it)."""
+    planes: str = setting("detected", choices=registered("structure", "PLANE_SOURCES"))
+    """Where the planes come from: 'detected' (RANSAC on the fused mesh) or a source registered with
+    ``structure.register_plane_source`` (e.g. a benchmark's true planes)."""
+    every_frames: int = setting(12, 1, 10_000)
+    """The stage runs after a trajectory once at least this many frames were fused since it last ran, and always
+    after the last trajectory (its cost is about 3 s per call on a --fast mesh)."""
+    max_planes: int = setting(16, 1, 256)
+    """At most this many planes are detected."""
+    min_area: float = setting(1.5, 0.01, 1000.0)
+    """m²: a plane whose sheet covers less is no structure."""
+    inlier_distance: float = setting(0.05, 0.001, 1.0)
+    """m: RANSAC inliers lie this close to the plane (and its seed cells' median offsets)."""
+    normal_deg: float = setting(25.0, 1.0, 89.0)
+    """Degrees: a vertex's normal agrees with a plane's within this."""
+    capture: float = setting(0.6, 0.01, 5.0)
+    """m: a plane's sheet is followed this far from the plane (walls are fused up to 30-56 cm off)."""
+    cell: float = setting(0.25, 0.02, 5.0)
+    """m: cells of a plane's sheet, in the plane's coordinates."""
+    max_jump: float = setting(0.08, 0.001, 1.0)
+    """m: neighbouring cells of a sheet differ by at most this in median offset (larger: furniture)."""
+    band: float = setting(0.1, 0.001, 1.0)
+    """m: a captured vertex lies within this of its cell's median offset."""
+    min_cell_points: int = setting(8, 1, 10**6)
+    """Sampled vertices a sheet cell needs."""
+    gravity_snap_deg: float = setting(10.0, 0.0, 45.0)
+    """Degrees: a normal this close to vertical or horizontal (world +y up) is snapped to it."""
+    ransac_iterations: int = setting(256, 1, 100_000)
+    """Hypotheses per detected plane."""
+    max_samples: int = setting(60_000, 100, 10**8)
+    """Vertices sampled for detection and for the fit."""
+    grid: float = setting(0.4, 0.05, 10.0)
+    """m: node spacing of the displacement field."""
+    smoothness: float = setting(0.1, 0.0, 1e6)
+    """Weight of the field's membrane term (per grid edge, against about 1 per node of data)."""
+
+
+@dataclass
 class Text2RoomConfig:
     seed: int = setting(0, 0, 2**32 - 1)
     backend: str = setting("synthetic", choices=registered("api", "BACKENDS", "custom"))
@@ -319,6 +363,7 @@ class Text2RoomConfig:
     fusion: FusionConfig = field(default_factory=FusionConfig)
     completion: CompletionConfig = field(default_factory=CompletionConfig)
     postprocess: PostprocessConfig = field(default_factory=PostprocessConfig)
+    structure: StructureConfig = field(default_factory=StructureConfig)
     output: OutputConfig = field(default_factory=OutputConfig)
     synthetic: SyntheticConfig = field(default_factory=SyntheticConfig)
     models: ModelsConfig = field(default_factory=ModelsConfig)

@@ -1,0 +1,149 @@
+"""World-frame structure priors (``structure``, :mod:`text2room.structure`): off, on (detected planes) and the
+oracle (the synthetic room's true planes), side by side on the bench rooms.
+
+On the ``--fast`` settings, the five bench rooms (bench/robustness.py's ROOMS) x the seeds, at the given synthetic
+depth profile(s) (default: 'realistic', AbsRel 4.5 %), one run per room, seed, profile and variant, all in this
+one process. The oracle is a plane source registered here (``structure.planes = 'oracle'``) with a backend
+wrapper that hands it the true planes, moved into the pipeline's world (the GT room is scaled by the first
+frame's scale about the first camera): the pipeline does not know the synthetic backend. Prints, per profile and
+variant, the mean over scenes of the fused surface's F@5cm and F@10cm (after the best scale about the first
+camera, as bench/robustness.py), the final mesh's F@5cm, the median wall RMS (``evaluate.wall_straightness``,
+cm), the median per-frame non-model ms and the stage's own seconds per run. Asserts nothing.
+
+    nice -n 5 python bench/structure.py                     # realistic profile, seed 0
+    nice -n 5 python bench/structure.py --profiles realistic completion --seeds 0 1
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from robustness import ROOMS, run_one  # noqa: E402
+
+VARIANTS = {"off": {"structure": {"enabled": False}},
+            "on": {"structure": {"enabled": True, "planes": "detected"}},
+            "oracle": {"structure": {"enabled": True, "planes": "oracle"}, "backend": "synthetic_oracle"},
+            # a diagnostic: the true normals, each offset estimated from the mesh (its vertices that agree with the
+            # true normal within the capture window): what detection leaves when it finds the right planes
+            "oracle_normals": {"structure": {"enabled": True, "planes": "oracle_normals"},
+                               "backend": "synthetic_oracle"}}
+
+_TRUTH: dict = {}  # the current oracle run's true planes and its synthetic world frame
+
+
+def _oracle_backend(prompt, config, first_camera_center=None):
+    from text2room.api import synthetic_backend
+
+    be = synthetic_backend(prompt, config, first_camera_center)
+    _TRUTH["planes"] = be.info["room"]["planes"]
+    _TRUTH["frame"] = be.depth_estimator.frame
+    return be
+
+
+def _oracle_planes(vertices, normals, cfg):
+    """The true planes in the pipeline's world: n . x' = n . a + s (d - n . a) for x' = a + s (x - a)."""
+    from text2room.structure import Plane
+
+    frame = _TRUTH["frame"]
+    a = np.zeros(3) if frame.anchor is None else np.asarray(frame.anchor, np.float64)
+    out = []
+    for p in _TRUTH["planes"]:
+        n = np.asarray(p["normal"], np.float64)
+        n /= np.linalg.norm(n)
+        out.append(Plane(n, float(n @ a + frame.scale * (p["offset"] - n @ a)), cfg.capture, p["name"]))
+    return out
+
+
+def _oracle_normals(vertices, normals, cfg):
+    """The true planes' normals; each offset the median n . x of the mesh's vertices whose normal agrees and that
+    lie within the capture window of the true plane."""
+    from text2room.structure import Plane
+
+    out = []
+    for p in _oracle_planes(vertices, normals, cfg):
+        d = vertices @ p.normal - p.offset
+        near = (np.abs(d) <= cfg.capture) & (normals @ p.normal >= np.cos(np.radians(cfg.normal_deg)))
+        if near.sum() >= 100:
+            out.append(Plane(p.normal, float(p.offset + np.median(d[near])), cfg.inlier_distance, p.name))
+    return out
+
+
+def register_oracle() -> None:
+    from text2room.api import register_backend
+    from text2room.structure import register_plane_source
+
+    register_backend("synthetic_oracle", _oracle_backend)
+    register_plane_source("oracle", _oracle_planes)
+    register_plane_source("oracle_normals", _oracle_normals)
+
+
+def walls(out: Path, seed: int) -> float:
+    """Median wall RMS (m) of the fused surface after the best scale about the first camera."""
+    from text2room.evaluate import geometry_metrics, load_mesh, wall_straightness
+
+    run = json.loads((out / "run.json").read_text())
+    gt, fused = load_mesh(out / "ground_truth.ply"), load_mesh(out / "mesh_stage2.ply")
+    g = geometry_metrics(fused, gt, n_points=60_000, thresholds=(0.05,), center=run["first_camera_center"],
+                         seed=seed)
+    w = wall_straightness(fused, gt, run["room"]["planes"], n_points=100_000, seed=seed, scale=g["scale"],
+                          center=run["first_camera_center"])
+    return float(w["median_rms"]) if w["median_rms"] is not None else float("nan")
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0])
+    ap.add_argument("--profiles", nargs="+", default=["realistic"], choices=["realistic", "completion", "mild"])
+    ap.add_argument("--rooms", type=int, default=len(ROOMS), help="the first N bench rooms (default all)")
+    ap.add_argument("--variants", nargs="+", default=["off", "on", "oracle"], choices=list(VARIANTS))
+    ap.add_argument("--level", type=float, default=0.045, help="AbsRel level (fraction; 0.045: the profile as is)")
+    ap.add_argument("--json", default=None, help="also write the per-run figures here")
+    args = ap.parse_args()
+    register_oracle()
+    t_start = time.perf_counter()
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for profile in args.profiles:
+            for prompt in ROOMS[: args.rooms]:
+                for seed in args.seeds:
+                    for variant in args.variants:
+                        extra = {**VARIANTS[variant], "synthetic": {"profile": profile}}
+                        job = (prompt, seed, args.level, "consensus", False, 20, tmp, extra)
+                        r = run_one(job)
+                        key = (prompt, seed, args.level, "consensus", json.dumps(extra, sort_keys=True))
+                        out = Path(tmp) / f"{abs(hash(key))}"  # (run_one's folder)
+                        run = json.loads((out / "run.json").read_text())
+                        r.update(profile=profile, variant=variant, wall_rms=walls(out, seed),
+                                 structure_s=float(sum(run.get("structure", {}).get("seconds", []))),
+                                 non_model_ms=float(run["per_frame_ms"]["non_model"]))
+                        rows.append(r)
+                        print(f"  {profile:<10} {prompt[:30]:<30} seed {seed} {variant:<7} F@5cm {r['F@5cm']:.3f} "
+                              f"F@10cm {r['F@10cm']:.3f} final {r['final_F@5cm']:.3f} walls "
+                              f"{100 * r['wall_rms']:.1f} cm structure {r['structure_s']:.1f} s", flush=True)
+    n = args.rooms * len(args.seeds)
+    print(f"\nStructure priors, --fast settings, {n} scenes per cell (mean over scenes; walls: median over scenes of "
+          f"the median wall RMS), {time.perf_counter() - t_start:.0f} s")
+    cols = ["F@5cm", "F@10cm", "final_F@5cm"]
+    print(f"{'profile':<11}{'variant':<8}" + "".join(f"{c:>12}" for c in cols)
+          + f"{'walls cm':>10}{'non-model ms':>14}{'stage s':>9}")
+    for profile in args.profiles:
+        for variant in args.variants:
+            rs = [r for r in rows if r["profile"] == profile and r["variant"] == variant]
+            print(f"{profile:<11}{variant:<8}" + "".join(f"{np.mean([r[c] for r in rs]):>12.4f}" for c in cols)
+                  + f"{100 * np.nanmedian([r['wall_rms'] for r in rs]):>10.1f}"
+                  + f"{np.median([r['non_model_ms'] for r in rs]):>14.0f}"
+                  + f"{np.mean([r['structure_s'] for r in rs]):>9.1f}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=2))
+
+
+if __name__ == "__main__":
+    main()

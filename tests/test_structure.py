@@ -1,0 +1,160 @@
+"""World-frame structure priors (text2room.structure): plane detection, the smooth deformation, the off switch."""
+
+import numpy as np
+import pytest
+
+from text2room.config import StructureConfig, default_config, update
+from text2room.mesh import Mesh
+from text2room.pipeline import PipelineState
+from text2room.structure import StructureStage, detect_planes, vertex_normals
+
+
+def patch(origin, a, b, step=0.05, bend=None):
+    """A grid-triangulated parallelogram origin + s a + t b (s, t in [0, 1]) whose right-hand normal is a x b;
+    ``bend(s, t) -> (.., 3)`` adds an offset to each vertex."""
+    a, b, o = (np.asarray(x, np.float64) for x in (a, b, origin))
+    ns, nt = int(np.ceil(np.linalg.norm(a) / step)) + 1, int(np.ceil(np.linalg.norm(b) / step)) + 1
+    s, t = np.meshgrid(np.linspace(0, 1, ns), np.linspace(0, 1, nt), indexing="ij")
+    v = o + s[..., None] * a + t[..., None] * b
+    if bend is not None:
+        v = v + bend(s, t)
+    idx = np.arange(ns * nt).reshape(ns, nt)
+    q = np.c_[idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel()]
+    faces = np.concatenate([q[:, [0, 1, 2]], q[:, [1, 3, 2]]])
+    return v.reshape(-1, 3), faces
+
+
+def join(parts):
+    vs, fs, n = [], [], 0
+    for v, f in parts:
+        vs.append(v)
+        fs.append(f + n)
+        n += len(v)
+    v = np.concatenate(vs).astype(np.float32)
+    return Mesh(v, np.full((len(v), 3), 0.5, np.float32), np.concatenate(fs).astype(np.int32))
+
+
+def unit(v):
+    v = np.asarray(v, np.float64)
+    return v / np.linalg.norm(v)
+
+
+# a room 4 m x 5 m: floor y = 0; walls x = 0 and z = 0 and z = 5 (axis-aligned); a wall at 70 degrees to the
+# x axis (not a right angle), and an attic ceiling sloped by atan(0.4) = 21.8 degrees. Normals into the room.
+SLANT = unit([-np.sin(np.radians(70)), 0.0, -np.cos(np.radians(70))])
+
+
+def room_parts():
+    return [
+        patch([0, 0, 0], [0, 0, 5], [4, 0, 0]),                    # floor, normal +y
+        patch([0, 0, 0], [0, 2.5, 0], [0, 0, 5]),                  # wall x = 0, normal +x
+        patch([0, 0, 0], [4, 0, 0], [0, 2.5, 0]),                  # wall z = 0, normal +z
+        patch([0, 0, 5], [0, 2.5, 0], [4, 0, 0]),                  # wall z = 5, normal -z
+        patch([4, 0, 0], 5 * np.cross([0, 1, 0], SLANT), [0, 2.5, 0]),  # slanted wall through (4, 0, 0)
+        patch([0, 3.0, 0], [4, -1.6, 0], [0, 0, 5]),               # attic ceiling y = 3 - 0.4 x, normal down
+    ]
+
+
+TRUE = [(unit([0, 1, 0]), 0.0), (unit([1, 0, 0]), 0.0), (unit([0, 0, 1]), 0.0), (unit([0, 0, -1]), -5.0),
+        (SLANT, float(SLANT @ [4, 0, 0])), (unit([-0.4, -1, 0]), float(unit([-0.4, -1, 0]) @ [0, 3, 0]))]
+
+
+def test_the_patches_face_into_the_room():
+    m = join(room_parts())
+    n = vertex_normals(m.vertices, m.faces)
+    center = np.array([2.0, 1.2, 2.5])
+    assert ((n * (center - m.vertices)).sum(1) > 0).mean() > 0.99
+
+
+def test_planes_of_a_room_with_a_slanted_wall_and_an_attic_ceiling_are_recovered():
+    m = join(room_parts())
+    rng = np.random.default_rng(1)
+    v = m.vertices + rng.normal(0, 0.003, m.vertices.shape).astype(np.float32)  # a little noise
+    planes = detect_planes(v, vertex_normals(v, m.faces), StructureConfig())
+    assert len(planes) == len(TRUE)  # no spurious plane
+    for n_true, d_true in TRUE:
+        angles = [np.degrees(np.arccos(np.clip(p.normal @ n_true, -1, 1))) for p in planes]
+        best = planes[int(np.argmin(angles))]
+        assert min(angles) < 1.0
+        assert abs(best.offset - d_true) < 0.01
+
+
+def test_nothing_planar_is_no_structure():
+    """A sphere of radius 1 m (a round room): no plane has the support (within the
+    normal window of 25 degrees a cap of it is 0.55 m^2 < min_area), nothing moves. (A curved wall of a radius
+    of several metres is indistinguishable from a bent plane.)"""
+    u, w = np.meshgrid(np.linspace(0, np.pi, 60), np.linspace(0, 2 * np.pi, 120), indexing="ij")
+    v = 1.0 * np.stack([np.sin(u) * np.cos(w), np.cos(u), np.sin(u) * np.sin(w)], -1).reshape(-1, 3)
+    idx = np.arange(60 * 120).reshape(60, 120)
+    q = np.c_[idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[:-1, 1:].ravel(), idx[1:, 1:].ravel()]
+    faces = np.concatenate([q[:, [0, 2, 1]], q[:, [1, 2, 3]]])
+    m = Mesh(v.astype(np.float32), np.full((len(v), 3), 0.5, np.float32), faces.astype(np.int32))
+    state = PipelineState(m)
+    figures = StructureStage(StructureConfig(enabled=True)).after_trajectory(state)
+    assert figures["planes"] == 0
+    np.testing.assert_array_equal(state.fused.view().vertices, m.vertices)
+
+
+def rms_to_best_plane(p):
+    c = p.mean(0)
+    _, s, _ = np.linalg.svd(p - c, full_matrices=False)
+    return float(s[-1] / np.sqrt(len(p)))
+
+
+def test_a_smoothly_bent_wall_is_made_planar_and_weights_are_kept():
+    bend = 0.2  # metres: the wall x = 0 bows into the room by up to 20 cm along z
+    parts = room_parts()
+    parts[1] = patch([0, 0, 0], [0, 2.5, 0], [0, 0, 5],
+                     bend=lambda s, t: np.stack([bend * np.sin(np.pi * t), 0 * s, 0 * s], -1))
+    m = join(parts)
+    n_wall = len(parts[1][0])
+    start = len(parts[0][0])
+    weights = np.linspace(0.0, 5.0, m.n_vertices)
+    state = PipelineState(m, weights=weights)
+    before = rms_to_best_plane(m.vertices[start:start + n_wall].astype(np.float64))
+    figures = StructureStage(StructureConfig(enabled=True)).after_trajectory(state)
+    after_v = state.fused.view().vertices
+    after = rms_to_best_plane(after_v[start:start + n_wall].astype(np.float64))
+    assert figures["planes"] >= 6
+    assert before > 0.06
+    assert after < 0.25 * before
+    np.testing.assert_array_equal(state.weights, weights)  # consensus votes kept
+    np.testing.assert_array_equal(state.fused.live_faces(), m.faces)  # only vertices move
+
+
+def test_a_flat_scene_is_left_unchanged():
+    m = join(room_parts())
+    state = PipelineState(m)
+    StructureStage(StructureConfig(enabled=True)).after_trajectory(state)
+    moved = np.linalg.norm(state.fused.view().vertices - m.vertices, axis=1)
+    assert moved.max() < 0.005
+
+
+def test_disabled_the_stage_is_never_called(monkeypatch):
+    """structure.enabled = False (the default): the pipeline never runs the stage."""
+    from tests.test_pipeline import ConstantInpainter, SphereDepth, small_config
+
+    import text2room
+    from text2room import structure
+    from text2room import trajectories as traj
+
+    assert default_config().structure.enabled is False
+    calls = []
+    monkeypatch.setattr(structure.StructureStage, "after_trajectory",
+                        lambda self, state: calls.append(1) or {"seconds": 0.0})
+    for enabled in (False, True):
+        cfg = update(small_config(), {"structure": {"enabled": enabled, "every_frames": 1}})
+        frames = traj.frames_for(traj.resolve_trajectory("living_room", "a room"), "a room",
+                                 cfg.negative_prompt, cfg.trajectory.n_images, cfg.trajectory.max_trajectories)
+        text2room.Text2RoomPipeline(cfg, ConstantInpainter(), SphereDepth(), progress=False).run_generation(frames)
+        n_traj = len({f.trajectory_index for f in frames})
+        assert len(calls) == (n_traj if enabled else 0)
+        calls.clear()
+
+
+def test_an_unknown_plane_source_is_a_config_error():
+    from text2room.config import check_config
+    from text2room.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="structure.planes"):
+        check_config(update(default_config(), {"structure": {"planes": "nope"}}))
