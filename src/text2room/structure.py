@@ -47,6 +47,8 @@ class Plane:
     offset: float
     seed_tolerance: float = 0.05
     name: str = ""
+    band: float | None = None
+    """Metres: a captured vertex lies within this of its cell's median offset (None: ``structure.band``)."""
 
 
 SCORE_POINTS = 8000
@@ -141,7 +143,8 @@ def capture_sheet(vertices: np.ndarray, normals: np.ndarray, plane: Plane, cfg) 
     if reached.sum() * cfg.cell ** 2 < cfg.min_area:
         return np.zeros(0, np.int64)
     flat_med = grid_med.ravel()
-    keep = reached.ravel()[cell] & (np.abs(d[cand] - flat_med[cell]) <= cfg.band)
+    band = cfg.band if plane.band is None else plane.band
+    keep = reached.ravel()[cell] & (np.abs(d[cand] - flat_med[cell]) <= band)
     return cand[keep]
 
 
@@ -165,6 +168,7 @@ def detect_planes(vertices: np.ndarray, normals: np.ndarray, cfg, seed: int = 0)
     cos_n = np.cos(np.radians(cfg.normal_deg))
     pool = np.ones(len(P), bool)
     planes: list = []
+    sheets: list = []
     failures = 0
     while len(planes) < cfg.max_planes and failures < 3 and pool.sum() >= 100:
         live = np.flatnonzero(pool)
@@ -206,9 +210,52 @@ def detect_planes(vertices: np.ndarray, normals: np.ndarray, cfg, seed: int = 0)
             failures += 1
             pool[live[(np.abs(Pl @ n - dd) <= cfg.inlier_distance) & (Nl @ n >= cos_n)]] = False
             continue
-        plane.name = f"plane_{len(planes)}"
         planes.append(plane)
+        sheets.append(sheet)
         pool[sheet] = False
+    planes = merge_layers(planes, sheets, P, cfg)
+    for k, plane in enumerate(planes):
+        plane.name = f"plane_{k}"
+    return planes
+
+
+def merge_layers(planes: list, sheets: list, P: np.ndarray, cfg) -> list:
+    """Planes that are parts or layers of one surface (normals within ``cfg.merge_deg``, each sheet's median
+    distance to the other plane within ``cfg.merge_distance``, and the sheets touch or overlap: within two
+    cells of each other in the plane) merged into one: the median plane of both sheets, whose capture seeds on
+    and takes in both. A wall bent by the depth error falls into such parts. ``sheets``: each plane's point
+    indices into ``P``."""
+    planes, sheets = list(planes), list(sheets)
+    cos_m = np.cos(np.radians(cfg.merge_deg))
+    again = True
+    while again:
+        again = False
+        for i in range(len(planes)):
+            for j in range(i + 1, len(planes)):
+                a, b = planes[i], planes[j]
+                if a.normal @ b.normal < cos_m:
+                    continue
+                apart = max(np.median(np.abs(P[sheets[j]] @ a.normal - a.offset)),
+                            np.median(np.abs(P[sheets[i]] @ b.normal - b.offset)))
+                if apart > cfg.merge_distance:
+                    continue
+                u, v = _plane_axes(a.normal)
+                small, big = sorted((sheets[i], sheets[j]), key=len)
+                dist, _ = KDTree(np.c_[P[big] @ u, P[big] @ v]).query(np.c_[P[small] @ u, P[small] @ v],
+                                                                       distance_upper_bound=2 * cfg.cell)
+                if not np.isfinite(dist).any():  # apart in the plane: two surfaces, not one
+                    continue
+                union = np.concatenate([sheets[i], sheets[j]])
+                n = snap_to_gravity(len(sheets[i]) * a.normal + len(sheets[j]) * b.normal, cfg.gravity_snap_deg)
+                off = float(np.median(P[union] @ n))
+                gap = float(np.percentile(np.abs(P[union] @ n - off), 90))
+                planes[i] = Plane(n, off, gap + cfg.inlier_distance, band=gap + cfg.band)
+                sheets[i] = union
+                del planes[j], sheets[j]
+                again = True
+                break
+            if again:
+                break
     return planes
 
 
