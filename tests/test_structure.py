@@ -158,3 +158,23 @@ def test_an_unknown_plane_source_is_a_config_error():
 
     with pytest.raises(ConfigError, match="structure.planes"):
         check_config(update(default_config(), {"structure": {"planes": "nope"}}))
+
+
+def test_layers_and_parts_of_one_wall_merge_and_distinct_planes_do_not():
+    from text2room.structure import Plane, merge_layers
+
+    cfg = StructureConfig(merge_distance=0.35)
+    front, _ = patch([0.2, 0, 0], [0, 2.5, 0], [0, 0, 3])       # a layer of the wall x = 0, 20 cm inside
+    back, _ = patch([0, 0, 1], [0, 2.5, 0], [0, 0, 3])          # the wall x = 0, overlapping it in z 1..3
+    far, _ = patch([0.1, 0, 6], [0, 2.5, 0], [0, 0, 2])         # parallel and near, but apart in the plane
+    side, _ = patch([0, 0, 0], [4, 0, 0], [0, 2.5, 0])          # the wall z = 0, at a right angle
+    P = np.concatenate([front, back, far, side])
+    k = np.cumsum([0, len(front), len(back), len(far), len(side)])
+    sheets = [np.arange(k[i], k[i + 1]) for i in range(4)]
+    x = unit([1, 0, 0])
+    planes = [Plane(x, 0.2), Plane(x, 0.0), Plane(x, 0.1), Plane(unit([0, 0, 1]), 0.0)]
+    out = merge_layers(planes, sheets, P, cfg)
+    assert len(out) == 3  # front + back merged; far and side stay
+    merged = [p for p in out if p.normal @ x > 0.99 and p.seed_tolerance > cfg.inlier_distance]
+    assert len(merged) == 1 and 0.0 <= merged[0].offset <= 0.2
+    assert len(merge_layers(planes, sheets, P, StructureConfig())) == 4  # merge_distance 0 (default): none

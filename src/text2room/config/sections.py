@@ -337,8 +337,8 @@ class StructureConfig:
     merge_deg: float = setting(15.0, 0.0, 45.0)
     """Degrees: detected planes this parallel, within ``merge_distance`` and over the same ground are layers of
     one surface (frames that disagreed) and are merged into their median plane."""
-    merge_distance: float = setting(0.35, 0.0, 5.0)
-    """m: see ``merge_deg`` (0: no merging)."""
+    merge_distance: float = setting(0.0, 0.0, 5.0)
+    """m: see ``merge_deg``; 0 (default): no merging (0.35 m lost on the bench rooms, docs/structure.md)."""
     min_cell_points: int = setting(8, 1, 10**6)
     """Sampled vertices a sheet cell needs."""
     gravity_snap_deg: float = setting(10.0, 0.0, 45.0)
