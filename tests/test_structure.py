@@ -178,3 +178,19 @@ def test_layers_and_parts_of_one_wall_merge_and_distinct_planes_do_not():
     merged = [p for p in out if p.normal @ x > 0.99 and p.seed_tolerance > cfg.inlier_distance]
     assert len(merged) == 1 and 0.0 <= merged[0].offset <= 0.2
     assert len(merge_layers(planes, sheets, P, StructureConfig())) == 4  # merge_distance 0 (default): none
+
+
+def test_run_json_records_the_stage_when_it_is_on(tmp_path):
+    """A round room (the pipeline tests' sphere of radius 2 m): the stage runs, finds no plane, moves nothing,
+    and run.json says so."""
+    import json
+
+    import text2room
+    from tests.test_pipeline import ConstantInpainter, SphereDepth, small_config
+
+    cfg = update(small_config(), {"structure": {"enabled": True}})
+    text2room.generate("a round room", tmp_path / "run", config=cfg, trajectory="living_room",
+                       inpainter=ConstantInpainter(), depth_estimator=SphereDepth(), progress=False)
+    rec = json.loads((tmp_path / "run" / "run.json").read_text())["structure"]
+    assert len(rec["seconds"]) >= 1 and len(rec["planes"]) == len(rec["seconds"])
+    assert rec["median_move_m"] == [0.0] * len(rec["seconds"])

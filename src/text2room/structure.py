@@ -206,6 +206,8 @@ def detect_planes(vertices: np.ndarray, normals: np.ndarray, cfg, seed: int = 0)
             plane = Plane(n, float(np.median(P[live[sheet]] @ n)), cfg.inlier_distance)
             sheet = capture_sheet(P[live], N[live], plane, cfg)
         sheet = live[sheet]
+        if len(sheet) and sheet_curvature(P[sheet], plane) > cfg.max_curvature:  # a curved surface, not a plane
+            sheet = sheet[:0]
         if len(sheet) == 0:
             failures += 1
             pool[live[(np.abs(Pl @ n - dd) <= cfg.inlier_distance) & (Nl @ n >= cos_n)]] = False
@@ -217,6 +219,19 @@ def detect_planes(vertices: np.ndarray, normals: np.ndarray, cfg, seed: int = 0)
     for k, plane in enumerate(planes):
         plane.name = f"plane_{k}"
     return planes
+
+
+def sheet_curvature(points: np.ndarray, plane: Plane) -> float:
+    """1/m: the largest principal curvature of the quadric height field d(s, t) = a s² + b s t + c t² + ... fitted
+    by least squares to ``points``' offsets from ``plane`` over its coordinates (s, t): about 1/radius for a
+    sphere or a cylinder, and 8 h / L² for a wall bowed by h over a length L."""
+    u, v = _plane_axes(plane.normal)
+    s, t = points @ u, points @ v
+    s, t = s - s.mean(), t - t.mean()
+    d = points @ plane.normal - plane.offset
+    A = np.c_[s * s, s * t, t * t, s, t, np.ones_like(s)]
+    (a, b, c, *_), *_ = np.linalg.lstsq(A, d, rcond=None)
+    return float(np.abs(np.linalg.eigvalsh(np.array([[2 * a, b], [b, 2 * c]]))).max())
 
 
 def merge_layers(planes: list, sheets: list, P: np.ndarray, cfg) -> list:

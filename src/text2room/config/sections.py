@@ -334,6 +334,9 @@ class StructureConfig:
     """m: neighbouring cells of a sheet differ by at most this in median offset (larger: furniture)."""
     band: float = setting(0.1, 0.001, 1.0)
     """m: a captured vertex lies within this of its cell's median offset."""
+    max_curvature: float = setting(0.35, 0.0, 1000.0)
+    """1/m: a detected sheet whose fitted quadric curves more than this (a radius under about 2.9 m: a round room,
+    a column) is a curved surface, not a plane. A wall bowed by 30 cm over 3 m by the depth error curves 0.27."""
     merge_deg: float = setting(15.0, 0.0, 45.0)
     """Degrees: detected planes this parallel, within ``merge_distance`` and over the same ground are layers of
     one surface (frames that disagreed) and are merged into their median plane."""
