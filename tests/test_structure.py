@@ -185,8 +185,9 @@ def test_run_json_records_the_stage_when_it_is_on(tmp_path):
     and run.json says so."""
     import json
 
-    import text2room
     from tests.test_pipeline import ConstantInpainter, SphereDepth, small_config
+
+    import text2room
 
     cfg = update(small_config(), {"structure": {"enabled": True}})
     text2room.generate("a round room", tmp_path / "run", config=cfg, trajectory="living_room",
