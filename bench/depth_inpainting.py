@@ -52,17 +52,21 @@ def main():
     ap.add_argument("--full", action="store_true", help="default settings instead of --fast (slow)")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     ap.add_argument("--rooms", type=int, default=3, help="the first N of the robustness bench's rooms (default 3)")
+    ap.add_argument("--room-indices", type=int, nargs="+", default=None,
+                    help="these of the robustness bench's rooms instead (e.g. 3 4: the attic and the trapezoid room)")
+    ap.add_argument("--variants", nargs="+", default=None, help="only these variants (names as printed)")
     ap.add_argument("--views", type=int, default=60)
     ap.add_argument("--jobs", type=int, default=2, help="worker processes")
     ap.add_argument("--json", default=None, help="also write the per-run figures here")
     args = ap.parse_args()
     t_start = time.perf_counter()
-    rooms = ROOMS[: args.rooms]
-    rows: dict[str, list[dict]] = {k: [] for k in VARIANTS}
+    rooms = [ROOMS[i] for i in args.room_indices] if args.room_indices else ROOMS[: args.rooms]
+    variants = {k: v for k, v in VARIANTS.items() if args.variants is None or k.strip() in args.variants}
+    rows: dict[str, list[dict]] = {k: [] for k in variants}
     with tempfile.TemporaryDirectory() as tmp, ProcessPoolExecutor(args.jobs) as pool:
         jobs = [(p, s, REALISTIC_ABSREL, method, args.full, args.views, tmp, extra) for name, (method, extra)
-                in VARIANTS.items() for p in rooms for s in args.seeds]
-        names = [name for name in VARIANTS for _ in rooms for _ in args.seeds]
+                in variants.items() for p in rooms for s in args.seeds]
+        names = [name for name in variants for _ in rooms for _ in args.seeds]
         for name, r in zip(names, pool.map(run_one, jobs), strict=True):
             rows[name].append(r)
             print(f"  {name[:40]:<40} {r['prompt'][:24]:<24} seed {r['seed']} fused F@5cm {r['F@5cm']:.3f} "

@@ -107,26 +107,13 @@ class PromptDepthAnything(TransformersDepth):
             return self.monocular_prediction(image)
         if known.shape != image.shape[:2]:
             raise ValueError(f"known_depth shape {known.shape} does not match the image {image.shape[:2]}")
-        return self.to_depth(self.raw_prediction(image, self.prompt(image, known)))
+        return self.to_depth(self.conditioned_prediction(image, self.prompt(image, known)))
 
-    def raw_prediction(self, image: np.ndarray, prompt: np.ndarray | None = None) -> np.ndarray:
+    def conditioned_prediction(self, image: np.ndarray, prompt: np.ndarray) -> np.ndarray:
         """The model's metric depth for ``image`` given the ``prompt`` depth (metres), resized to the frame."""
-        if self.model is None:
-            raise RuntimeError(f"PromptDepthAnything for '{self.model_id}' was closed")
         torch = require("torch")
-        H, W = image.shape[:2]
-        pixel_values = self._inputs(image).to(self.device, dtype=self.dtype)
-        kwargs = {}
-        if prompt is not None:
-            p = np.ascontiguousarray(prompt, np.float32)
-            kwargs["prompt_depth"] = torch.from_numpy(p)[None, None].to(self.device, dtype=self.dtype)
-        with torch.inference_mode():
-            pred = self.model(pixel_values=pixel_values, **kwargs).predicted_depth
-        if pred.ndim == 2:
-            pred = pred[None]
-        pred = pred[:1, None].float()
-        pred = torch.nn.functional.interpolate(pred, size=(H, W), mode="bilinear", align_corners=False)
-        return pred[0, 0].cpu().numpy().astype(np.float32)
+        p = torch.from_numpy(np.ascontiguousarray(prompt, np.float32))[None, None]
+        return self.raw_prediction(image, prompt_depth=p.to(self.device, dtype=self.dtype))
 
     # --------------------------------------------------------------------------------------------------- release
     def close(self) -> None:

@@ -183,15 +183,16 @@ class TransformersDepth(Releasable):
         kwargs = {"do_pad": False} if getattr(self.processor, "do_pad", False) else {}
         return self.processor(images=u8, return_tensors="pt", **kwargs)["pixel_values"]
 
-    def raw_prediction(self, image: np.ndarray) -> np.ndarray:
-        """The model's raw output (depth or disparity, per :attr:`output`) resized to the frame: (H, W) float32."""
+    def raw_prediction(self, image: np.ndarray, **model_inputs) -> np.ndarray:
+        """The model's raw output (depth or disparity, per :attr:`output`) resized to the frame: (H, W) float32.
+        ``model_inputs``: further tensors for the model's forward (e.g. Prompt Depth Anything's ``prompt_depth``)."""
         if self.model is None:
-            raise RuntimeError(f"TransformersDepth for '{self.model_id}' was closed")
+            raise RuntimeError(f"{type(self).__name__} for '{self.model_id}' was closed")
         torch = require("torch")
         H, W = image.shape[:2]
         pixel_values = self._inputs(image).to(self.device, dtype=self.dtype)
         with torch.inference_mode():
-            pred = self.model(pixel_values=pixel_values).predicted_depth
+            pred = self.model(pixel_values=pixel_values, **model_inputs).predicted_depth
         if pred.ndim == 2:
             pred = pred[None]
         pred = pred[:1, None].float()
