@@ -3,7 +3,7 @@
 The target is the AbsRel after the best per-frame affine fit in disparity that published models reach on
 real indoor images: Depth Anything 4.3 % (relative) and 5.6 % (metric indoor) on NYUv2, Marigold about
 5.5 %; we take 4.5 %. The *kinds* of error and their relative sizes were fixed before this calibration (see
-``SYNTHETIC_PROFILES`` and the README): a multi-scale smooth distortion and per-object relative offsets of
+``SYNTHETIC_PROFILES`` and docs/synthetic-world.md): a multi-scale smooth distortion and per-object relative offsets of
 objects 1.5 times the distortion's size, per-pixel noise a tenth, bleeding across depth edges over 1.5 % of
 the image width.
 This script measures each component alone, then finds the one multiplier of the first three that gives

@@ -3,7 +3,7 @@
 A monocular model's smooth distortion bends walls. If the pieces of a prediction that are planar in the room
 (walls, floor, ceiling, the faces of box furniture) were flattened, a smooth log-depth correction field
 fitted for that, extended over the whole frame, would remove most of the distortion before alignment — a
-per-frame constraint that the bending which defeats the joint re-alignment (README, #9) cannot satisfy.
+per-frame constraint that the bending which defeats the joint re-alignment (docs/results.md, #9) cannot satisfy.
 
 For every frame: segment the prediction into smooth pieces (cut at depth edges and normal creases), then fit a
 correction field ``c`` (tensor Legendre polynomials of degree 4 in log-depth, ridge prior) and one plane per

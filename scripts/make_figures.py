@@ -1,4 +1,4 @@
-"""Make the README's pictures: a trajectory preview, frames of a synthetic run, and viewer screenshots.
+"""Make the pictures of the README and docs/: a trajectory preview, frames of a synthetic run, and viewer screenshots.
 
     python scripts/make_figures.py                 # a fresh --fast bedroom run in a temp folder
     python scripts/make_figures.py --run RUN_DIR   # pictures of an existing run (needs mesh.glb, frames/)

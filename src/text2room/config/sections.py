@@ -210,7 +210,7 @@ SYNTHETIC_PROFILES: dict[str, dict[str, float]] = {
                  warp_multiscale=0.0, object_offset=0.0, smear_pixels=2.0, smear_fraction=0.0, noise=0.003,
                  same_surface_tolerance=0.0),
     # the size of published monocular depth error: AbsRel 4.5 % after the best per-frame affine fit (Depth
-    # Anything on NYUv2: 4.3 % relative, 5.6 % metric indoor; Marigold ~5.5 %); see README 'The synthetic
+    # Anything on NYUv2: 4.3 % relative, 5.6 % metric indoor; Marigold ~5.5 %); docs/synthetic-world.md 'The synthetic
     # depth model'. Calibrated once by bench/calibrate_depth.py (one multiplier), then frozen.
     "realistic": dict(first_frame_scale_error=0.1, scale_range=0.5, shift_range=0.05, warp_amplitude=0.0,
                       warp_multiscale=0.0739, object_offset=0.1108, smear_pixels=0.0, smear_fraction=0.015,
