@@ -29,8 +29,16 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from robustness import ROOMS, run_one  # noqa: E402
 
 VARIANTS = {"off": {"structure": {"enabled": False}},
+            # the mesh correction only (structure.enabled's default)
             "on": {"structure": {"enabled": True, "planes": "detected"}},
+            # and the per-frame correction: with every plane found every 4 frames; with the horizontal planes the
+            # mesh was last bent onto only
+            "on_frames": {"structure": {"enabled": True, "planes": "detected", "correct_frames": True}},
+            "on_frames_h": {"structure": {"enabled": True, "planes": "detected", "correct_frames": True,
+                                          "frame_planes": "horizontal", "detect_every": 0}},
             "oracle": {"structure": {"enabled": True, "planes": "oracle"}, "backend": "synthetic_oracle"},
+            "oracle_frames": {"structure": {"enabled": True, "planes": "oracle", "correct_frames": True},
+                              "backend": "synthetic_oracle"},
             # a diagnostic: the true normals, each offset estimated from the mesh (its vertices that agree with the
             # true normal within the capture window): what detection leaves when it finds the right planes
             "oracle_normals": {"structure": {"enabled": True, "planes": "oracle_normals"},
@@ -103,16 +111,19 @@ def main():
     ap.add_argument("--seeds", type=int, nargs="+", default=[0])
     ap.add_argument("--profiles", nargs="+", default=["realistic"], choices=["realistic", "completion", "mild"])
     ap.add_argument("--rooms", type=int, default=len(ROOMS), help="the first N bench rooms (default all)")
+    ap.add_argument("--room-indices", type=int, nargs="+", default=None,
+                    help="these bench rooms (0-based indices into ROOMS) instead of --rooms")
     ap.add_argument("--variants", nargs="+", default=["off", "on", "oracle"], choices=list(VARIANTS))
     ap.add_argument("--level", type=float, default=0.045, help="AbsRel level (fraction; 0.045: the profile as is)")
     ap.add_argument("--json", default=None, help="also write the per-run figures here")
     args = ap.parse_args()
     register_oracle()
+    rooms = [ROOMS[i] for i in args.room_indices] if args.room_indices else ROOMS[: args.rooms]
     t_start = time.perf_counter()
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for profile in args.profiles:
-            for prompt in ROOMS[: args.rooms]:
+            for prompt in rooms:
                 for seed in args.seeds:
                     for variant in args.variants:
                         extra = {**VARIANTS[variant], "synthetic": {"profile": profile}}
@@ -128,7 +139,7 @@ def main():
                         print(f"  {profile:<10} {prompt[:30]:<30} seed {seed} {variant:<7} F@5cm {r['F@5cm']:.3f} "
                               f"F@10cm {r['F@10cm']:.3f} final {r['final_F@5cm']:.3f} walls "
                               f"{100 * r['wall_rms']:.1f} cm structure {r['structure_s']:.1f} s", flush=True)
-    n = args.rooms * len(args.seeds)
+    n = len(rooms) * len(args.seeds)
     print(f"\nStructure priors, --fast settings, {n} scenes per cell (mean over scenes; walls: median over scenes of "
           f"the median wall RMS), {time.perf_counter() - t_start:.0f} s")
     cols = ["F@5cm", "F@10cm", "final_F@5cm"]

@@ -1,4 +1,5 @@
 """World-frame structure priors (text2room.structure): plane detection, the smooth deformation, the off switch."""
+import json
 
 import numpy as np
 import pytest
@@ -6,7 +7,7 @@ import pytest
 from text2room.config import StructureConfig, default_config, update
 from text2room.mesh import Mesh
 from text2room.pipeline import PipelineState
-from text2room.structure import StructureStage, detect_planes, vertex_normals
+from text2room.structure import Plane, StructureStage, correct_frame, detect_planes, plane_targets, vertex_normals
 
 
 def patch(origin, a, b, step=0.05, bend=None):
@@ -195,3 +196,91 @@ def test_run_json_records_the_stage_when_it_is_on(tmp_path):
     rec = json.loads((tmp_path / "run" / "run.json").read_text())["structure"]
     assert len(rec["seconds"]) >= 1 and len(rec["planes"]) == len(rec["seconds"])
     assert rec["median_move_m"] == [0.0] * len(rec["seconds"])
+
+
+# ---------------------------------------------------------------------------------------------- one frame
+def wall_frame(bend=0.08, box=False, size=96):
+    """A camera at the origin looking down +z at the wall z = 3 (normal -z, into the room), world = camera
+    frame but for OpenCV's y down. The left half is observed (the mesh, exactly on the wall), the right half is
+    new and its aligned prediction is bent by exp(bend * x²) (x in [0, 1] across the new half); ``box``: a
+    block 0.6 m in front of the wall in the new half (its prediction bent the same way)."""
+    from text2room.camera import Intrinsics, View, camera_rays
+
+    K = Intrinsics.from_fov(60.0, size, size)
+    view = View(K, np.eye(4))
+    rays = camera_rays(K)
+    truth = np.full((size, size), 3.0)
+    if box:
+        truth[30:60, 60:80] = 2.4
+    new = np.zeros((size, size), bool)
+    new[:, size // 2:] = True
+    x = np.clip((np.arange(size) - size // 2) / (size // 2), 0, 1)[None, :].repeat(size, 0)
+    aligned = truth * np.exp(bend * x ** 2)
+    rendered = np.where(new, 0.0, truth)
+    plane = Plane(np.array([0.0, 0.0, -1.0]), -3.0)
+    return view, rays, truth, aligned, rendered, new, plane
+
+
+def test_a_new_frame_bent_away_from_a_known_wall_is_moved_onto_it():
+    view, _, truth, aligned, rendered, new, plane = wall_frame()
+    cfg = StructureConfig()
+    out, figures = correct_frame(aligned, rendered, new, view, [plane], cfg)
+    before = np.abs(aligned - truth)[new].mean()
+    after = np.abs(out - truth)[new].mean()
+    assert figures["pixels"] > 0.8 * new.sum()
+    assert before > 0.05 and after < 0.15 * before
+    # the observed pixels stay on the mesh
+    assert np.abs(out - truth)[~new].max() < 0.02
+
+
+def test_furniture_in_front_of_a_wall_is_not_taken_for_it_but_moves_with_it():
+    view, _, truth, aligned, rendered, new, plane = wall_frame(box=True)
+    owner, _ = plane_targets(aligned, rendered, new, view, [plane], StructureConfig())
+    assert (owner[32:58, 62:78] == -1).all()  # the block's face (a jump of 0.6 m) is no part of the wall
+    out, _ = correct_frame(aligned, rendered, new, view, [plane], StructureConfig())
+    err_before = np.abs(aligned - truth)[32:58, 62:78].mean()
+    err_after = np.abs(out - truth)[32:58, 62:78].mean()
+    assert err_after < 0.5 * err_before  # the field of its wall corrects it too
+
+
+def test_a_frame_without_known_structure_is_unchanged():
+    view, _, truth, aligned, rendered, new, plane = wall_frame()
+    cfg = StructureConfig()
+    out, figures = correct_frame(aligned, rendered, new, view, [], cfg)
+    assert out is aligned and figures["pixels"] == 0
+    # a plane the mesh does not lie on (1 m behind the wall) has no seed: nothing moves
+    far = Plane(np.array([0.0, 0.0, -1.0]), -4.0)
+    out, figures = correct_frame(aligned, rendered, new, view, [far], cfg)
+    assert out is aligned and figures["pixels"] == 0
+    # a plane the frame does not see the right way (its normal away from the camera) is no seed either
+    back = Plane(np.array([0.0, 0.0, 1.0]), 3.0)
+    out, _ = correct_frame(aligned, rendered, new, view, [back], cfg)
+    assert out is aligned
+
+
+def test_planes_survive_a_checkpoint_exactly():
+    from text2room.checkpoint import planes_from_json, planes_json
+
+    rng = np.random.default_rng(3)
+    planes = [Plane(unit(rng.standard_normal(3)), float(rng.standard_normal()), 0.05, "plane_0"),
+              Plane(unit(rng.standard_normal(3)), float(rng.standard_normal()), 0.6, "plane_1", band=0.17)]
+    back = planes_from_json(json.loads(json.dumps(planes_json(planes))))
+    for a, b in zip(planes, back, strict=True):
+        assert np.array_equal(a.normal, b.normal) and a.offset == b.offset
+        assert (a.seed_tolerance, a.name, a.band) == (b.seed_tolerance, b.name, b.band)
+
+
+@pytest.mark.slow
+def test_a_synthetic_room_run_corrects_its_frames_to_the_planes(tmp_path):
+    """A --fast synthetic bedroom with the per-frame correction: frames are corrected and run.json says how
+    many."""
+    import text2room
+
+    cfg = update(default_config(), {"structure": {"enabled": True, "correct_frames": True},
+                                    "completion": {"enabled": False}, "output": {"save_frames": False}})
+    text2room.generate("a bedroom with a bed and a wardrobe", tmp_path / "run", config=cfg, fast=True,
+                       progress=False)
+    run = json.loads((tmp_path / "run" / "run.json").read_text())
+    frames = run["structure"]["frames"]
+    assert 0 < frames["corrected"] <= frames["of"] and frames["detections"] >= 1
+    assert "structure_frame" in run["per_frame_ms"]

@@ -316,6 +316,19 @@ class Checkpointer:
             self.saves += 1
 
 
+def planes_json(planes: list) -> list[dict]:
+    """The structure stage's planes as JSON (floats round-trip exactly)."""
+    return [{"normal": [float(x) for x in p.normal], "offset": float(p.offset), "seed_tolerance": p.seed_tolerance,
+             "name": p.name, "band": p.band} for p in planes]
+
+
+def planes_from_json(items: list) -> list:
+    from .structure import Plane
+
+    return [Plane(np.array(p["normal"], np.float64), float(p["offset"]), float(p["seed_tolerance"]), p["name"],
+                  p["band"]) for p in items]
+
+
 def checkpoint_arrays(state: PipelineState, fingerprint: str, copy: bool = False) -> dict[str, np.ndarray]:
     """What :func:`save_checkpoint` writes: the mesh, its weights and the state as JSON (``state``, bytes). The
     fusion buffers are handed over as they are unless ``copy``; the faces as int32 when the vertex count
@@ -324,7 +337,9 @@ def checkpoint_arrays(state: PipelineState, fingerprint: str, copy: bool = False
                        "records": records_json(state.records),
                        "timings": {k: list(v) for k, v in state.timings.items()},
                        "stats": {k: list(v) for k, v in state.stats.items()},
-                       **({"structure_at": state.structure_at} if state.structure_at else {})})
+                       **({"structure_at": state.structure_at} if state.structure_at else {}),
+                       **({"planes": planes_json(state.planes), "planes_at": state.planes_at}
+                          if state.planes is not None else {})})
     fused = state.fused
     live = fused.view()
     faces = fused.live_faces(np.int32 if live.n_vertices < 2**31 else np.int64)
@@ -381,6 +396,8 @@ def load_checkpoint(staging: Path, fingerprint: str, n_frames: int | None = None
     state = PipelineState(mesh=mesh, next_frame=int(next_frame), weights=weights)
     state.records.extend(records)
     state.structure_at = int(data.get("structure_at", 0))  # (structure.every_frames: where the stage last ran)
+    if "planes" in data:  # the per-frame correction's planes (structure.detect_every: when they were found)
+        state.planes, state.planes_at = planes_from_json(data["planes"]), int(data["planes_at"])
     for k, v in data["timings"].items():
         state.timings[k] = list(v)
     for k, v in data.get("stats", {}).items():

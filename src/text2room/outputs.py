@@ -96,10 +96,18 @@ def run_record(pipe: Text2RoomPipeline, prompt: str, fingerprint: str, faces: di
 
 def structure_record(state) -> dict:
     """``run.json``'s ``structure`` (with ``structure.enabled``): per call of the stage (after each trajectory)
-    its seconds, planes, captured vertices and median vertex move (m)."""
+    its seconds, planes, captured vertices and median vertex move (m); with ``structure.correct_frames`` also
+    ``frames``: how many frames the per-frame correction moved, of how many it saw, the median of their pixels
+    that saw a known plane, and how many plane detections it ran."""
     keys = ("planes", "captured", "median_move_m")
-    return {"seconds": [float(x) for x in state.timings["structure"]],
-            **{k: list(state.stats[f"structure_{k}"]) for k in keys}}
+    record = {"seconds": [float(x) for x in state.timings["structure"]],
+              **{k: list(state.stats[f"structure_{k}"]) for k in keys}}
+    pixels = state.stats["structure_frame_pixels"]
+    if pixels:  # structure.correct_frames: the frames corrected to the known planes, and the detections
+        record["frames"] = {"corrected": int(sum(p > 0 for p in pixels)), "of": len(pixels),
+                            "median_pixels_on_planes": float(np.median(pixels)),
+                            "detections": len(state.timings["structure_detect"])}
+    return record
 
 
 def depth_model_record(pipe: Text2RoomPipeline) -> dict:

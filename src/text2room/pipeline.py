@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .adaptive import adapt_pose
-from .alignment import align_depth, fit_observed, seam_error
+from .alignment import MIN_DISPARITY, align_depth, fit_observed, seam_error
 from .camera import Intrinsics, View
 from .completion import completion_rounds
 from .config import Text2RoomConfig, check_config, to_dict
@@ -36,7 +36,7 @@ from .ports import DepthEstimator, Inpainter, Resettable, check_depth, check_inp
 from .postprocess import finalize_mesh
 from .progress import progress_bar
 from .render import MeshRenderer, RasterRenderer, Render, frustum_faces
-from .structure import StructureStage
+from .structure import StructureStage, correct_frame
 
 log = logging.getLogger("text2room")
 
@@ -66,6 +66,10 @@ class PipelineState:
         self.next_frame = next_frame
         self.structure_at = 0
         """Fused frames when the structure stage last ran (:mod:`text2room.structure`)."""
+        self.planes: list | None = None
+        """The planes the per-frame structure correction uses (``structure.correct_frames``), None: none found
+        yet; ``planes_at``: fused frames when they were found."""
+        self.planes_at = 0
         self.records: list[FrameRecord] = []
         self.timings: dict = defaultdict(list)
         self.stats: dict = defaultdict(list)
@@ -184,9 +188,19 @@ class Text2RoomPipeline:
                 votes = check_depth(self.depth_estimator.predict(image, view, np.zeros_like(known)),
                                     rendered.mask.shape)
                 t["depth_votes"].append(time.perf_counter() - t0)
+        a = cfg.alignment
+        sc = cfg.structure
+        if sc.enabled and sc.correct_frames and self.state.planes:  # 4b. onto the known structure (structure)
+            t0 = time.perf_counter()
+            gamma, beta, fitted = fit_observed(predicted, rendered.depth, fusion_mask, a)
+            if fitted:
+                pre = 1.0 / np.maximum(gamma / predicted.astype(np.float64) + beta, MIN_DISPARITY)
+                corrected, figures = correct_frame(pre, rendered.depth, fusion_mask, view, self.state.planes, sc)
+                predicted = corrected  # (consensus's votes stay the model's own: independent evidence)
+                self.state.stats["structure_frame_pixels"].append(figures["pixels"])
+            t["structure_frame"].append(time.perf_counter() - t0)
         # 5. align: the least-squares fit and the smoothing at the mask edges (on top of stage 1, if any)
         t0 = time.perf_counter()
-        a = cfg.alignment
         aligned = align_depth(predicted, rendered.depth, fusion_mask, a)
         t["align"].append(time.perf_counter() - t0)
         if aligned.fitted:
@@ -213,7 +227,9 @@ class Text2RoomPipeline:
         fused.add(result, pixel_w.ravel()[result.new_vertex_pixels] if consensus else None)
         fused.compact_slots()
         t["fuse"].append(time.perf_counter() - t0)
-        t["non_model"].append(upkeep + sum(t[k][-1] for k in ("render", "masks", "align", "fuse")))
+        t["non_model"].append(upkeep + sum(t[k][-1] for k in ("render", "masks", "align", "fuse"))
+                              + (t["structure_frame"][-1] if sc.enabled and sc.correct_frames and self.state.planes
+                                 else 0.0))
         record = FrameRecord(len(self.state.records), stage, view, prompt, result.n_new_faces, result.n_removed_faces,
                              n_holes)
         self.state.records.append(record)
@@ -263,6 +279,7 @@ class Text2RoomPipeline:
                 self.state.stats["discarded_frames"].append(k)
             else:
                 upkeep = self.state.timings["scene_build"][-1] + self.state.timings["adapt"][-1]
+                upkeep += self._detect_planes()
                 record = self.step(renderer, View(self.intrinsics, E), frame.prompt, frame.negative_prompt,
                                    frame.surface_normal_threshold, upkeep=upkeep, prerendered=prerendered)
                 if record is not None:
@@ -282,6 +299,20 @@ class Text2RoomPipeline:
             if checkpoint is not None and last_of_trajectory:
                 checkpoint(self.state)
         bar.close()
+
+    def _detect_planes(self) -> float:
+        """Find the per-frame correction's planes again when ``structure.detect_every`` frames were fused since
+        they were last found (or none were yet); returns the seconds it took."""
+        sc, st = self.config.structure, self.state
+        if not (sc.enabled and sc.correct_frames) or st.fused.n_faces == 0:
+            return 0.0
+        if sc.detect_every == 0 or (st.planes is not None and len(st.records) - st.planes_at < sc.detect_every):
+            return 0.0
+        t0 = time.perf_counter()
+        st.planes, st.planes_at = StructureStage(sc, self.config.seed).detect(st), len(st.records)
+        seconds = time.perf_counter() - t0
+        st.timings["structure_detect"].append(seconds)
+        return seconds
 
     # ------------------------------------------------------------------ stage 2
     def run_completion(self, prompt: str, negative_prompt: str, seed: int) -> int:

@@ -354,6 +354,28 @@ class StructureConfig:
     """m: node spacing of the displacement field."""
     smoothness: float = setting(0.1, 0.0, 1e6)
     """Weight of the field's membrane term (per grid edge, against about 1 per node of data)."""
+    correct_frames: bool = False
+    """Correct each new frame's depth to the known planes before it is fused (:func:`text2room.structure.
+    correct_frame`): a smooth log-depth field over the image that holds the observed pixels on the mesh and moves
+    the new pixels that see a known plane onto it. Off by default: with detected planes it loses on the bench
+    rooms (docs/structure.md); with the true planes it wins."""
+    detect_every: int = setting(4, 0, 10_000)
+    """Fused frames between two detections of the planes the per-frame correction uses (the mesh correction's
+    planes count as one); 0: only the mesh correction's planes (those the mesh was just bent onto)."""
+    frame_planes: str = setting("all", choices=("all", "horizontal"))
+    """Which planes correct a new frame: 'all', or 'horizontal' ones only (floors and flat ceilings: gravity's
+    planes, which every frame sees at a height the poses know)."""
+    frame_capture: float = setting(0.2, 0.0, 5.0)
+    """A new pixel sees a known plane only if its depth is within a factor exp(this) of where its ray meets the
+    plane (besides ``capture`` and ``normal_deg``)."""
+    frame_grid: int = setting(8, 2, 64)
+    """Nodes per image side of the per-frame correction field."""
+    frame_smoothness: float = setting(0.1, 0.0, 1e6)
+    """Weight of the per-frame field's membrane term (per edge, against about 1 per node of each constraint
+    type)."""
+    frame_min_fraction: float = setting(0.002, 0.0, 1.0)
+    """A plane's connected piece in a frame counts only with this fraction of the image's pixels, new and on
+    the mesh's plane each."""
 
 
 @dataclass
