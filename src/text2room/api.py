@@ -33,7 +33,7 @@ from .checkpoint import (  # noqa: F401
     save_checkpoint,
     unlock_staging,
 )
-from .config import ModelsConfig, Text2RoomConfig, check_config, default_config, fast_config, update
+from .config import ModelsConfig, Text2RoomConfig, check_config, default_config, layered
 from .errors import ArgumentError, PortContractError, Text2RoomError
 from .export import BackgroundWriter, frame_writer, write_ply
 from .fusion import FusedMesh
@@ -172,12 +172,12 @@ def resolve_run(prompt: str, config: Text2RoomConfig | None = None, *, trajector
                              "text2room.generate, or choose another backend")
     if backend != "custom":
         lookup(BACKENDS, backend, "backend")
+    flags: dict[str, tuple[object, str]] = {}
     if seed is not None:
-        config = update(config, {"seed": int(seed) if isinstance(seed, np.integer) else seed})
-    if fast:
-        config = fast_config(config)
+        flags["seed"] = (int(seed) if isinstance(seed, np.integer) else seed, "seed")
     if backend_options:
-        config = update(config, {"models": dict(backend_options)})
+        flags["models"] = (dict(backend_options), "backend_options")
+    config = layered(base=config, fast=fast, flags=flags)
     check_config(config)
     spec = trajectory if trajectory is not None else config.trajectory.trajectory
     spec = os.fspath(spec) if isinstance(spec, os.PathLike) else spec

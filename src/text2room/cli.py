@@ -1,34 +1,37 @@
 """Command line: ``text2room generate``, ``text2room batch``, ``text2room eval``, ``text2room presets``, ...
 
-User errors print one line (``text2room: error: ...``) and exit non-zero: 2 for bad input (and for a
-machine that refuses: missing path, full disk), 3 for a model that cannot be loaded, 4 for a model adapter that
-breaks the port contract, 5 for a batch that ran but where one or more scenes failed. Anything else is a bug:
-exit 1, one line and a hint (the traceback with --verbose).
+It parses the arguments, calls the API and prints. The config is layered by
+:func:`text2room.config.layered` (defaults < ``--config`` < ``--fast`` < flags < ``--set``); an exception
+becomes one line (``text2room: error: ...``) and an exit code by :mod:`text2room.errors` (2 for bad input and
+for a machine that refuses, 3 for a model that cannot be loaded, 4 for a model adapter that breaks the port
+contract, 5 for a batch where one or more scenes failed). Anything else is a bug: exit 1, one line and a hint
+(the traceback with --verbose).
 """
 
 from __future__ import annotations
 
 import argparse
-import errno
 import logging
 import os
 import sys
 import traceback
 from pathlib import Path
 
-log = logging.getLogger("text2room")
+from .errors import BUG, INTERRUPTED, exit_code_of, is_bug, one_line
 
 SET_HELP = ("a setting over --config and --fast, e.g. --set fusion.method=mesh; VALUE is JSON when it parses "
             "(numbers, true/false, null, \"quoted\"), else text; repeatable")
 
 
-def _device_choices():
-    from .config import DEPTH_OUTPUTS, DEVICES
+def _config_defaults():
+    """The default config (the help texts name its values) and the choices of ``--device``, ``--depth-output``."""
+    from .config import DEPTH_OUTPUTS, DEVICES, default_config
 
-    return list(DEVICES), list(DEPTH_OUTPUTS)
+    return default_config(), list(DEVICES), list(DEPTH_OUTPUTS)
 
 
 def _generate_parser(sub):
+    d, devices, depth_outputs = _config_defaults()
     p = sub.add_parser("generate", help="generate a room mesh from a text prompt")
     p.add_argument("prompt", help='the room, e.g. "a bedroom with a king-size bed and a large wardrobe"')
     p.add_argument("--trajectory", default=None,
@@ -36,7 +39,7 @@ def _generate_parser(sub):
     p.add_argument("--backend", default=None, choices=["synthetic", "diffusers"],
                    help="synthetic (default): offline procedural world (no weights); diffusers: real models")
     p.add_argument("--out", default="outputs/room", help="output directory (default: outputs/room)")
-    p.add_argument("--seed", type=int, default=None, help="random seed (default 0)")
+    p.add_argument("--seed", type=int, default=None, help=f"random seed (default {d.seed})")
     p.add_argument("--config", default=None,
                    help="JSON file with settings over the defaults (see config.json of a run)")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help=SET_HELP)
@@ -48,7 +51,6 @@ def _generate_parser(sub):
     p.add_argument("--overwrite", action="store_true", help="clear --out first if it holds a text2room run")
     p.add_argument("--force", action="store_true", help="run even if the estimate says it will not fit in memory")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
-    devices, depth_outputs = _device_choices()
     g = p.add_argument_group("real models (--backend diffusers)")
     g.add_argument("--inpaint-model", default=None,
                    help="inpainting model id or folder (default sd2-community/stable-diffusion-2-inpainting)")
@@ -62,11 +64,12 @@ def _generate_parser(sub):
     g.add_argument("--depth-output", default=None, choices=depth_outputs,
                    help="what the depth model outputs (auto: known for the defaults, else read from its config)")
     g.add_argument("--start-image", default=None, help="use this image as the first frame instead of generating one")
-    g.add_argument("--steps", type=int, default=None, help="diffusion steps (default 50)")
-    g.add_argument("--guidance", type=float, default=None, help="classifier-free guidance scale (default 7.5)")
-    g.add_argument("--device", default=None, choices=devices, help="device (default auto)")
+    g.add_argument("--steps", type=int, default=None, help=f"diffusion steps (default {d.models.steps})")
+    g.add_argument("--guidance", type=float, default=None,
+                   help=f"classifier-free guidance scale (default {d.models.guidance})")
+    g.add_argument("--device", default=None, choices=devices, help=f"device (default {d.models.device})")
     g.add_argument("--offload", action="store_true", default=None, help="model CPU offload, for GPUs with about 8 GB")
-    g.add_argument("--resolution", type=int, default=None, help="frame size in pixels (default 512)")
+    g.add_argument("--resolution", type=int, default=None, help=f"frame size in pixels (default {d.camera.width})")
     return p
 
 
@@ -82,44 +85,11 @@ def _eval_parser(sub):
     return p
 
 
-def apply_set(cfg, items: list[str], folder: Path | None = None, explicit: set[str] | frozenset = frozenset()):
-    """``cfg`` with the ``--set SECTION.KEY=VALUE`` items applied in order (``folder``: relative file paths
-    are made absolute against it, as for a batch's ``--config``); a one-line ConfigError naming the dotted key
-    for an unknown key or a bad value. A key in ``explicit`` (set by ``--config`` or a flag) whose value this
-    changes is logged."""
-    from .config import get_key, nested, parse_assignment, set_keys, update
-    from .errors import ConfigError
-
-    before = cfg
-    keys: set[str] = set()
-    for item in items:
-        try:
-            key, value = parse_assignment(item)
-            overrides = nested(key, value)
-            if folder is not None:
-                from .batch import absolute_paths
-
-                overrides = absolute_paths(overrides, folder)
-            cfg = update(cfg, overrides)
-        except ConfigError as err:
-            raise ConfigError("--set" + str(err).removeprefix("config")) from None
-        keys.update(set_keys(overrides))
-    for key in sorted(keys & set(explicit)):
-        if get_key(before, key) != get_key(cfg, key):
-            log.info("--set replaces %s = %r with %r", key, get_key(before, key), get_key(cfg, key))
-    return cfg
-
-
 def cmd_generate(args) -> int:
     from .api import generate
-    from .config import default_config, fast_config, get_key, nested, read_config_file, set_keys, update
+    from .config import layered
     from .errors import Text2RoomError
 
-    cfg = default_config()
-    user = {}
-    if args.config:
-        user = read_config_file(args.config)
-        cfg = update(cfg, user)
     flags = {}  # dotted key -> (value, flag) that the command line sets over --config
     if args.no_frames:
         flags["output.save_frames"] = (False, "--no-frames")
@@ -144,21 +114,9 @@ def cmd_generate(args) -> int:
         if v is not None:
             flags[f"models.{k}"] = (v, "--" + k.replace("_", "-"))
     if args.trajectory is not None:
-        if user.get("trajectory", {}).get("trajectory") is not None:
-            log.info("--trajectory %s replaces trajectory.trajectory from --config", args.trajectory)
-        cfg = update(cfg, nested("trajectory.trajectory", args.trajectory))
-    set_by_user = set(set_keys(user))
-    if args.fast:  # before the flags, so an explicit --resolution wins over the --fast frame size
-        fast = fast_config(cfg)
-        for key in sorted(set_by_user):
-            if key not in flags and get_key(fast, key) != get_key(cfg, key):
-                log.info("--fast replaces %s = %r from --config with %r", key, get_key(cfg, key), get_key(fast, key))
-        cfg = fast
-    for key, (value, flag) in flags.items():
-        if key in set_by_user and get_key(cfg, key) != value:
-            log.info("%s replaces %s = %r from --config with %r", flag, key, get_key(cfg, key), value)
-        cfg = update(cfg, nested(key, value))
-    cfg = apply_set(cfg, args.set, explicit=set_by_user | set(flags))  # last: the most explicit
+        flags["trajectory.trajectory"] = (args.trajectory, "--trajectory")
+    # --fast goes under the flags, so an explicit --resolution wins over the --fast frame size
+    cfg = layered(args.config, args.set, fast=args.fast, flags=flags)
     result = generate(args.prompt, args.out, config=cfg, resume=args.resume, overwrite=args.overwrite,
                       force=args.force, progress=not args.quiet)
     print(summary(result))
@@ -205,24 +163,20 @@ def _batch_parser(sub):
 
 
 def cmd_batch(args) -> int:
-    from .batch import SCENES_FAILED, absolute_paths, run_batch
-    from .config import default_config, fast_config, read_config_file, update
+    from .batch import SCENES_FAILED, run_batch
+    from .config import layered
 
-    cfg, fast = None, args.fast
-    if args.config:
-        cfg = update(default_config(), absolute_paths(read_config_file(args.config), Path.cwd()))
-    if args.set:  # over --config and --fast, under each line's own config
-        cfg = fast_config(cfg) if fast else cfg or default_config()
-        cfg, fast = apply_set(cfg, args.set, Path.cwd()), False
+    # --fast included; under each line's own config; relative paths are the current folder's (Ray workers run elsewhere)
+    cfg = layered(args.config, args.set, fast=args.fast, relative_to=Path.cwd())
     try:
         result = run_batch(args.spec, args.out, ray=args.ray, gpus_per_scene=args.gpus_per_scene,
                            cpus_per_scene=args.cpus_per_scene, max_retries=args.max_retries, evaluate=args.eval,
-                           eval_views=args.eval_views, config=cfg, fast=fast, backend=args.backend,
+                           eval_views=args.eval_views, config=cfg, fast=False, backend=args.backend,
                            overwrite=args.overwrite, progress=not args.quiet, show_logs=args.verbose)
     except KeyboardInterrupt:
         print("text2room: interrupted: run the same batch again to go on (finished scenes are skipped, unfinished "
               "ones resume)", file=sys.stderr)
-        return 130
+        return INTERRUPTED
     c = result.counts
     print(f"text2room: batch done in {result.wall_s:.1f} s — {len(result.rows)} scenes: {c['done']} done, "
           f"{c['skipped']} skipped, {c['failed']} failed ({result.mode}); table in {result.paths['csv']}")
@@ -405,30 +359,17 @@ def main(argv=None) -> int:
         return commands[args.command](args)
     except KeyboardInterrupt:
         print("text2room: interrupted (resume with --resume)", file=sys.stderr)
-        return 130
+        return INTERRUPTED
     except Exception as err:  # noqa: BLE001 - every failure becomes one line; only a bug shows a traceback
-        code = getattr(err, "exit_code", None)
-        if code is None and isinstance(err, OSError) and (err.filename or err.errno in _ENVIRONMENT_ERRNOS):
-            code = 2  # the machine said no: a missing path, a full disk, no permission
-            err = f"{err.strerror or err}" + (f": {err.filename}" if err.filename else "")
-        if code is None:  # not raised on purpose: a bug
-            if args.verbose:
-                traceback.print_exc()
-            msg = _first_line(err)
-            print(f"text2room: internal error: {type(err).__name__}: {msg}", file=sys.stderr)
-            if not args.verbose:
-                print("text2room: this is a bug; rerun with --verbose for the traceback and report it", file=sys.stderr)
-            return 1
-        print(f"text2room: error: {_first_line(err)}", file=sys.stderr)
-        return code
-
-
-_ENVIRONMENT_ERRNOS = {errno.ENOSPC, errno.EACCES, errno.EPERM, errno.EROFS, errno.EDQUOT, errno.ENOENT}
-
-
-def _first_line(err) -> str:
-    text = str(err).strip()
-    return text.splitlines()[0] if text else type(err).__name__
+        if not is_bug(err):
+            print(f"text2room: error: {one_line(err)}", file=sys.stderr)
+            return exit_code_of(err)
+        if args.verbose:
+            traceback.print_exc()
+        print(f"text2room: {one_line(err)}", file=sys.stderr)
+        if not args.verbose:
+            print("text2room: this is a bug; rerun with --verbose for the traceback and report it", file=sys.stderr)
+        return BUG
 
 
 if __name__ == "__main__":

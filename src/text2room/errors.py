@@ -1,4 +1,5 @@
-"""The errors text2room raises on purpose. Anything else that escapes is a bug.
+"""The errors text2room raises on purpose, and what the CLI and a batch make of any exception. Anything else
+that escapes is a bug.
 
 Every one derives from :class:`Text2RoomError`, whose message is one actionable line and whose ``exit_code``
 the CLI exits with after printing it:
@@ -19,9 +20,22 @@ the CLI exits with after printing it:
 They derive from ``ValueError`` so that code catching the built-in keeps working (the model and metric errors
 from ``RuntimeError`` too, as they did before); the CLI, though, treats only these (and errors that carry an
 ``exit_code``) as expected: any other exception exits 1 as a bug.
+
+:func:`exit_code_of` and :func:`one_line` map any exception to the CLI's exit code and its one-line message
+(a batch writes the same line in a failed scene's row). The exit codes:
+
+- 2: bad input, and a machine that refuses (an ``OSError`` naming a path, or a full disk, no permission:
+  :data:`ENVIRONMENT_ERRNOS`);
+- 3: a model (or a metric's model) that cannot be loaded;
+- 4: a model adapter that breaks the port contract;
+- 5: a batch that ran but where one or more scenes failed (``batch.SCENES_FAILED``);
+- 130: interrupted (Ctrl-C; :data:`INTERRUPTED`);
+- 1: anything else, a bug (:data:`BUG`).
 """
 
 from __future__ import annotations
+
+import errno
 
 
 class Text2RoomError(ValueError):
@@ -99,3 +113,56 @@ def parse_json(text: str, where: str = "", error: type[Text2RoomError] = Text2Ro
 class ArgumentError(Text2RoomError, TypeError):
     """An argument of a Python API function (e.g. :func:`text2room.generate`) of the wrong type; the message
     names the argument. A ``TypeError`` too, as Python's own argument errors are."""
+
+
+BUG = 1
+"""The exit code of an exception that was not raised on purpose."""
+INTERRUPTED = 130
+"""The exit code after Ctrl-C (``KeyboardInterrupt``), as a shell's 128 + SIGINT."""
+ENVIRONMENT_ERRNOS = frozenset({errno.ENOSPC, errno.EACCES, errno.EPERM, errno.EROFS, errno.EDQUOT, errno.ENOENT})
+"""``OSError`` numbers that mean the machine said no (a full disk, no permission, a missing path): exit 2."""
+
+
+def _refused_by_machine(err: BaseException) -> bool:
+    return isinstance(err, OSError) and bool(err.filename or err.errno in ENVIRONMENT_ERRNOS)
+
+
+def exit_code_of(err: BaseException) -> int:
+    """The exit code for ``err``: its ``exit_code`` if it carries one (the errors above), 2 for an ``OSError``
+    the machine raised (a missing path, a full disk, no permission), :data:`INTERRUPTED` for Ctrl-C, else
+    :data:`BUG`."""
+    code = getattr(err, "exit_code", None)
+    if code is not None:
+        return code
+    if _refused_by_machine(err):
+        return 2
+    if isinstance(err, KeyboardInterrupt):
+        return INTERRUPTED
+    return BUG
+
+
+def is_bug(err: BaseException) -> bool:
+    """Whether ``err`` was not raised on purpose (nor by the machine): the CLI shows a hint (and, with
+    ``--verbose``, the traceback)."""
+    return getattr(err, "exit_code", None) is None and not _refused_by_machine(err) and not isinstance(
+        err, KeyboardInterrupt)
+
+
+def first_line(err: BaseException | str) -> str:
+    """The first line of ``err``'s message (its type's name if it has none)."""
+    text = str(err).strip()
+    return text.splitlines()[0] if text else type(err).__name__
+
+
+def one_line(err: BaseException) -> str:
+    """``err`` as one line for a user: an expected error's first line; for an ``OSError`` the machine raised,
+    what the OS said and the path (``No space left on device: out/mesh.ply``); for Ctrl-C ``interrupted``;
+    for a bug ``internal error: TypeName: first line``."""
+    if getattr(err, "exit_code", None) is not None:
+        return first_line(err)
+    if _refused_by_machine(err):
+        assert isinstance(err, OSError)
+        return first_line(f"{err.strerror or err}" + (f": {err.filename}" if err.filename else ""))
+    if isinstance(err, KeyboardInterrupt):
+        return "interrupted"
+    return f"internal error: {type(err).__name__}: {first_line(err)}"

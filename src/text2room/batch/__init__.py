@@ -21,9 +21,10 @@ rows, ``batch.csv`` and ``batch.json``) and :mod:`.run` (the batch, here or on R
 from here.
 """
 
+from ..config import absolute_paths
 from .run import SCENES_FAILED, BatchResult, run_batch
 from .scene import BATCH_DIR, describe_error, plan, read_attempts, record_attempt, run_scene, scene_state
-from .spec import BACKENDS, FIELDS, TABLES, Scene, absolute_paths, default_name, read_spec
+from .spec import BACKENDS, FIELDS, TABLES, Scene, default_name, read_spec
 from .tables import COLUMNS, flat_metrics, write_tables
 
 __all__ = [

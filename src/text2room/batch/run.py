@@ -12,9 +12,9 @@ from pathlib import Path
 from typing import Any
 
 from ..config import Text2RoomConfig
-from ..errors import Text2RoomError
+from ..errors import Text2RoomError, first_line
 from .scene import BATCH_DIR, _ray_task, plan, read_attempts, run_scene
-from .spec import Scene, _first_line, read_spec
+from .spec import Scene, read_spec
 from .tables import _base_row, _skipped_row, write_tables
 
 log = logging.getLogger("text2room")
@@ -89,7 +89,7 @@ def _connect(ray, mode: str, n_cpus: float, show_logs: bool) -> bool:
                      object_store_memory=256 * 1024**2, include_dashboard=False, **common)
     except Exception as err:  # noqa: BLE001 - ConnectionError, RuntimeError, ValueError: one line
         where = f"the Ray cluster at {address}" if address else "a local Ray instance"
-        raise Text2RoomError(f"cannot start or reach {where}: {_first_line(err)}") from None
+        raise Text2RoomError(f"cannot start or reach {where}: {first_line(err)}") from None
     return True
 
 

@@ -14,8 +14,8 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from ..api import CHECKPOINT, STAGING, generate
-from ..errors import Text2RoomError
-from .spec import Scene, _first_line
+from ..errors import Text2RoomError, one_line
+from .spec import Scene
 from .tables import _metrics, _read_metrics, _read_run_json, _run_info
 
 BATCH_DIR = ".text2room-batch"
@@ -82,14 +82,8 @@ def plan(scenes: list[Scene], out: Path, *, overwrite: bool = False, evaluate: b
 
 
 def describe_error(err: BaseException) -> str:
-    """One line for a scene's failure: the message of a user error, else what the CLI would call it."""
-    from ..cli import _ENVIRONMENT_ERRNOS
-
-    if getattr(err, "exit_code", None) is not None:
-        return _first_line(err)
-    if isinstance(err, OSError) and (err.filename or err.errno in _ENVIRONMENT_ERRNOS):
-        return f"{err.strerror or err}" + (f": {err.filename}" if err.filename else "")
-    return f"internal error: {type(err).__name__}: {_first_line(err)}"
+    """One line for a scene's failure, the line the CLI would print (:func:`text2room.errors.one_line`)."""
+    return one_line(err)
 
 
 def record_attempt(batch_dir: str | Path, name: str, **extra) -> int:

@@ -13,9 +13,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..api import resolve_run, run_fingerprint
-from ..config import Text2RoomConfig, default_config, fast_config, read_config_file, update
-from ..errors import Text2RoomError, parse_json, read_user_text
-from ..trajectories import list_presets
+from ..config import Text2RoomConfig, layered, update
+from ..config.layers import absolute_path, trajectory_path
+from ..errors import Text2RoomError, first_line, parse_json, read_user_text
 
 FIELDS = ("prompt", "seed", "trajectory", "config", "backend", "name")
 """The fields of a JSON spec line."""
@@ -59,32 +59,6 @@ def default_name(prompt: str, seed: int) -> str:
     return f"{slug}-{seed}"
 
 
-def absolute_paths(overrides: dict, folder: Path) -> dict:
-    """A copy of a (partial) settings dict whose relative file paths (``models.start_image``, a trajectory
-    file in ``trajectory.trajectory``) are made absolute against ``folder``: a Ray worker runs elsewhere."""
-    out = json.loads(json.dumps(overrides)) if isinstance(overrides, dict) else overrides
-    if not isinstance(out, dict):
-        return out
-    models = out.get("models")
-    if isinstance(models, dict) and isinstance(models.get("start_image"), str) and models["start_image"]:
-        models["start_image"] = str(_against(models["start_image"], folder))
-    trajectory = out.get("trajectory")
-    if isinstance(trajectory, dict) and isinstance(trajectory.get("trajectory"), str):
-        trajectory["trajectory"] = _trajectory_path(trajectory["trajectory"], folder)
-    return out
-
-
-def _against(path: str, folder: Path) -> Path:
-    p = Path(path).expanduser()
-    return p if p.is_absolute() else (folder / p).absolute()
-
-
-def _trajectory_path(spec: str, folder: Path) -> str:
-    if spec == "auto" or spec in list_presets():
-        return spec
-    return str(_against(spec, folder))
-
-
 def _type_name(value) -> str:
     return {dict: "an object", list: "a list", str: "a string", bool: "true/false", type(None): "null"}.get(
         type(value), "a number" if isinstance(value, (int, float)) else type(value).__name__)
@@ -106,14 +80,12 @@ def _parse_line(no: int, text: str, jsonl: bool, folder: Path, base: Text2RoomCo
     if not isinstance(prompt, str) or not prompt.strip():
         raise Text2RoomError(f"\"prompt\" must be a non-empty string, got {json.dumps(prompt)}")
     cfg = base
-    if "config" in fields:
+    if "config" in fields:  # the line's config over the batch's; relative paths in it are the spec folder's
         c = fields["config"]
-        if isinstance(c, str):
-            c = read_config_file(_against(c, folder))
-        elif not isinstance(c, dict):
+        if not isinstance(c, (str, dict)):
             raise Text2RoomError(f"\"config\" must be an object of settings or the path of a JSON file, got "
                                  f"{_type_name(c)}")
-        cfg = update(cfg, absolute_paths(c, folder))
+        cfg = layered(absolute_path(c, folder) if isinstance(c, str) else c, base=base, relative_to=folder)
     if "seed" in fields:
         seed = fields["seed"]
         if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= 2**32 - 1:
@@ -124,7 +96,7 @@ def _parse_line(no: int, text: str, jsonl: bool, folder: Path, base: Text2RoomCo
         raise Text2RoomError(f"\"backend\" must be one of {', '.join(BACKENDS)}, got {json.dumps(backend)}")
     trajectory = fields.get("trajectory")
     if isinstance(trajectory, str):
-        trajectory = _trajectory_path(trajectory, folder)
+        trajectory = trajectory_path(trajectory, folder)
     elif trajectory is not None and not isinstance(trajectory, list):
         raise Text2RoomError(f"\"trajectory\" must be a preset name, 'auto', a file path or a list of entries, "
                              f"got {_type_name(trajectory)}")
@@ -156,16 +128,14 @@ def read_spec(spec: str | Path, *, config: Text2RoomConfig | None = None, fast: 
         raise Text2RoomError(f"spec {path} has no scenes: write one prompt a line, or JSON lines with a \"prompt\"")
     suffix = path.suffix.lower()
     jsonl = suffix in (".jsonl", ".ndjson") or (suffix != ".txt" and lines[0][1].startswith("{"))
-    base = config or default_config()
-    if fast:
-        base = fast_config(base)
+    base = layered(base=config, fast=fast)
     folder = path.absolute().parent
     scenes, errors = [], []
     for no, ln in lines:
         try:
             scenes.append(_parse_line(no, ln, jsonl, folder, base, backend))
         except Text2RoomError as err:
-            errors.append((no, _first_line(err)))
+            errors.append((no, first_line(err)))
     first_line_of = {}  # by the name's case-folded form: one folder on a case-insensitive file system
     for s in scenes:
         key = s.name.casefold()
@@ -181,7 +151,3 @@ def read_spec(spec: str | Path, *, config: Text2RoomConfig | None = None, fast: 
         raise Text2RoomError(f"{path}:{no}: {msg}" + (f" (and {more} more bad line{'s' * (more > 1)})" if more else ""))
     return scenes
 
-
-def _first_line(err) -> str:
-    text = str(err).strip()
-    return text.splitlines()[0] if text else type(err).__name__

@@ -7,7 +7,11 @@ edits of :func:`default_config`.
 * :mod:`.sections`: the tree, one dataclass per stage (``camera``, ``render``, ``trajectory``, ``masks``,
   ``alignment``, ``fusion``, ``completion``, ``postprocess``, ``output``, ``synthetic``, ``models``);
 * :mod:`.fields`: :func:`setting` (a field with its range) and :func:`check_config`;
-* :mod:`.tree`: defaults, ``--fast``, overrides and dotted keys.
+* :mod:`.tree`: defaults, ``--fast``, overrides and dotted keys;
+* :mod:`.layers`: :func:`layered`, a run's config as the CLI, the API and batch build it (defaults < file <
+  ``--fast`` < flags < ``--set``).
+
+Each module imports only the ones above it in this list (and :mod:`text2room.errors`).
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from .fields import (  # noqa: F401
     registered,
     setting,
 )
+from .layers import absolute_paths, apply_overrides, layered  # noqa: F401
 from .sections import (  # noqa: F401
     DEPTH_OUTPUTS,
     DEVICES,

@@ -15,7 +15,7 @@ from typing import Literal, TypeVar
 from ..errors import ConfigError
 
 if typing.TYPE_CHECKING:
-    from .sections import Text2RoomConfig
+    from _typeshed import DataclassInstance
 
 _T = TypeVar("_T")
 
@@ -37,9 +37,10 @@ def setting(default: _T, lo=None, hi=None, *, choices=None, odd: bool = False) -
     return field(default=default, metadata={"range": (lo, hi), "choices": choices, "odd": odd})
 
 
-def check_config(cfg: Text2RoomConfig) -> None:
-    """Check every setting of the tree against its type and declared range (:func:`setting`) before any work
-    starts; raise :class:`~text2room.errors.ConfigError` with one line naming the first bad one::
+def check_config(cfg: DataclassInstance) -> None:
+    """Check every setting of the tree (a :class:`~text2room.config.Text2RoomConfig`, or any section) against
+    its type and declared range (:func:`setting`) before any work starts; raise
+    :class:`~text2room.errors.ConfigError` with one line naming the first bad one::
 
         config: postprocess.poisson_depth = 40, must be an integer in 5..12
     """
