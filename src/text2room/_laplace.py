@@ -17,6 +17,16 @@ The unknown pixels are split into 4-connected components, each an independent sy
 
 All kernels are serial plain loops with a fixed order of operations: the result does not depend on the
 number of threads or on timing.
+
+Why hand-written rather than a library's algebraic multigrid: on the first 30 harmonic corrections of a default
+512² run (1,900 to 217,000 unknowns each), this solver took 0.62 s in all (its own system build included), at
+most 1.4e-13 from SuperLU's exact solve; pyamg 5.4 (CG with a V-cycle, ``tol`` 1e-12) took 8.2 s with
+Ruge-Stüben and 23 s with smoothed aggregation, scipy's CG preconditioned by pyamg's smoothed aggregation
+20.9 s (at most 1e-12 to 3e-12 from the exact solve), SuperLU itself 7.5 s, and building the sparse matrix with
+numpy alone 0.64 s (2 shared CPU cores; the ratios are the figure: 13x, 37x, 34x)::
+
+    python bench/harmonic_solve.py --capture DIR --frames 30
+    python bench/laplace_solver.py --inputs DIR --repeats 3
 """
 
 from __future__ import annotations
