@@ -50,7 +50,7 @@ def test_fast_goes_over_the_file_and_flags_over_fast(tmp_path, caplog):
     assert cfg.completion.score_resolution == fast_config().completion.score_resolution
     text = caplog.text
     assert "--fast replaces camera.height = 96 from --config with 128" in text
-    assert "--resolution replaces camera.width = " in text and "with 72" in text
+    assert "--resolution replaces camera.width = 96 from --config with 72" in text  # the file's value, not --fast's
     assert "--set replaces camera.height = 128 with 80" in text
     assert "--fast replaces camera.width" not in text  # a flag sets it: --fast's value never counts
 

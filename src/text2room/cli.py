@@ -116,7 +116,7 @@ def cmd_generate(args) -> int:
     if args.trajectory is not None:
         flags["trajectory.trajectory"] = (args.trajectory, "--trajectory")
     # --fast goes under the flags, so an explicit --resolution wins over the --fast frame size
-    cfg = layered(args.config, args.set, fast=args.fast, flags=flags)
+    cfg = layered(args.config or None, args.set, fast=args.fast, flags=flags)
     result = generate(args.prompt, args.out, config=cfg, resume=args.resume, overwrite=args.overwrite,
                       force=args.force, progress=not args.quiet)
     print(summary(result))
@@ -167,7 +167,7 @@ def cmd_batch(args) -> int:
     from .config import layered
 
     # --fast included; under each line's own config; relative paths are the current folder's (Ray workers run elsewhere)
-    cfg = layered(args.config, args.set, fast=args.fast, relative_to=Path.cwd())
+    cfg = layered(args.config or None, args.set, fast=args.fast, relative_to=Path.cwd())
     try:
         result = run_batch(args.spec, args.out, ray=args.ray, gpus_per_scene=args.gpus_per_scene,
                            cpus_per_scene=args.cpus_per_scene, max_retries=args.max_retries, evaluate=args.eval,

@@ -23,7 +23,7 @@ from .fields import (  # noqa: F401
     registered,
     setting,
 )
-from .layers import absolute_paths, apply_overrides, layered  # noqa: F401
+from .layers import absolute_paths, apply_overrides, layered, load_config  # noqa: F401
 from .sections import (  # noqa: F401
     DEPTH_OUTPUTS,
     DEVICES,
@@ -50,7 +50,6 @@ from .tree import (  # noqa: F401
     default_config,
     fast_config,
     get_key,
-    load_config,
     nested,
     parse_assignment,
     read_config_file,

@@ -50,7 +50,7 @@ def layered(file: str | os.PathLike | dict | None = None, overrides: Iterable[st
             user = absolute_paths(user, Path(relative_to))
         cfg = update(cfg, user)
     flags = dict(flags or {})
-    from_file = set(set_keys(user))
+    from_file, filed = set(set_keys(user)), cfg
     if fast:
         faster = fast_config(cfg)
         for key in sorted(from_file):
@@ -58,10 +58,15 @@ def layered(file: str | os.PathLike | dict | None = None, overrides: Iterable[st
                 log.info("--fast replaces %s = %r from --config with %r", key, get_key(cfg, key), get_key(faster, key))
         cfg = faster
     for key, (value, flag) in flags.items():
-        if key in from_file and get_key(cfg, key) != value:
-            log.info("%s replaces %s = %r from --config with %r", flag, key, get_key(cfg, key), value)
+        if key in from_file and get_key(filed, key) != value:
+            log.info("%s replaces %s = %r from --config with %r", flag, key, get_key(filed, key), value)
         cfg = update(cfg, nested(key, value))
     return apply_overrides(cfg, overrides, relative_to=relative_to, explicit=from_file | set(flags))
+
+
+def load_config(path: str | os.PathLike, base: Text2RoomConfig | None = None) -> Text2RoomConfig:
+    """The config of a JSON settings file (e.g. a run's ``config.json``) over ``base`` (None: the defaults)."""
+    return layered(path, base=base)
 
 
 def apply_overrides(cfg: Text2RoomConfig, overrides: Iterable[str], *, relative_to: str | os.PathLike | None = None,

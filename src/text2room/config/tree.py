@@ -111,7 +111,3 @@ def read_config_file(path: str | Path) -> dict:
     if not isinstance(data, dict):
         raise ConfigError(f"config file {path} must hold a JSON object, got {type(data).__name__}")
     return data
-
-
-def load_config(path: str | Path, base: Text2RoomConfig | None = None) -> Text2RoomConfig:
-    return update(base or default_config(), read_config_file(path))
