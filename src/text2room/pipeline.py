@@ -36,7 +36,7 @@ from .ports import DepthEstimator, Inpainter, Resettable, check_depth, check_inp
 from .postprocess import finalize_mesh
 from .progress import progress_bar
 from .render import MeshRenderer, RasterRenderer, Render, frustum_faces
-from .structure import StructureStage, correct_frame, frame_samples
+from .structure import StructureStage, correct_frame
 
 log = logging.getLogger("text2room")
 
@@ -70,9 +70,6 @@ class PipelineState:
         """The planes the per-frame structure correction uses (``structure.correct_frames``), None: none found
         yet; ``planes_at``: fused frames when they were found."""
         self.planes_at = 0
-        self.samples: list[np.ndarray] = []
-        """Each fused frame's own depth samples (``structure.plane_offsets = 'frames'``,
-        :func:`~text2room.structure.frame_samples`)."""
         self.records: list[FrameRecord] = []
         self.timings: dict = defaultdict(list)
         self.stats: dict = defaultdict(list)
@@ -193,13 +190,6 @@ class Text2RoomPipeline:
                 t["depth_votes"].append(time.perf_counter() - t0)
         a = cfg.alignment
         sc = cfg.structure
-        if sc.enabled and sc.plane_offsets == "frames":  # the frame's own depth, for the planes' offsets
-            t0 = time.perf_counter()
-            own = votes if votes is not None else predicted
-            gamma, beta, fitted = fit_observed(own, rendered.depth, fusion_mask, a)
-            own = 1.0 / np.maximum(gamma / own.astype(np.float64) + beta, MIN_DISPARITY) if fitted else own
-            self.state.samples.append(frame_samples(own, view, sc.frames_stride))
-            t["structure_samples"].append(time.perf_counter() - t0)
         if sc.enabled and sc.correct_frames and self.state.planes:  # 4b. onto the known structure (structure)
             t0 = time.perf_counter()
             gamma, beta, fitted = fit_observed(predicted, rendered.depth, fusion_mask, a)

@@ -371,8 +371,6 @@ class StructureStage:
         V = view.vertices  # a view into the buffer: written in place below
         Nv = vertex_normals(V, faces)
         planes = lookup(PLANE_SOURCES, cfg.planes, "plane source")(V, Nv, cfg)
-        if cfg.plane_offsets == "frames":
-            planes = refine_offsets(planes, state.samples, cfg)
         state.planes, state.planes_at = planes, len(state.records)
         rng = np.random.default_rng(self.seed + 7919 * len(state.records))
         has_face = np.flatnonzero(np.linalg.norm(Nv, axis=1) > 0.5)
@@ -485,8 +483,7 @@ def plane_targets(depth: np.ndarray, rendered: np.ndarray, new_region: np.ndarra
         counts_seed = np.bincount(labels[seeds], minlength=n_lab)
         keep = (counts_new >= min_pixels) & (counts_seed >= min_pixels)
         keep[0] = False
-        region = new_region | observed if getattr(cfg, "frame_observed_planes", False) else new_region
-        mine = keep[labels] & region & grow & (np.abs(dist) < best)
+        mine = keep[labels] & new_region & grow & (np.abs(dist) < best)
         if not mine.any():
             continue
         denom = rays @ (R.T @ n)
@@ -521,7 +518,6 @@ def correct_frame(aligned: np.ndarray, rendered: np.ndarray, new_region: np.ndar
     b_full = np.zeros((H, W))
     b_full[observed] = np.log(rendered[observed]) - la[observed]
     b_full[on_plane] = np.log(target[on_plane]) - la[on_plane]
-    observed = observed & ~on_plane
     s = max(1, min(H, W) // 128)  # constraints on a grid of every s-th pixel: at most about 128 x 128
     sub = np.zeros((H, W), bool)
     sub[::s, ::s] = True
@@ -555,96 +551,3 @@ def correct_frame(aligned: np.ndarray, rendered: np.ndarray, new_region: np.ndar
     out = np.where(aligned > 0, aligned * np.exp(field), aligned)
     figures["median_log_correction"] = float(np.median(np.abs(field[new_region]))) if new_region.any() else 0.0
     return out.astype(aligned.dtype), figures
-
-
-# ---------------------------------------------------------------------------------------------- many frames
-def frame_samples(depth: np.ndarray, view, stride: int) -> np.ndarray:
-    """(M, 12) float64 samples of one frame's own depth for :func:`refine_offsets`: every ``stride``-th pixel with a
-    depth, as rows ``[C (3), u (3), v (3), normal (3)]``: the camera centre, ``u`` = the point minus the centre
-    and ``v`` = the ray R^T K^-1 (x, y, 1) (so the point at z-depth ``a z + b`` is ``C + a u + b v``), and the
-    unit world normal of the 5x5-blurred depth (towards the camera). World frame, metres."""
-    import cv2
-
-    from .camera import camera_rays
-
-    z = np.asarray(depth, np.float64)
-    rays = camera_rays(view.intrinsics)
-    c2w = view.camera_to_world
-    R, C = c2w[:3, :3], c2w[:3, 3]
-    Pc = rays * cv2.blur(z, (5, 5))[..., None]
-    nc = -np.cross(np.gradient(Pc, axis=1), np.gradient(Pc, axis=0))
-    nc /= np.maximum(np.linalg.norm(nc, axis=-1, keepdims=True), 1e-12)
-    sl = (slice(stride // 2, None, stride), slice(stride // 2, None, stride))
-    ok = z[sl] > 0
-    v = (rays[sl] @ R.T)[ok]
-    u = v * z[sl][ok][:, None]
-    return np.c_[np.broadcast_to(C, u.shape), u, v, (nc[sl] @ R.T)[ok]]
-
-
-def refine_offsets(planes: list, samples: list, cfg) -> list:
-    """The planes' offsets re-estimated from every frame's own depth (``samples``: one (M, 12) array of
-    :func:`frame_samples` per fused frame, the first frame first): a joint linear least-squares fit of each frame's
-    depth scale and shift (z -> a_k z + b_k; the first frame's fixed, the others drawn to (1, 0) with standard
-    deviations ``cfg.frames_scale_sigma`` and ``cfg.frames_shift_sigma`` m) and each plane's offset d_j, over the
-    samples that lie on a plane (within ``cfg.capture``, normal within ``cfg.normal_deg``) by
-    n_j · (C + a_k u + b_k v) = d_j, robustly (Huber at ``cfg.inlier_distance``, a few reweightings). Each frame
-    counts as ``cfg.frames_effective_samples`` independent samples. The camera poses are metric and known, so
-    frames that see a wall from different places measure where it is, each with its own depth error; the fused
-    mesh keeps where the first frames put it. Normals are kept; a plane no frame sees keeps its offset. The
-    planes' ``seed_tolerance`` grows by the distance moved, so the mesh's sheet is still found."""
-    if not planes or len(samples) < 2:
-        return planes
-    S = np.concatenate(samples)
-    frame = np.concatenate([np.full(len(s), k) for k, s in enumerate(samples)])
-    K, J = len(samples), len(planes)
-    Nn = np.stack([p.normal for p in planes])
-    D0 = np.array([p.offset for p in planes])
-    X = S[:, 0:3] + S[:, 3:6]
-    dist = X @ Nn.T - D0  # (M, J)
-    agree = S[:, 9:12] @ Nn.T >= np.cos(np.radians(cfg.normal_deg))
-    score = np.where(agree & (np.abs(dist) <= cfg.capture), np.abs(dist), np.inf)
-    j = score.argmin(1)
-    on = np.isfinite(score[np.arange(len(S)), j])
-    if on.sum() < 10:
-        return planes
-    S, frame, j = S[on], frame[on], j[on]
-    n = Nn[j]
-    nu, nv = (n * S[:, 3:6]).sum(1), (n * S[:, 6:9]).sum(1)
-    r0 = (n * (S[:, 0:3] + S[:, 3:6])).sum(1)  # n · X at a = 1, b = 0
-    # unknowns: δa_k, b_k (k >= 1), d_j; residual r0 + δa nu + b nv - d
-    n_unknown = 2 * (K - 1) + J
-    rows = np.arange(len(S))
-    moving = frame > 0
-    ia = np.where(moving, 2 * (frame - 1), 0)
-    A = sparse.csr_matrix(
-        (np.concatenate([nu[moving], nv[moving], -np.ones(len(S))]),
-         (np.concatenate([rows[moving], rows[moving], rows]),
-          np.concatenate([ia[moving], ia[moving] + 1, 2 * (K - 1) + j]))), shape=(len(S), n_unknown))
-    per_frame = np.bincount(frame, minlength=K).astype(np.float64)
-    w_base = cfg.frames_effective_samples / per_frame[frame] / cfg.inlier_distance ** 2
-    prior = np.zeros(n_unknown)
-    prior[0:2 * (K - 1):2] = 1.0 / cfg.frames_scale_sigma ** 2
-    prior[1:2 * (K - 1):2] = 1.0 / cfg.frames_shift_sigma ** 2
-    prior[2 * (K - 1):] = 1e-6
-    x = np.zeros(n_unknown)
-    x[2 * (K - 1):] = D0
-    w = w_base
-    for _ in range(5):
-        Aw = A.multiply(w[:, None]).tocsr()
-        H = (A.T @ Aw).toarray() + np.diag(prior)
-        if K > 1:  # the scene's scale is a gauge (cameras close together): the frames' mean scale stays 1
-            g = np.zeros(n_unknown)
-            g[0:2 * (K - 1):2] = 1.0 / (K - 1)
-            H += 1e3 * float(np.max(prior)) * K * np.outer(g, g)
-        rhs = -(Aw.T @ r0)
-        rhs[2 * (K - 1):] += prior[2 * (K - 1):] * D0
-        x = np.linalg.solve(H, rhs)
-        res = np.abs(r0 + A @ x)
-        c = 3.0 * cfg.inlier_distance  # Tukey's biweight: furniture before a wall has no say
-        w = w_base * np.where(res < c, (1.0 - (res / c) ** 2) ** 2, 0.0)
-    seen = np.bincount(j, minlength=J) > 0
-    out = []
-    for k, p in enumerate(planes):
-        d = float(x[2 * (K - 1) + k]) if seen[k] else p.offset
-        out.append(Plane(p.normal, d, p.seed_tolerance + abs(d - p.offset), p.name, p.band))
-    return out

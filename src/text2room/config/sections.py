@@ -354,17 +354,6 @@ class StructureConfig:
     """m: node spacing of the displacement field."""
     smoothness: float = setting(0.1, 0.0, 1e6)
     """Weight of the field's membrane term (per grid edge, against about 1 per node of data)."""
-    plane_offsets: str = setting("mesh", choices=("mesh", "frames"))
-    """Where the mesh correction puts each plane: 'mesh' (where the fused mesh has it) or 'frames' (re-estimated
-    from every frame's own depth and its known pose, :func:`text2room.structure.refine_offsets`)."""
-    frames_stride: int = setting(16, 1, 4096)
-    """'frames': every this-th pixel of a frame is a sample."""
-    frames_scale_sigma: float = setting(0.05, 1e-6, 10.0)
-    """'frames': standard deviation of a frame's depth scale about 1 (its prior)."""
-    frames_shift_sigma: float = setting(0.2, 1e-6, 100.0)
-    """'frames': m, standard deviation of a frame's depth shift about 0 (its prior)."""
-    frames_effective_samples: float = setting(50.0, 1.0, 1e6)
-    """'frames': a frame's samples count as this many independent ones (its depth error is smooth)."""
     correct_frames: bool = False
     """Correct each new frame's depth to the known planes before it is fused (:func:`text2room.structure.
     correct_frame`): a smooth log-depth field over the image that holds the observed pixels on the mesh and moves
