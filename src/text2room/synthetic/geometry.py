@@ -14,7 +14,7 @@ import numpy as np
 
 from ..geometry import inside_polygon
 from ..mesh import Mesh
-from .textures import SHADERS
+from .textures import SHADERS, ShaderContext
 
 
 @lru_cache(maxsize=512)
@@ -133,7 +133,8 @@ class _Geometry:
         colors = np.empty((len(P), 3))
         for k, name in enumerate(self.materials):
             sel = mat == k
-            colors[sel] = SHADERS[name](S[sel], T[sel], c1[sel], c2[sel], pid[sel], ds[sel], dt[sel], self.seed)
+            context = ShaderContext(S[sel], T[sel], c1[sel], c2[sel], pid[sel], ds[sel], dt[sel], self.seed)
+            colors[sel] = SHADERS[name](context)
         return Mesh(P, np.clip(colors, 0, 1), faces)
 
 

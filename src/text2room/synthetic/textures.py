@@ -1,21 +1,45 @@
 """Procedural textures of the synthetic rooms: per-vertex shaders (planks, tiles, wallpaper, fabric, ...).
 
-A *shader* colours the vertices of one material. It takes per-vertex arrays: surface coordinates ``s, t``
-in metres, base colours ``c1`` and ``c2`` (n, 3), a per-surface id ``pid`` (n,) that varies the pattern per
-surface, the grid steps ``ds, dt`` (n,) of the surface's subdivision (so line features such as grout land on
-one row of vertices) and a room seed; it returns (n, 3) colours (clipped later). :data:`SHADERS` maps a
-material name to its shader.
+A *shader* colours the vertices of one material. It takes one :class:`ShaderContext` of per-vertex arrays
+(surface coordinates in metres, base colours, a per-surface id, the grid steps of the surface's
+subdivision) and the room seed; it returns (n, 3) colours (clipped later). :data:`SHADERS` maps a material
+name to its shader.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-Shader = Callable[..., np.ndarray]
-"""``shader(s, t, c1, c2, pid, ds, dt, seed) -> (n, 3)`` colours (see the module docstring)."""
+
+@dataclass(frozen=True)
+class ShaderContext:
+    """What every shader reads: the ``n`` vertices of one material, and the room seed."""
+
+    s: np.ndarray
+    """(n,) first surface coordinate, metres."""
+    t: np.ndarray
+    """(n,) second surface coordinate, metres."""
+    c1: np.ndarray
+    """(n, 3) base colour, RGB in [0, 1]."""
+    c2: np.ndarray
+    """(n, 3) second colour (grout, stripes, veins, ...), RGB in [0, 1]."""
+    pid: np.ndarray
+    """(n,) int id of the vertex's surface; it varies the pattern per surface."""
+    ds: np.ndarray
+    """(n,) grid step along ``s`` of the surface's subdivision, metres (line features such as grout land on
+    one row of vertices)."""
+    dt: np.ndarray
+    """(n,) grid step along ``t``, metres."""
+    seed: int
+    """The room's seed."""
+
+
+Shader = Callable[[ShaderContext], np.ndarray]
+"""``shader(context) -> (n, 3)`` colours (see the module docstring)."""
 
 _M32 = np.uint64(0xFFFFFFFF)
 
@@ -63,9 +87,9 @@ def fbm(x: ArrayLike, y: ArrayLike, seed: ArrayLike, octaves: int = 3) -> np.nda
     return total / norm
 
 
-def _grain(s, t, pid, seed):
+def _grain(v: ShaderContext) -> np.ndarray:
     """Per-vertex fine noise in [-0.5, 0.5]."""
-    return hash01(np.round(s * 251.0), np.round(t * 257.0), pid * 31 + seed) - 0.5
+    return hash01(np.round(v.s * 251.0), np.round(v.t * 257.0), v.pid * 31 + v.seed) - 0.5
 
 
 def _near_line(coord, period, step):
@@ -75,158 +99,158 @@ def _near_line(coord, period, step):
     return d < 0.5 * step + 1e-6
 
 
-def shade_paint(s, t, c1, c2, pid, ds, dt, seed):
-    n = fbm(s * 1.5, t * 1.5, pid + seed)
-    return c1 * (0.93 + 0.1 * n)[:, None] + 0.02 * _grain(s, t, pid, seed)[:, None]
+def shade_paint(v: ShaderContext) -> np.ndarray:
+    n = fbm(v.s * 1.5, v.t * 1.5, v.pid + v.seed)
+    return v.c1 * (0.93 + 0.1 * n)[:, None] + 0.02 * _grain(v)[:, None]
 
 
-def shade_stripes(s, t, c1, c2, pid, ds, dt, seed):
-    width = 0.08 + 0.1 * hash01(pid, 7, seed)
-    k = np.floor(s / width).astype(np.int64)
+def shade_stripes(v: ShaderContext) -> np.ndarray:
+    width = 0.08 + 0.1 * hash01(v.pid, 7, v.seed)
+    k = np.floor(v.s / width).astype(np.int64)
     odd = (k % 2 == 1)[:, None]
-    base = np.where(odd, c2, c1)
-    thin = _near_line(s + 0.5 * width, 2 * width, ds)[:, None]
-    base = np.where(thin, 0.5 * (c1 + c2) * 0.9, base)
-    return base * (0.95 + 0.07 * fbm(s * 2, t * 2, pid + seed))[:, None]
+    base = np.where(odd, v.c2, v.c1)
+    thin = _near_line(v.s + 0.5 * width, 2 * width, v.ds)[:, None]
+    base = np.where(thin, 0.5 * (v.c1 + v.c2) * 0.9, base)
+    return base * (0.95 + 0.07 * fbm(v.s * 2, v.t * 2, v.pid + v.seed))[:, None]
 
 
-def shade_dots(s, t, c1, c2, pid, ds, dt, seed):
-    period = 0.22 + 0.1 * hash01(pid, 3, seed)
-    row = np.floor(t / period)
-    ss = s + 0.5 * period * (row % 2)
+def shade_dots(v: ShaderContext) -> np.ndarray:
+    period = 0.22 + 0.1 * hash01(v.pid, 3, v.seed)
+    row = np.floor(v.t / period)
+    ss = v.s + 0.5 * period * (row % 2)
     du = np.mod(ss, period) - 0.5 * period
-    dv = np.mod(t, period) - 0.5 * period
+    dv = np.mod(v.t, period) - 0.5 * period
     dot = (du * du + dv * dv) < (0.28 * period) ** 2
-    base = np.where(dot[:, None], c2, c1)
-    return base * (0.95 + 0.06 * fbm(s * 2, t * 2, pid + seed))[:, None]
+    base = np.where(dot[:, None], v.c2, v.c1)
+    return base * (0.95 + 0.06 * fbm(v.s * 2, v.t * 2, v.pid + v.seed))[:, None]
 
 
-def shade_planks(s, t, c1, c2, pid, ds, dt, seed):
-    width = 0.12 + 0.08 * hash01(pid, 11, seed)
-    length = 1.0 + 0.8 * hash01(pid, 13, seed)
-    row = np.floor(t / width).astype(np.int64)
-    offset = hash01(row, pid, seed + 5) * length
-    col = np.floor((s + offset) / length).astype(np.int64)
-    tone = 0.78 + 0.38 * hash01(row, col, seed + pid)
-    grain = 0.07 * np.sin(2 * np.pi * (t / width * 3.0 + 2.5 * fbm(s * 0.7, t * 9.0, row + seed)))
-    knots = 0.08 * (fbm(s * 4.0, t * 4.0, pid + seed + 3) - 0.5)
-    seam = _near_line(t, width, dt) | _near_line(s + offset, length, ds)
+def shade_planks(v: ShaderContext) -> np.ndarray:
+    width = 0.12 + 0.08 * hash01(v.pid, 11, v.seed)
+    length = 1.0 + 0.8 * hash01(v.pid, 13, v.seed)
+    row = np.floor(v.t / width).astype(np.int64)
+    offset = hash01(row, v.pid, v.seed + 5) * length
+    col = np.floor((v.s + offset) / length).astype(np.int64)
+    tone = 0.78 + 0.38 * hash01(row, col, v.seed + v.pid)
+    grain = 0.07 * np.sin(2 * np.pi * (v.t / width * 3.0 + 2.5 * fbm(v.s * 0.7, v.t * 9.0, row + v.seed)))
+    knots = 0.08 * (fbm(v.s * 4.0, v.t * 4.0, v.pid + v.seed + 3) - 0.5)
+    seam = _near_line(v.t, width, v.dt) | _near_line(v.s + offset, length, v.ds)
     f = np.where(seam, 0.55, tone + grain + knots)
-    return c1 * f[:, None]
+    return v.c1 * f[:, None]
 
 
-def shade_wood(s, t, c1, c2, pid, ds, dt, seed):
-    tone = 0.92 + 0.16 * hash01(pid, 17, seed)
-    rings = np.sin(2 * np.pi * (s * 2.5 + 3.0 * fbm(s * 0.8, t * 5.0, pid + seed)))
-    f = tone + 0.07 * rings + 0.05 * (fbm(s * 6, t * 14, pid + seed + 1) - 0.5)
-    return c1 * f[:, None]
+def shade_wood(v: ShaderContext) -> np.ndarray:
+    tone = 0.92 + 0.16 * hash01(v.pid, 17, v.seed)
+    rings = np.sin(2 * np.pi * (v.s * 2.5 + 3.0 * fbm(v.s * 0.8, v.t * 5.0, v.pid + v.seed)))
+    f = tone + 0.07 * rings + 0.05 * (fbm(v.s * 6, v.t * 14, v.pid + v.seed + 1) - 0.5)
+    return v.c1 * f[:, None]
 
 
-def shade_tiles(s, t, c1, c2, pid, ds, dt, seed):
-    size = 0.2 + 0.04 * np.floor(6 * hash01(pid, 19, seed))
-    ix, iy = np.floor(s / size).astype(np.int64), np.floor(t / size).astype(np.int64)
-    tone = 0.9 + 0.14 * hash01(ix, iy, seed + pid)
-    grout = _near_line(s, size, ds) | _near_line(t, size, dt)
-    base = c1 * tone[:, None] + 0.03 * _grain(s, t, pid, seed)[:, None]
-    return np.where(grout[:, None], c2, base)
+def shade_tiles(v: ShaderContext) -> np.ndarray:
+    size = 0.2 + 0.04 * np.floor(6 * hash01(v.pid, 19, v.seed))
+    ix, iy = np.floor(v.s / size).astype(np.int64), np.floor(v.t / size).astype(np.int64)
+    tone = 0.9 + 0.14 * hash01(ix, iy, v.seed + v.pid)
+    grout = _near_line(v.s, size, v.ds) | _near_line(v.t, size, v.dt)
+    base = v.c1 * tone[:, None] + 0.03 * _grain(v)[:, None]
+    return np.where(grout[:, None], v.c2, base)
 
 
-def shade_checker(s, t, c1, c2, pid, ds, dt, seed):
+def shade_checker(v: ShaderContext) -> np.ndarray:
     size = 0.3
-    ix, iy = np.floor(s / size).astype(np.int64), np.floor(t / size).astype(np.int64)
+    ix, iy = np.floor(v.s / size).astype(np.int64), np.floor(v.t / size).astype(np.int64)
     odd = ((ix + iy) % 2 == 1)[:, None]
-    base = np.where(odd, c2, c1)
-    return base * (0.95 + 0.08 * hash01(ix, iy, seed + pid))[:, None]
+    base = np.where(odd, v.c2, v.c1)
+    return base * (0.95 + 0.08 * hash01(ix, iy, v.seed + v.pid))[:, None]
 
 
-def shade_marble(s, t, c1, c2, pid, ds, dt, seed):
-    n = fbm(s * 1.2, t * 1.2, pid + seed, octaves=4)
-    vein = np.abs(np.sin(2 * np.pi * (s * 0.8 + t * 0.5 + 2.5 * n)))
-    v = np.clip(1.0 - vein * 6.0, 0, 1) ** 2
-    return c1 * (1 - 0.5 * v)[:, None] + c2 * (0.5 * v)[:, None]
+def shade_marble(v: ShaderContext) -> np.ndarray:
+    n = fbm(v.s * 1.2, v.t * 1.2, v.pid + v.seed, octaves=4)
+    vein = np.abs(np.sin(2 * np.pi * (v.s * 0.8 + v.t * 0.5 + 2.5 * n)))
+    w = np.clip(1.0 - vein * 6.0, 0, 1) ** 2
+    return v.c1 * (1 - 0.5 * w)[:, None] + v.c2 * (0.5 * w)[:, None]
 
 
-def shade_brick(s, t, c1, c2, pid, ds, dt, seed):
+def shade_brick(v: ShaderContext) -> np.ndarray:
     bh, bw = 0.08, 0.24
-    row = np.floor(t / bh).astype(np.int64)
-    ss = s + 0.5 * bw * (row % 2)
+    row = np.floor(v.t / bh).astype(np.int64)
+    ss = v.s + 0.5 * bw * (row % 2)
     col = np.floor(ss / bw).astype(np.int64)
-    tone = 0.75 + 0.4 * hash01(row, col, seed + pid)
-    mortar = _near_line(t, bh, dt) | _near_line(ss, bw, ds)
-    base = c1 * tone[:, None] + 0.04 * _grain(s, t, pid, seed)[:, None]
-    return np.where(mortar[:, None], c2, base)
+    tone = 0.75 + 0.4 * hash01(row, col, v.seed + v.pid)
+    mortar = _near_line(v.t, bh, v.dt) | _near_line(ss, bw, v.ds)
+    base = v.c1 * tone[:, None] + 0.04 * _grain(v)[:, None]
+    return np.where(mortar[:, None], v.c2, base)
 
 
-def shade_fabric(s, t, c1, c2, pid, ds, dt, seed):
-    n = fbm(s * 5, t * 5, pid + seed)
-    weave = 0.04 * np.sin(2 * np.pi * s / 0.083) * np.sin(2 * np.pi * t / 0.091)
-    f = 0.88 + 0.2 * n + weave + 0.05 * _grain(s, t, pid, seed)
-    return c1 * f[:, None]
+def shade_fabric(v: ShaderContext) -> np.ndarray:
+    n = fbm(v.s * 5, v.t * 5, v.pid + v.seed)
+    weave = 0.04 * np.sin(2 * np.pi * v.s / 0.083) * np.sin(2 * np.pi * v.t / 0.091)
+    f = 0.88 + 0.2 * n + weave + 0.05 * _grain(v)
+    return v.c1 * f[:, None]
 
 
-def shade_carpet(s, t, c1, c2, pid, ds, dt, seed):
-    f = 0.85 + 0.2 * fbm(s * 3, t * 3, pid + seed) + 0.12 * _grain(s, t, pid, seed)
-    return c1 * f[:, None]
+def shade_carpet(v: ShaderContext) -> np.ndarray:
+    f = 0.85 + 0.2 * fbm(v.s * 3, v.t * 3, v.pid + v.seed) + 0.12 * _grain(v)
+    return v.c1 * f[:, None]
 
 
-def shade_rug(s, t, c1, c2, pid, ds, dt, seed):
+def shade_rug(v: ShaderContext) -> np.ndarray:
     p = 0.3
-    du = np.abs(np.mod(s, p) / p - 0.5)
-    dv = np.abs(np.mod(t, p) / p - 0.5)
+    du = np.abs(np.mod(v.s, p) / p - 0.5)
+    dv = np.abs(np.mod(v.t, p) / p - 0.5)
     diamond = (du + dv) < 0.28
     ring = np.abs(du + dv - 0.38) < 0.06
-    base = np.where(diamond[:, None], c2, c1)
-    base = np.where(ring[:, None], 0.5 * (c1 + c2) + 0.15, base)
-    return base * (0.9 + 0.15 * _grain(s, t, pid, seed) + 0.1 * fbm(s * 4, t * 4, pid + seed))[:, None]
+    base = np.where(diamond[:, None], v.c2, v.c1)
+    base = np.where(ring[:, None], 0.5 * (v.c1 + v.c2) + 0.15, base)
+    return base * (0.9 + 0.15 * _grain(v) + 0.1 * fbm(v.s * 4, v.t * 4, v.pid + v.seed))[:, None]
 
 
-def shade_metal(s, t, c1, c2, pid, ds, dt, seed):
-    f = 0.9 + 0.12 * np.sin(2 * np.pi * (t * 0.7 + s * 0.3)) + 0.04 * _grain(s, t, pid, seed)
-    return c1 * f[:, None]
+def shade_metal(v: ShaderContext) -> np.ndarray:
+    f = 0.9 + 0.12 * np.sin(2 * np.pi * (v.t * 0.7 + v.s * 0.3)) + 0.04 * _grain(v)
+    return v.c1 * f[:, None]
 
 
-def shade_ceramic(s, t, c1, c2, pid, ds, dt, seed):
-    return c1 * (0.96 + 0.05 * fbm(s * 3, t * 3, pid + seed))[:, None]
+def shade_ceramic(v: ShaderContext) -> np.ndarray:
+    return v.c1 * (0.96 + 0.05 * fbm(v.s * 3, v.t * 3, v.pid + v.seed))[:, None]
 
 
-def shade_glass(s, t, c1, c2, pid, ds, dt, seed):
-    streak = 0.08 * np.clip(np.sin(2 * np.pi * (s + t) * 1.3), 0, 1)
-    return c1 * (0.95 + 0.05 * fbm(s, t, pid + seed))[:, None] + streak[:, None]
+def shade_glass(v: ShaderContext) -> np.ndarray:
+    streak = 0.08 * np.clip(np.sin(2 * np.pi * (v.s + v.t) * 1.3), 0, 1)
+    return v.c1 * (0.95 + 0.05 * fbm(v.s, v.t, v.pid + v.seed))[:, None] + streak[:, None]
 
 
-def shade_sky(s, t, c1, c2, pid, ds, dt, seed):
-    cloud = np.clip((fbm(s * 1.5, t * 2.5, pid + seed, octaves=4) - 0.45) * 3.0, 0, 1)
-    sky = c1 * (0.9 + 0.2 * fbm(s * 0.5, t * 0.5, pid + seed + 1))[:, None]
+def shade_sky(v: ShaderContext) -> np.ndarray:
+    cloud = np.clip((fbm(v.s * 1.5, v.t * 2.5, v.pid + v.seed, octaves=4) - 0.45) * 3.0, 0, 1)
+    sky = v.c1 * (0.9 + 0.2 * fbm(v.s * 0.5, v.t * 0.5, v.pid + v.seed + 1))[:, None]
     return sky * (1 - cloud[:, None]) + np.array([0.97, 0.97, 0.98]) * cloud[:, None]
 
 
-def shade_art(s, t, c1, c2, pid, ds, dt, seed):
-    n1 = fbm(s * 2.5, t * 2.5, pid + seed, octaves=2)
-    n2 = fbm(s * 4.0 + 3, t * 4.0, pid + seed + 9, octaves=2)
-    c3 = np.clip(1.0 - c1 * 0.8, 0, 1)
-    out = np.where((n1 > 0.55)[:, None], c2, c1)
+def shade_art(v: ShaderContext) -> np.ndarray:
+    n1 = fbm(v.s * 2.5, v.t * 2.5, v.pid + v.seed, octaves=2)
+    n2 = fbm(v.s * 4.0 + 3, v.t * 4.0, v.pid + v.seed + 9, octaves=2)
+    c3 = np.clip(1.0 - v.c1 * 0.8, 0, 1)
+    out = np.where((n1 > 0.55)[:, None], v.c2, v.c1)
     return np.where((n2 > 0.62)[:, None], c3, out)
 
 
-def shade_screen(s, t, c1, c2, pid, ds, dt, seed):
-    n1 = fbm(s * 2, t * 2, pid + seed)
-    n2 = fbm(s * 2 + 5, t * 2, pid + seed + 3)
+def shade_screen(v: ShaderContext) -> np.ndarray:
+    n1 = fbm(v.s * 2, v.t * 2, v.pid + v.seed)
+    n2 = fbm(v.s * 2 + 5, v.t * 2, v.pid + v.seed + 3)
     rgb = np.stack([0.2 + 0.6 * n1, 0.25 + 0.5 * n2, 0.35 + 0.5 * (1 - n1)], -1)
-    return 0.15 * c1 + 0.75 * rgb
+    return 0.15 * v.c1 + 0.75 * rgb
 
 
-def shade_leaf(s, t, c1, c2, pid, ds, dt, seed):
-    f = 0.75 + 0.4 * fbm(s * 8, t * 8, pid + seed) + 0.1 * _grain(s, t, pid, seed)
-    return c1 * f[:, None]
+def shade_leaf(v: ShaderContext) -> np.ndarray:
+    f = 0.75 + 0.4 * fbm(v.s * 8, v.t * 8, v.pid + v.seed) + 0.1 * _grain(v)
+    return v.c1 * f[:, None]
 
 
-def shade_fire(s, t, c1, c2, pid, ds, dt, seed):
-    n = fbm(s * 6, t * 4, pid + seed)
-    return c1 * (1 - n)[:, None] + c2 * n[:, None]
+def shade_fire(v: ShaderContext) -> np.ndarray:
+    n = fbm(v.s * 6, v.t * 4, v.pid + v.seed)
+    return v.c1 * (1 - n)[:, None] + v.c2 * n[:, None]
 
 
-def shade_plain(s, t, c1, c2, pid, ds, dt, seed):
-    return c1 * (0.96 + 0.06 * fbm(s * 2, t * 2, pid + seed))[:, None]
+def shade_plain(v: ShaderContext) -> np.ndarray:
+    return v.c1 * (0.96 + 0.06 * fbm(v.s * 2, v.t * 2, v.pid + v.seed))[:, None]
 
 
 SHADERS: dict[str, Shader] = {
