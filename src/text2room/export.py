@@ -9,45 +9,20 @@ from __future__ import annotations
 import json
 import os
 import queue
-import tempfile
 import threading
 from collections.abc import Callable
-from contextlib import contextmanager
 from pathlib import Path
 from typing import cast
 
 import cv2
 import numpy as np
 
+# the atomic write lives in the bottom module _files (texture.py and video.py import it there); re-exported
+from ._files import FILE_MODE as FILE_MODE
+from ._files import atomic_path as atomic_path
 from .camera import View, opencv_to_opengl
 from .errors import Text2RoomError, error_line
 from .mesh import Mesh
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-#: mode of the files a run writes: what ``open()`` would give under the process's umask (mkstemp gives 0600)
-FILE_MODE = 0o666 & ~_umask()
-
-
-@contextmanager
-def atomic_path(path: str | Path):
-    """Yield a temporary path in ``path``'s folder; rename it to ``path`` if the block succeeds."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix, dir=path.parent)
-    os.close(fd)
-    try:
-        yield Path(tmp)
-        os.chmod(tmp, FILE_MODE)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
 
 
 def write_json(data, path: str | Path) -> Path:

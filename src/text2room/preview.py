@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._files import atomic_path
 from .camera import Intrinsics, View
 
 FRUSTUM_LENGTH = 0.35
@@ -53,7 +54,7 @@ def plot_poses(groups: list[PoseGroup], path: str | Path, intrinsics: Intrinsics
     from matplotlib import pyplot as plt
     from matplotlib.collections import PolyCollection
 
-    from .export import atomic_path, write_json
+    from .export import write_json
 
     path = Path(path)
     fig, ax = plt.subplots(figsize=(12, 7), dpi=100)

@@ -15,6 +15,7 @@ from typing import Any, cast
 
 import numpy as np
 
+from ._files import atomic_path
 from .errors import Text2RoomError
 from .mesh import Mesh
 
@@ -202,8 +203,6 @@ def _trimesh(tm: TexturedMesh, image_format: str):
 def write_glb(tm: TexturedMesh, path: str | Path, image_format: str = "jpeg") -> Path:
     """Binary glTF 2.0: one mesh, one unlit-looking PBR material (metallic 0, roughness 1) with the colour
     texture embedded as JPEG (default) or PNG."""
-    from .export import atomic_path
-
     if image_format not in ("jpeg", "png"):
         raise Text2RoomError(f"texture format must be jpeg or png, got {image_format!r}")
     data = cast(bytes, _trimesh(tm, image_format).export(file_type="glb", include_normals=False))
@@ -214,8 +213,6 @@ def write_glb(tm: TexturedMesh, path: str | Path, image_format: str = "jpeg") ->
 
 def write_obj(tm: TexturedMesh, path: str | Path, image_format: str = "png") -> Path:
     """OBJ + MTL + texture image beside it (``<stem>.mtl``, ``<stem>_texture.png|jpg``)."""
-    from .export import atomic_path
-
     path = Path(path)
     ext = "jpg" if image_format == "jpeg" else "png"
     tex_name = f"{path.stem}_texture.{ext}"

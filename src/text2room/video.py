@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._files import atomic_path
 from .camera import Intrinsics, View, camera_center, pose_from_yaw_pitch, yaw_pitch_of
 from .errors import Text2RoomError
 
@@ -66,8 +67,6 @@ def encode_h264(frames, path: str | Path, size: tuple[int, int], fps: int = 24, 
     """Encode an iterable of (H, W, 3) float RGB [0, 1] frames as H.264 yuv420p MP4 (``size`` = (W, H),
     both even). Written to a temporary name and renamed, bit-exact for the same frames."""
     import imageio_ffmpeg
-
-    from .export import atomic_path
 
     w, h = size
     if w % 2 or h % 2:
