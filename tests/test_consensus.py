@@ -43,7 +43,7 @@ def test_an_equal_weight_observation_moves_a_vertex_halfway_along_its_ray():
     render = MeshRenderer(mesh).render(VIEW)
     pred = np.full((48, 48), 2.2)
     pw = observation_weights(np.full((48, 48), 2.0), VIEW)  # the same weight each vertex was created with
-    out, w2, moved = refine_vertices(mesh, w, render, VIEW, pred, pw, np.ones((48, 48), bool))
+    out, w2, moved = refine_vertices(mesh, w, render, VIEW, pred, pw, observed=np.ones((48, 48), bool))
     assert moved >= 0.95 * mesh.n_vertices  # (the outermost ring projects where the render has no surface)
     centre = np.argmin(np.linalg.norm(mesh.vertices[:, :2], axis=1))
     assert out.vertices[centre, 2] == pytest.approx(2.1, abs=2e-3)
@@ -60,7 +60,8 @@ def test_unseen_and_unobserved_vertices_stay():
     render = MeshRenderer(mesh).render(VIEW)
     observed = np.zeros((48, 48), bool)
     observed[:, :24] = True  # only the left half of the picture is observed
-    out, _, moved = refine_vertices(mesh, w, render, VIEW, np.full((48, 48), 2.2), np.ones((48, 48)), observed)
+    out, _, moved = refine_vertices(mesh, w, render, VIEW, np.full((48, 48), 2.2), np.ones((48, 48)),
+                                    observed=observed)
     from text2room.camera import project
 
     right = project(mesh.vertices, VIEW)[0][:, 0] >= 24
@@ -72,7 +73,7 @@ def test_unseen_and_unobserved_vertices_stay():
     both = Mesh.concatenate([mesh, front])
     r = MeshRenderer(both).render(VIEW)
     out, _, moved = refine_vertices(both, np.concatenate([w, w]), r, VIEW, np.full((48, 48), 1.1), np.ones((48, 48)),
-                                    np.ones((48, 48), bool))
+                                    observed=np.ones((48, 48), bool))
     np.testing.assert_array_equal(out.vertices[: mesh.n_vertices], mesh.vertices)
 
 
@@ -90,7 +91,7 @@ def test_independent_predictions_average_out():
         pred = 2.0 * (1 + 0.02 * rng.standard_normal((48, 48)))
         noisy, weights, _ = refine_vertices(noisy, weights, render, VIEW, pred,
                                             observation_weights(np.full((48, 48), 2.0), VIEW),
-                                            np.ones((48, 48), bool), max_weight=1e9)
+                                            observed=np.ones((48, 48), bool), max_weight=1e9)
     err = np.std(noisy.vertices[:, 2] - 2.0)
     assert err < 0.4 * first_err  # 1 / sqrt(16) = 0.25, with some slack for the visibility test
 
@@ -131,12 +132,13 @@ def test_compiled_refinement_matches_the_array_one():
     pw = observation_weights(np.full((48, 48), 2.0), VIEW) * rng.uniform(0, 1, (48, 48))
     raster = RasterRenderer(mesh, None, VIEW, margin=0.2)
     render = raster.render(VIEW)
-    want, want_w, want_n = refine_vertices(mesh, w, render, VIEW, pred, pw, observed, 7.0, raster.face_index)
+    want, want_w, want_n = refine_vertices(mesh, w, render, VIEW, pred, pw, observed=observed, max_weight=7.0,
+                                           candidate_faces=raster.face_index)
     got = mesh.copy()
     got_w = w.copy()
     points = RasterRenderer(got, None, VIEW, margin=0.2).camera_points(VIEW).copy()
-    _, _, n = refine_vertices(got, got_w, render, VIEW, pred, pw, observed, 7.0, raster.face_index, inplace=True,
-                              camera_points=points)
+    _, _, n = refine_vertices(got, got_w, render, VIEW, pred, pw, observed=observed, max_weight=7.0,
+                              candidate_faces=raster.face_index, inplace=True, camera_points=points)
     assert n == want_n and 0 < n < mesh.n_vertices
     np.testing.assert_allclose(got.vertices, want.vertices, atol=1e-6)
     np.testing.assert_allclose(got_w, want_w, rtol=1e-12)

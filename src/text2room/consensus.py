@@ -110,6 +110,7 @@ def refine_vertices(
     view: View,
     depth: np.ndarray,
     pixel_weights: np.ndarray,
+    *,
     observed: np.ndarray,
     max_weight: float = 50.0,
     candidate_faces: np.ndarray | None = None,
@@ -197,5 +198,6 @@ def refine_from_frame(
     # in log-depth (a bias repeated over hundreds of updates would shrink the scene)
     stiff = stiff * np.exp(np.median(np.log(render.depth[observed] / stiff[observed])))
     _, _, moved = refine_vertices(mesh, weights, render, view, stiff, observation_weights(stiff, view, edge_radius),
-                                  observed, max_weight, candidate_faces, inplace=True, camera_points=camera_points)
+                                  observed=observed, max_weight=max_weight, candidate_faces=candidate_faces,
+                                  inplace=True, camera_points=camera_points)
     return moved

@@ -167,7 +167,7 @@ class _Pair:
 
 
 def geometry_metrics(pred: Mesh, ref: Mesh, n_points: int = 200_000, thresholds: Sequence[float] = (0.05,),
-                     seed: int = 0, center=None, scale_bounds: tuple[float, float] = (0.5, 2.0)) -> dict:
+                     seed: int = 0, *, center=None, scale_bounds: tuple[float, float] = (0.5, 2.0)) -> dict:
     """Accuracy, completeness, Chamfer-L1, precision / recall / F-score at each τ in ``thresholds`` (metres).
 
     ``n_points`` points are sampled uniformly by area on each mesh; distances are exact point-to-triangle
@@ -250,7 +250,7 @@ def _in_outline(points: np.ndarray, plane: dict) -> np.ndarray:
     return ok
 
 
-def wall_straightness(pred: Mesh, ref: Mesh, planes: Sequence[dict], n_points: int = 200_000, seed: int = 0,
+def wall_straightness(pred: Mesh, ref: Mesh, planes: Sequence[dict], n_points: int = 200_000, seed: int = 0, *,
                       scale: float | None = None, center=None, capture: float = WALL_CAPTURE,
                       min_points: int = 50) -> dict:
     """RMS distance (metres) of the result's surface to each true planar element of the shell.

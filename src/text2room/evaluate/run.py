@@ -50,7 +50,7 @@ def _jsonable(x) -> Any:
     return x
 
 
-def evaluate_run(run_dir: str | Path, reference: str | Path | Mesh | None = None, n_views: int = 60,
+def evaluate_run(run_dir: str | Path, reference: str | Path | Mesh | None = None, *, n_views: int = 60,
                  seed: int = 0, clip_model: str | None = DEFAULT_CLIP_MODEL,
                  thresholds: Sequence[float] = (0.05, 0.1), n_points: int = 200_000, resolution: int = 256,
                  fov_deg: float = 55.0, inception_model: str | None = None, device: str = "cpu",

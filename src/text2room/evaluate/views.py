@@ -83,7 +83,7 @@ def bounding_box_sampler(mesh: Mesh, shrink: float = 0.2) -> Callable[[int, np.r
     return sample_free_points
 
 
-def random_views_inside(room_or_sampler, n: int = 60, intrinsics: Intrinsics | None = None, seed: int = 0,
+def random_views_inside(room_or_sampler, n: int = 60, intrinsics: Intrinsics | None = None, seed: int = 0, *,
                         pitch_range: tuple[float, float] = (-30.0, 30.0), avoid: Mesh | None = None,
                         min_distance: float = 0.3, shrink: float = 0.2) -> list[View]:
     """``n`` random cameras inside a room, with yaw uniform in [0, 360) and pitch uniform in ``pitch_range``

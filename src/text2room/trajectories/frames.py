@@ -70,7 +70,7 @@ def prompt_for_view(world_to_camera: np.ndarray, prompt: str, negative_prompt: s
 
 
 def frames_for(entries: list[TrajectoryEntry], default_prompt: str, default_negative_prompt: str,
-               n_images_override: int | None = None, max_trajectories: int | None = None,
+               n_images_override: int | None = None, max_trajectories: int | None = None, *,
                floor_ceiling_threshold_deg: float = 30.0, prompt_engineering: bool = True) -> list[Frame]:
     """Expand trajectory entries into frames, in order.
 

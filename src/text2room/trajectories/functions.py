@@ -39,7 +39,7 @@ def _direction(yaw_deg: float, pitch_deg: float) -> np.ndarray:
     return _heading(yaw_deg) * math.cos(pitch) + np.array([0.0, math.sin(pitch), 0.0])
 
 
-def forward(i: int, n: int, yaw: float = 0.0, pitch: float = 0.0, height: float = 0.0, x: float = 0.0,
+def forward(i: int, n: int, *, yaw: float = 0.0, pitch: float = 0.0, height: float = 0.0, x: float = 0.0,
             z: float = 0.0, distance: float = 1.0, turn: float = 0.0, tilt: float = 0.0) -> np.ndarray:
     """Walk ``distance`` metres along heading ``yaw`` from ``(x, height, z)`` while turning.
 
@@ -52,7 +52,7 @@ def forward(i: int, n: int, yaw: float = 0.0, pitch: float = 0.0, height: float 
     return pose_from_yaw_pitch(position, yaw + t * turn, pitch + t * tilt)
 
 
-def backward(i: int, n: int, yaw: float = 0.0, pitch: float = 0.0, height: float = 0.0, x: float = 0.0,
+def backward(i: int, n: int, *, yaw: float = 0.0, pitch: float = 0.0, height: float = 0.0, x: float = 0.0,
              z: float = 0.0, distance: float = 1.0, turn: float = 0.0, tilt: float = 0.0) -> np.ndarray:
     """Step ``distance`` metres backwards (away from heading ``yaw``) from ``(x, height, z)``, still looking
     along ``yaw`` (turning by ``turn`` and tilting by ``tilt`` degrees on the way): :func:`forward` with
@@ -61,7 +61,7 @@ def backward(i: int, n: int, yaw: float = 0.0, pitch: float = 0.0, height: float
                    tilt=tilt)
 
 
-def rot_left(i: int, n: int, start_yaw: float = 0.0, angle: float = 90.0, pitch: float = 0.0,
+def rot_left(i: int, n: int, *, start_yaw: float = 0.0, angle: float = 90.0, pitch: float = 0.0,
              height: float = 0.0, x: float = 0.0, z: float = 0.0, tilt: float = 0.0) -> np.ndarray:
     """Rotate in place at ``(x, height, z)``: yaw goes from ``start_yaw`` to ``start_yaw + angle`` (degrees,
     turning left for positive ``angle``) while pitch goes from ``pitch`` to ``pitch + tilt`` (degrees)."""
@@ -69,14 +69,14 @@ def rot_left(i: int, n: int, start_yaw: float = 0.0, angle: float = 90.0, pitch:
     return pose_from_yaw_pitch([x, height, z], start_yaw + t * angle, pitch + t * tilt)
 
 
-def rot_right(i: int, n: int, start_yaw: float = 0.0, angle: float = 90.0, pitch: float = 0.0,
+def rot_right(i: int, n: int, *, start_yaw: float = 0.0, angle: float = 90.0, pitch: float = 0.0,
               height: float = 0.0, x: float = 0.0, z: float = 0.0, tilt: float = 0.0) -> np.ndarray:
     """Rotate in place at ``(x, height, z)``: yaw goes from ``start_yaw`` to ``start_yaw - angle`` (degrees,
     turning right for positive ``angle``) while pitch goes from ``pitch`` to ``pitch + tilt`` (degrees)."""
     return rot_left(i, n, start_yaw=start_yaw, angle=-angle, pitch=pitch, height=height, x=x, z=z, tilt=tilt)
 
 
-def sphere_rot(i: int, n: int, radius: float = 0.5, phi: float = 0.0, start_yaw: float = 0.0,
+def sphere_rot(i: int, n: int, *, radius: float = 0.5, phi: float = 0.0, start_yaw: float = 0.0,
                angle: float = 90.0, height: float = 0.0, pitch_offset: float = 0.0) -> np.ndarray:
     """Orbit on a sphere around the centre ``(0, height, 0)`` while looking at it.
 
@@ -95,7 +95,7 @@ def sphere_rot(i: int, n: int, radius: float = 0.5, phi: float = 0.0, start_yaw:
     return pose_from_yaw_pitch(position, yaw, -phi + pitch_offset)
 
 
-def circle(i: int, n: int, radius: float = 0.5, height: float = 0.0, start_angle: float = 0.0,
+def circle(i: int, n: int, *, radius: float = 0.5, height: float = 0.0, start_angle: float = 0.0,
            angle: float = 360.0, look_offset: float = 0.0, pitch: float = 0.0) -> np.ndarray:
     """Move along a horizontal circle of ``radius`` metres around the vertical axis at height ``height``.
 
@@ -110,7 +110,7 @@ def circle(i: int, n: int, radius: float = 0.5, height: float = 0.0, start_angle
     return pose_from_yaw_pitch(position, a + look_offset, pitch)
 
 
-def back_and_forth(i: int, n: int, yaw: float = 0.0, pitch: float = 0.0, height: float = 0.0, x: float = 0.0,
+def back_and_forth(i: int, n: int, *, yaw: float = 0.0, pitch: float = 0.0, height: float = 0.0, x: float = 0.0,
                    z: float = 0.0, distance: float = 0.5, move_offset: float = 0.0,
                    turn: float = 0.0) -> np.ndarray:
     """Move ``distance`` metres away from ``(x, height, z)`` and back again, looking along ``yaw``.
