@@ -199,10 +199,10 @@ def test_hidden_faces_against_the_shell_are_culled_analytically():
     from text2room.synthetic.geometry import _cull_hidden_faces, _Geometry
 
     geo = _Geometry(cell=0.05, seed=0)
-    geo.grid([0, 0, 0], [0, 0, 1], [1, 0, 0], np.linspace(0, 2, 41), np.linspace(-1, 1, 41), "paint", (1, 1, 1), None,
-             pid=1)
-    geo.grid([-1, 0, 0], [1, 0, 0], [0, 1, 0], np.linspace(0, 2, 41), np.linspace(0, 2, 41), "paint", (1, 1, 1), None,
-             pid=3)
+    geo.grid([0, 0, 0], [0, 0, 1], [1, 0, 0], np.linspace(0, 2, 41), np.linspace(-1, 1, 41), "paint",
+             c1=(1, 1, 1), pid=1)
+    geo.grid([-1, 0, 0], [1, 0, 0], [0, 1, 0], np.linspace(0, 2, 41), np.linspace(0, 2, 41), "paint",
+             c1=(1, 1, 1), pid=3)
     lo, hi = np.array([-0.25, 0.0, 0.005]), np.array([0.25, 0.5, 0.305])
     geo.box(lo, hi, "wood", (0.5, 0.4, 0.3), pid=10)
     mesh = geo.build()

@@ -50,8 +50,11 @@ class _Geometry:
             self.materials.append(name)
         return self.materials.index(name)
 
-    def grid(self, origin, du, dv, su, sv, mat, c1, c2, pid, s0=None, t0=None, keep=None):
-        """Vertices origin + su_i du + sv_j dv (du, dv unit); normal du x dv; ``keep`` (nu, nv) cell mask."""
+    def grid(self, origin, du, dv, su, sv, mat, *, c1, c2=None, pid=0, s0=None, t0=None, keep=None):
+        """Vertices origin + su_i du + sv_j dv (du, dv unit); normal du x dv; ``keep`` (nu, nv) cell mask.
+
+        Material ``mat`` with colours ``c1``, ``c2`` (RGB; ``c2`` None: ``c1``) and surface id ``pid``;
+        texture coordinates start at ``s0``, ``t0`` (metres; None: the origin's along ``du``, ``dv``)."""
         origin, du, dv = (np.asarray(x, float) for x in (origin, du, dv))
         nu, nv = len(su) - 1, len(sv) - 1
         P = origin + su[:, None, None] * du + sv[None, :, None] * dv
@@ -74,26 +77,26 @@ class _Geometry:
         self.n_vertices += n
         self.n_faces += len(faces)
 
-    def quad(self, origin, u, v, mat, c1, c2=None, pid=0):
+    def quad(self, origin, u, v, mat, c1, *, c2=None, pid=0):
         u, v = np.asarray(u, float), np.asarray(v, float)
         lu, lv = float(np.linalg.norm(u)), float(np.linalg.norm(v))
         su = np.linspace(0, lu, max(1, int(math.ceil(lu / self.cell - 1e-6))) + 1)
         sv = np.linspace(0, lv, max(1, int(math.ceil(lv / self.cell - 1e-6))) + 1)
-        self.grid(origin, u / lu, v / lv, su, sv, mat, c1, c2, pid)
+        self.grid(origin, u / lu, v / lv, su, sv, mat, c1=c1, c2=c2, pid=pid)
 
-    def box(self, lo, hi, mat, c1, c2=None, pid=0):
+    def box(self, lo, hi, mat, c1, *, c2=None, pid=0):
         """Closed axis-aligned box with outward normals, every face subdivided."""
         lo, hi = np.asarray(lo, float), np.asarray(hi, float)
         d = hi - lo
         X, Y, Z = np.eye(3)
-        self.quad(lo, Z * d[2], Y * d[1], mat, c1, c2, pid)  # -x
-        self.quad([hi[0], lo[1], lo[2]], Y * d[1], Z * d[2], mat, c1, c2, pid)  # +x
-        self.quad(lo, X * d[0], Z * d[2], mat, c1, c2, pid)  # -y
-        self.quad([lo[0], hi[1], lo[2]], Z * d[2], X * d[0], mat, c1, c2, pid)  # +y
-        self.quad(lo, Y * d[1], X * d[0], mat, c1, c2, pid)  # -z
-        self.quad([lo[0], lo[1], hi[2]], X * d[0], Y * d[1], mat, c1, c2, pid)  # +z
+        self.quad(lo, Z * d[2], Y * d[1], mat, c1, c2=c2, pid=pid)  # -x
+        self.quad([hi[0], lo[1], lo[2]], Y * d[1], Z * d[2], mat, c1, c2=c2, pid=pid)  # +x
+        self.quad(lo, X * d[0], Z * d[2], mat, c1, c2=c2, pid=pid)  # -y
+        self.quad([lo[0], hi[1], lo[2]], Z * d[2], X * d[0], mat, c1, c2=c2, pid=pid)  # +y
+        self.quad(lo, Y * d[1], X * d[0], mat, c1, c2=c2, pid=pid)  # -z
+        self.quad([lo[0], lo[1], hi[2]], X * d[0], Y * d[1], mat, c1, c2=c2, pid=pid)  # +z
 
-    def sheet(self, P, S, T, mat, c1, c2, pid, normal=None):
+    def sheet(self, P, S, T, mat, c1, *, c2=None, pid=0, normal=None):
         """A mapped grid: vertices ``P`` (nu + 1, nv + 1, 3) with texture coordinates ``S``, ``T`` (nu + 1,
         nv + 1), two triangles per cell; faces turned to face along ``normal`` (3,) when given, zero-area
         triangles (a cell that narrows to a point) dropped."""

@@ -324,7 +324,7 @@ def _to_world(parts: _Parts, anchor: np.ndarray, a: np.ndarray, floor_y: float) 
                      np.stack([mx[:, 0], hi[:, 1] + floor_y, mx[:, 1]], -1)], 1)
 
 
-def _candidates(layout: _Layout, poly: np.ndarray, local: np.ndarray, mode: str, rng, step=0.05, wall_gap=0.005,
+def _candidates(layout: _Layout, poly: np.ndarray, local: np.ndarray, mode: str, rng, *, step=0.05, wall_gap=0.005,
                 only_edge: int | None = None):
     """Candidate placements (anchors (N, 2), directions a (N, 2), world AABBs (N, 2, 3) of ``local``); against
     the walls along x or z only (edge ``only_edge`` of ``poly`` alone when given)."""
@@ -368,7 +368,7 @@ def _candidates(layout: _Layout, poly: np.ndarray, local: np.ndarray, mode: str,
     return anchors, dirs, boxes
 
 
-def _place(layout: _Layout, poly, kind: str, parts: _Parts, rng, mode=None, reserve_front=0.0,
+def _place(layout: _Layout, poly, kind: str, parts: _Parts, rng, *, mode=None, reserve_front=0.0,
            ignore_kinds=(), near=(), clear_radius=CLEAR_RADIUS, only_edge: int | None = None):
     """Choose a placement for a piece; returns (anchor, a) or None."""
     mode = mode or _PLACEMENT[kind]

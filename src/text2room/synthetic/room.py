@@ -262,7 +262,7 @@ def build_room(prompt: str, seed: int = 0) -> SyntheticRoom:
         mesh, face_object, boxes, box_kinds = _shaped_room_mesh(layout, furnisher.pieces, pal, rng)
         ceiling_y = float(mesh.vertices[:, 1].max())
     else:
-        mesh, face_object, boxes, box_kinds = _room_mesh(layout, poly, room_h, ceiling_y, furnisher.pieces, pal, rng)
+        mesh, face_object, boxes, box_kinds = _room_mesh(layout, poly, room_h, furnisher.pieces, pal, rng)
     return SyntheticRoom(
         face_object=face_object,
         mesh=mesh, prompt=prompt, room_type=room_type, furniture=furnisher.furniture, floor_y=floor_y,
@@ -296,7 +296,7 @@ class _Furnisher:
         self.pieces: list[tuple[str, _Parts, np.ndarray]] = []  # kind, local parts, world AABBs per part
         self.furniture: list[str] = []  # the kinds of furniture placed (fixtures are not listed)
 
-    def put(self, kind, builder, mode=None, reserve_front=0.0, ignore=(), tries=(1.0, 0.85, 0.7), record=True,
+    def put(self, kind, builder, *, mode=None, reserve_front=0.0, ignore=(), tries=(1.0, 0.85, 0.7), record=True,
             only_edge=None, **kw) -> bool:
         """Build ``kind`` at each scale of ``tries`` until :func:`~.layout._place` finds it a place; keep
         ``reserve_front`` metres in front of it free (a door's swing). False when it fits nowhere."""
@@ -351,13 +351,15 @@ class _Furnisher:
         return fixtures
 
 
-def _room_mesh(layout: _Layout, poly: np.ndarray, room_h: float, ceiling_y: float, pieces: list, pal: dict,
+def _room_mesh(layout: _Layout, poly: np.ndarray, room_h: float, pieces: list, pal: dict,
                rng) -> tuple[Mesh, np.ndarray, list[np.ndarray], list[str]]:
     """(mesh, (M,) object id per face, (2, 3) box per baseboard and part, kind per box) of the shell and the
-    pieces, hidden faces culled."""
+    pieces, hidden faces culled. ``poly``: the footprint (``layout.polygon()``); ``room_h``: metres from the
+    floor to the (flat) ceiling."""
     floor_y = layout.floor_y
+    ceiling_y = floor_y + room_h
     geo = _Geometry(_cell_size(poly, room_h, pieces), int(rng.integers(1 << 20)))
-    _add_shell(geo, layout, poly, room_h, ceiling_y, pal, rng)
+    _add_shell(geo, layout, poly, room_h, pal, rng)
     boxes, box_kinds, box_pids = _add_baseboards(geo, poly, floor_y, pal)
     part_object = _add_pieces(geo, pieces, boxes, box_kinds, box_pids)
     mesh = geo.build()
@@ -378,10 +380,9 @@ def _cell_size(poly: np.ndarray, room_h: float, pieces: list) -> float:
     return max(CELL_SIZE, math.sqrt(2.0 * area / (0.9 * MAX_FACES)))
 
 
-def _add_shell(geo: _Geometry, layout: _Layout, poly: np.ndarray, room_h: float, ceiling_y: float, pal: dict,
-               rng) -> None:
-    """The floor and the ceiling (the L's cut-out corner left out) and the walls; draws whether the floor's
-    planks run along x."""
+def _add_shell(geo: _Geometry, layout: _Layout, poly: np.ndarray, room_h: float, pal: dict, rng) -> None:
+    """The floor and the ceiling ``room_h`` metres above it (the L's cut-out corner left out) and the walls;
+    draws whether the floor's planks run along x."""
     cell = geo.cell
     x0, x1, z0, z1 = layout.rect
     bx = [] if layout.cut is None else [layout.cut[0], layout.cut[1]]
@@ -393,15 +394,15 @@ def _add_shell(geo: _Geometry, layout: _Layout, poly: np.ndarray, room_h: float,
         cx0, cx1, cz0, cz1 = layout.cut
         keep &= ~(((cz_mid > cz0) & (cz_mid < cz1))[:, None] & ((cx_mid > cx0) & (cx_mid < cx1))[None, :])
     planks_along_x = rng.random() < 0.5
-    fy, cy = layout.floor_y, ceiling_y
+    fy, cy = layout.floor_y, layout.floor_y + room_h
     # floor: normal +y = z x x
-    geo.grid([0, fy, 0], [0, 0, 1], [1, 0, 0], zs, xs, pal["floor_mat"], pal["floor"], pal["floor_c2"], pid=1,
-             s0=0.0, t0=0.0, keep=keep)
+    geo.grid([0, fy, 0], [0, 0, 1], [1, 0, 0], zs, xs, pal["floor_mat"], c1=pal["floor"], c2=pal["floor_c2"],
+             pid=1, s0=0.0, t0=0.0, keep=keep)
     if planks_along_x:  # swap the texture axes of the floor chunk (s along x)
         P, S, T, ds, dt, *rest = geo.chunks[-1]
         geo.chunks[-1] = (P, T, S, dt, ds, *rest)
     # ceiling: normal -y = x x z
-    geo.grid([0, cy, 0], [1, 0, 0], [0, 0, 1], xs, zs, "paint", pal["ceiling"], pal["ceiling"], pid=2,
+    geo.grid([0, cy, 0], [1, 0, 0], [0, 0, 1], xs, zs, "paint", c1=pal["ceiling"], c2=pal["ceiling"], pid=2,
              s0=0.0, t0=0.0, keep=keep.T)
     # walls: normal inward (polygon is counter-clockwise in (x, z))
     s_acc = 0.0
@@ -410,8 +411,8 @@ def _add_shell(geo: _Geometry, layout: _Layout, poly: np.ndarray, room_h: float,
         a = (q - p) / L
         su = np.linspace(0, L, max(1, int(math.ceil(L / cell - 1e-6))) + 1)
         sv = np.linspace(0, room_h, max(1, int(math.ceil(room_h / cell - 1e-6))) + 1)
-        geo.grid([p[0], fy, p[1]], [a[0], 0, a[1]], [0, 1, 0], su, sv, pal["wall_mat"], pal["walls"], pal["wall_c2"],
-                 pid=3, s0=s_acc, t0=0.0)
+        geo.grid([p[0], fy, p[1]], [a[0], 0, a[1]], [0, 1, 0], su, sv, pal["wall_mat"], c1=pal["walls"],
+                 c2=pal["wall_c2"], pid=3, s0=s_acc, t0=0.0)
         s_acc += L
 
 
@@ -446,7 +447,7 @@ def _add_pieces(geo: _Geometry, pieces: list, boxes: list, box_kinds: list, box_
             mat = "plain" if part.mat == "dark_plain" else part.mat
             if mat == "wood" and float(np.mean(part.c1)) > 0.8:  # white-painted wood: no grain
                 mat = "paint"
-            geo.box(wb[0], wb[1], mat, part.c1, part.c2, pid=pid)
+            geo.box(wb[0], wb[1], mat, part.c1, c2=part.c2, pid=pid)
             boxes.append(wb)
             box_kinds.append(kind)
             box_pids.append(pid)
@@ -547,10 +548,11 @@ def _add_shaped_shell(geo: _Geometry, layout: _ShapedLayout, pal: dict, rng) -> 
         w = bottom + np.linspace(0, 1, nv + 1)[None, :] * width
         x, z = (u, w) if axis == 0 else (w, u)
         S, T = (x, z) if planks_along_x else (z, x)
-        geo.sheet(np.stack([x, np.full_like(x, fy), z], -1), S, T, pal["floor_mat"], pal["floor"], pal["floor_c2"],
-                  pid=1, normal=(0, 1, 0))
+        geo.sheet(np.stack([x, np.full_like(x, fy), z], -1), S, T, pal["floor_mat"], pal["floor"],
+                  c2=pal["floor_c2"], pid=1, normal=(0, 1, 0))
         y = ceiling_heights(planes, np.stack([x.ravel(), z.ravel()], -1)).reshape(x.shape)
-        geo.sheet(np.stack([x, y, z], -1), x, z, "paint", pal["ceiling"], pal["ceiling"], pid=2, normal=(0, -1, 0))
+        geo.sheet(np.stack([x, y, z], -1), x, z, "paint", pal["ceiling"], c2=pal["ceiling"], pid=2,
+                  normal=(0, -1, 0))
     s_acc = 0.0
     for ring, mat, c1, c2 in [(layout.poly, pal["wall_mat"], pal["walls"], pal["wall_c2"])] + [
             (c[::-1], "paint", pal["white"], pal["white"]) for c in columns]:
@@ -565,5 +567,5 @@ def _add_shaped_shell(geo: _Geometry, layout: _ShapedLayout, pal: dict, rng) -> 
             P = np.stack([np.broadcast_to(xz[:, :1], (len(su), nv + 1)), fy + t * h[:, None],
                           np.broadcast_to(xz[:, 1:], (len(su), nv + 1))], -1)
             S = np.broadcast_to(s_acc + su[:, None], (len(su), nv + 1))
-            geo.sheet(P, S, t * h[:, None], mat, c1, c2, pid=3, normal=(-a[1], 0, a[0]))
+            geo.sheet(P, S, t * h[:, None], mat, c1, c2=c2, pid=3, normal=(-a[1], 0, a[0]))
             s_acc += L
