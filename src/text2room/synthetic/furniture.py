@@ -1,9 +1,9 @@
-"""Furniture and fixtures of the synthetic rooms, each piece a list of closed boxes (:class:`_Parts`).
+"""Furniture of the synthetic rooms, each piece a list of closed boxes (:class:`_Parts`).
 
 A builder ``fn(rng, style, k) -> _Parts`` draws one piece at scale ``k`` (1 = full size; smaller when it
 does not fit) in its local frame, metres: x in [-w/2, w/2] along the wall, y up from the floor (0), z from
 the wall (0) into the room. :data:`_BUILDERS` holds one per kind of :data:`~.prompt.FURNITURE_KINDS`; the
-fixtures (:func:`_door`, :func:`_window`, :func:`_painting`) hang on the walls.
+fixtures that hang on the walls are in :mod:`.fixtures`.
 """
 
 from __future__ import annotations
@@ -430,49 +430,3 @@ _BUILDERS = {
 }
 assert set(_BUILDERS) == set(FURNITURE_KINDS)
 
-
-# ----------------------------------------------------------------------------------------------------------
-# Fixtures: doors, windows and paintings on the walls (same local frame)
-# ----------------------------------------------------------------------------------------------------------
-
-def _door(rng, st, k):
-    w, h = rng.uniform(0.8, 0.92), 1.97
-    p = _Parts()
-    p.add((-w / 2 - 0.07, -w / 2, 0, h, 0, 0.04), "wood", st.white)
-    p.add((w / 2, w / 2 + 0.07, 0, h, 0, 0.04), "wood", st.white)
-    p.add((-w / 2, w / 2, h - 0.07, h, 0, 0.04), "wood", st.white)
-    p.add((-w / 2, w / 2, 0, h - 0.07, 0, 0.025), "wood", st.main)
-    for y0, y1 in ((0.2, 0.9), (1.05, 1.75)):
-        p.add((-w / 2 + 0.1, w / 2 - 0.1, y0, y1, 0.025, 0.035), "wood", st.main * 0.92)
-    p.add((w / 2 - 0.14, w / 2 - 0.03, 0.95, 0.98, 0.03, 0.09), "metal", st.metal)
-    return p
-
-
-def _window(rng, st, k, curtains=False):
-    w = rng.uniform(0.9, 1.5)
-    y0 = rng.uniform(0.85, 1.0)
-    y1 = min(y0 + rng.uniform(0.9, 1.1), 1.9)
-    f = 0.05
-    frame = st.white
-    p = _Parts()
-    p.add((-w / 2, w / 2, y0, y1, 0, 0.01), "sky", np.array([0.45, 0.65, 0.92]))
-    p.add((-w / 2 - f, -w / 2, y0, y1, 0, 0.05), "plain", frame)
-    p.add((w / 2, w / 2 + f, y0, y1, 0, 0.05), "plain", frame)
-    p.add((-w / 2 - f, w / 2 + f, y1, y1 + f, 0, 0.05), "plain", frame)
-    p.add((-w / 2 - f - 0.03, w / 2 + f + 0.03, y0 - 0.04, y0, 0, 0.12), "plain", frame)
-    p.add((-0.02, 0.02, y0, y1, 0.01, 0.04), "plain", frame)
-    p.add((-w / 2, w / 2, 0.5 * (y0 + y1) - 0.02, 0.5 * (y0 + y1) + 0.02, 0.01, 0.04), "plain", frame)
-    if curtains:
-        for x0 in (-w / 2 - f - 0.32, w / 2 + f + 0.02):
-            p.add((x0, x0 + 0.3, 0.05, min(y1 + 0.15, 1.97), 0.08, 0.14), "fabric", st.fabric)
-    return p
-
-
-def _painting(rng, st, k):
-    w, h = rng.uniform(0.5, 1.0), rng.uniform(0.4, 0.7)
-    yc = rng.uniform(1.4, 1.6)
-    y0, y1 = yc - h / 2, min(yc + h / 2, 1.95)
-    p = _Parts()
-    p.add((-w / 2, w / 2, y0, y1, 0, 0.03), "wood", st.wood * 0.7)
-    p.add((-w / 2 + 0.04, w / 2 - 0.04, y0 + 0.04, y1 - 0.04, 0.03, 0.035), "art", st.accent, st.fabric)
-    return p
