@@ -18,6 +18,10 @@ called by :meth:`text2room.pipeline.Text2RoomPipeline.run_generation` when ``str
    (n · (x + u(x)) = d) under a membrane term (``smoothness``) and a weak pull to zero, then applied to every
    vertex of the fused mesh: furniture moves with its surroundings. Consensus weights are kept.
 
+With ``structure.correct_frames`` (off by default) each new frame is also corrected before it is fused
+(:func:`correct_frame`): a smooth log-depth field over the image holds its observed pixels on the mesh and moves
+its new pixels that see a known plane (:func:`plane_targets`) onto it, and carries its furniture along.
+
 Planes come from a plane source (``structure.planes``; :data:`PLANE_SOURCES`, :func:`register_plane_source`):
 'detected' (the default) or one a caller registers, e.g. a benchmark's true planes (an oracle). Where no plane
 has enough support nothing changes. Units: metres; planes as (unit normal n into the room, offset d) with
