@@ -337,3 +337,32 @@ def test_the_world_makes_one_frame_for_both_ports_and_anchors_it():
     np.testing.assert_array_equal(depth.frame.anchor, c0)
     _, _, lazy = synthetic_world("a kitchen", SyntheticConfig(), seed=4)
     assert lazy.frame.anchor is None
+
+
+def test_a_third_fusion_method_plugs_in_through_the_registry_without_editing_the_pipeline(registries):
+    """A FusionMethod of our own, registered by name: the pipeline asks it for its frustum margin, hands it each
+    frame with the frame's own votes (it says it wants them), and applies what it returns."""
+    calls, margins = [], []
+
+    class Recording(fusion.FusionMethod):
+        uses_votes = True
+
+        def frustum_margin(self, config):
+            margins.append(config.edge_threshold)
+            return super().frustum_margin(config)
+
+        def fuse(self, frame):
+            calls.append((frame.votes is not None, frame.votes_fit is not None, int(frame.new_region.sum())))
+            return fusion.MeshFusion().fuse(frame)
+
+    fusion.register_fusion_method("recording", Recording())
+    runs = {}
+    for method in ("recording", "mesh"):
+        runs[method] = text2room.generate("a round room", None, config=tiny_config(fusion={"method": method}),
+                                          inpainter=FlatInpainter(), depth_estimator=SphereDepth(), progress=False)
+    assert len(calls) == runs["recording"].n_frames > 1 and margins
+    assert calls[0][:2] == (True, False)  # the first frame: a prediction, nothing observed to fit it to
+    assert all(v for v, _, _ in calls) and any(fit for _, fit, _ in calls[1:])  # later frames: fitted votes
+    np.testing.assert_array_equal(runs["recording"].mesh.vertices, runs["mesh"].mesh.vertices)
+    assert isinstance(fusion.fusion_method("consensus"), fusion.ConsensusFusion)
+    assert fusion.fusion_method("mesh").uses_votes is False

@@ -114,6 +114,6 @@ def depth_model_record(pipe: Text2RoomPipeline) -> dict:
     """``run.json``'s ``depth_model``: its name, whether it conditioned on the known depth (the paper's depth
     inpainting) and, if so with consensus fusion, where the votes came from (``fusion.votes``)."""
     record = {"name": model_name(pipe.depth_estimator), "conditioned_on_known_depth": pipe.depth_conditioned}
-    if pipe.depth_conditioned and pipe.config.fusion.method == "consensus":
+    if pipe.depth_conditioned and pipe.fusion.uses_votes:
         record["votes"] = pipe.config.fusion.votes
     return record

@@ -27,9 +27,8 @@ from .alignment import MIN_DISPARITY, align_depth, fit_observed, seam_error
 from .camera import Intrinsics, View
 from .completion import completion_rounds
 from .config import Text2RoomConfig, check_config, to_dict
-from .consensus import observation_weights, refine_from_frame
 from .export import pose_record
-from .fusion import FusedMesh, fusion_method
+from .fusion import FrameToFuse, FusedMesh, fusion_method
 from .masks import clean_mask
 from .mesh import Mesh
 from .ports import DepthEstimator, Inpainter, Resettable, check_depth, check_inpainted, conditions_on_known_depth
@@ -121,6 +120,8 @@ class Text2RoomPipeline:
         self.on_frame: list[Callable] = list(callbacks)
         c = config.camera
         self.intrinsics = Intrinsics.from_fov(c.fov_deg, c.width, c.height)
+        self.fusion = fusion_method(config.fusion.method)
+        """The :class:`~text2room.fusion.FusionMethod` of ``fusion.method``."""
         self.state = PipelineState()
 
     # ------------------------------------------------------------------ one frame
@@ -176,12 +177,12 @@ class Text2RoomPipeline:
         # stage (depth inpainting, d̂ = F_d(I, d)); a plain monocular model ignores it
         t0 = time.perf_counter()
         f = cfg.fusion
-        consensus = f.method == "consensus"
+        fusion = self.fusion
         known = np.where(fusion_mask, 0.0, rendered.depth).astype(np.float32)
         predicted = check_depth(self.depth_estimator.predict(image, view, known), rendered.mask.shape)
         t["depth"].append(time.perf_counter() - t0)
         votes: np.ndarray | None = predicted  # what consensus moves the observed vertices towards
-        if self.depth_conditioned and consensus and f.votes != "conditioned":
+        if self.depth_conditioned and fusion.uses_votes and f.votes != "conditioned":
             votes = None  # a conditioned prediction of the observed pixels repeats the mesh: no new evidence
             if f.votes == "unconditioned" and known.any():  # an independent one: the same model, unconditioned
                 t0 = time.perf_counter()
@@ -210,21 +211,17 @@ class Text2RoomPipeline:
         fused = self.state.fused
         # the rasteriser's camera-frame vertices for this view, kept up to date by the refinement below
         points = renderer.camera_points(view) if isinstance(renderer, RasterRenderer) else None
-        if consensus:  # 6a. the observed pixels' prediction, with its own error, refines what they see
-            pixel_w = observation_weights(aligned.depth, view, f.edge_radius)
-            if aligned.fitted and votes is not None:
-                scale, shift = aligned.scale, aligned.shift
-                if votes is not predicted:  # the unconditioned prediction: its own two-number fit
-                    scale, shift, _ = fit_observed(votes, rendered.depth, fusion_mask, a)
-                self.state.stats["refined_vertices"].append(refine_from_frame(
-                    mesh, fused.weights, rendered, view, votes, scale, shift, fusion_mask,
-                    f.edge_radius, f.max_weight, renderer.face_index, points))
-        result = fusion_method(f.method)(
-            mesh, rendered, view, image, aligned.depth, fusion_mask, f, normal_threshold=normal_threshold,
-            replace_tolerance=cfg.completion.removal_depth_tolerance, candidate_faces=renderer.face_index,
-            camera_points=points,
-        )
-        fused.add(result, pixel_w.ravel()[result.new_vertex_pixels] if consensus else None)
+        votes_fit = None  # the observed pixels' own prediction, with its own error, for a method that refines them
+        if fusion.uses_votes and aligned.fitted and votes is not None:
+            votes_fit = aligned.scale, aligned.shift
+            if votes is not predicted:  # the unconditioned prediction (or the uncorrected one): its own fit
+                votes_fit = fit_observed(votes, rendered.depth, fusion_mask, a)[:2]
+        result, pixel_w = fusion.fuse(FrameToFuse(
+            mesh, fused.weights, rendered, view, image, aligned.depth, fusion_mask, f,
+            normal_threshold=normal_threshold, replace_tolerance=cfg.completion.removal_depth_tolerance,
+            votes=votes if fusion.uses_votes else None, votes_fit=votes_fit, candidate_faces=renderer.face_index,
+            camera_points=points, stats=self.state.stats))
+        fused.add(result, pixel_w.ravel()[result.new_vertex_pixels] if pixel_w is not None else None)
         fused.compact_slots()
         t["fuse"].append(time.perf_counter() - t0)
         t["non_model"].append(upkeep + sum(t[k][-1] for k in ("render", "masks", "align", "fuse"))
@@ -246,11 +243,11 @@ class Text2RoomPipeline:
         mesh = fused.view()
         bounded = view is not None and f.stretch_removal and fused.n_faces > 0
         if self.config.render.frame_renderer == "raster":
-            return RasterRenderer(mesh, fused.alive, view if bounded else None, frustum_margin(f))
+            return RasterRenderer(mesh, fused.alive, view if bounded else None, self.fusion.frustum_margin(f))
         if not bounded:
             return MeshRenderer(mesh, fused.alive)
         assert view is not None  # (bounded)
-        return MeshRenderer(mesh, frustum_faces(mesh, view, frustum_margin(f)) & fused.alive)
+        return MeshRenderer(mesh, frustum_faces(mesh, view, self.fusion.frustum_margin(f)) & fused.alive)
 
     # ------------------------------------------------------------------ stage 1
     def run_generation(self, frames: list, checkpoint=None) -> None:
@@ -336,11 +333,9 @@ class Text2RoomPipeline:
 
 
 def frustum_margin(fusion) -> float:
-    """Metres around a view's frustum whose faces go into its ray-casting scene: just over δ_edge
-    (``fusion``: a :class:`~text2room.config.FusionConfig`), the longest edge a fused face can have."""
-    if fusion.method == "consensus":  # refined vertices may stretch an edge a little
-        return 2.0 * fusion.edge_threshold + 1e-3
-    return 1.01 * fusion.edge_threshold + 1e-3
+    """Metres around a view's frustum whose faces go into its renderer, for ``fusion`` (a
+    :class:`~text2room.config.FusionConfig`): its method's :meth:`~text2room.fusion.FusionMethod.frustum_margin`."""
+    return fusion_method(fusion.method).frustum_margin(fusion)
 
 
 def records_json(records: list[FrameRecord]) -> list[dict]:
