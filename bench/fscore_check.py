@@ -3,9 +3,11 @@ of one thing disagreed). The independent side uses only trimesh and scipy: area-
 (trimesh.sample.sample_surface, ``--points`` each), nearest-sample distances (scipy cKDTree, point to point), the
 scale about the first camera chosen on a grid of 0.80-1.25 by the best F@5cm; ours is
 ``text2room.evaluate.geometry_metrics`` (exact point-to-triangle distances, the scale that minimises Chamfer-L1).
-Prints both for the fused surface (mesh_stage2.ply) and the final mesh, with the area ratio; asserts nothing.
+Prints both for the fused surface (mesh_stage2.ply) and the final mesh, with the area ratio; ``--pred-points``
+also prints the independent F at our scale with more samples on the result: nearest-sample distances grow with
+the samples' spacing, which a crumpled result of several times the true area widens. Asserts nothing.
 
-    python bench/fscore_check.py outputs/room [--points 200000]
+    python bench/fscore_check.py outputs/room [--points 200000] [--pred-points 200000 1000000 3000000]
 """
 
 from __future__ import annotations
@@ -19,12 +21,13 @@ import trimesh
 from scipy.spatial import cKDTree
 
 
-def independent(pred: trimesh.Trimesh, gt: trimesh.Trimesh, center, n: int, seed: int = 0) -> dict:
-    p, _ = trimesh.sample.sample_surface(pred, n, seed=seed)
+def independent(pred: trimesh.Trimesh, gt: trimesh.Trimesh, center, n: int, seed: int = 0,
+                scales=None, n_pred: int | None = None) -> dict:
+    p, _ = trimesh.sample.sample_surface(pred, n if n_pred is None else n_pred, seed=seed)
     g, _ = trimesh.sample.sample_surface(gt, n, seed=seed + 1)
     tree_g = cKDTree(g)
     best = None
-    for s in np.linspace(0.80, 1.25, 46):
+    for s in np.linspace(0.80, 1.25, 46) if scales is None else scales:
         ps = center + s * (p - center)
         acc, _ = tree_g.query(ps, workers=2)
         comp, _ = cKDTree(ps).query(g, workers=2)
@@ -43,6 +46,8 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("run")
     ap.add_argument("--points", type=int, default=200_000)
+    ap.add_argument("--pred-points", type=int, nargs="+", default=[],
+                    help="also the independent F at our scale with this many samples on the result")
     args = ap.parse_args()
     run_dir = Path(args.run)
     run = json.loads((run_dir / "run.json").read_text())
@@ -56,6 +61,10 @@ def main():
         print(f"{name:<16} area ratio {pred_t.area / gt_t.area:.2f}  independent: F@5cm {ind['F@5cm']:.3f} "
               f"F@10cm {ind['F@10cm']:.3f} (scale {ind['scale']:.3f})  ours: F@5cm {ours['fscore@0.05_scaled']:.3f} "
               f"F@10cm {ours['fscore@0.1_scaled']:.3f} (scale {ours['scale']:.3f})", flush=True)
+        for n_pred in args.pred_points:
+            at = independent(pred_t, gt_t, center, args.points, scales=[ours["scale"]], n_pred=n_pred)
+            print(f"{'':<16} independent at our scale, {n_pred} result samples: F@5cm {at['F@5cm']:.3f} "
+                  f"F@10cm {at['F@10cm']:.3f}", flush=True)
 
 
 if __name__ == "__main__":
