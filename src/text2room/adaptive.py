@@ -33,7 +33,7 @@ def rendered_mean_depth(render: Render) -> float:
 
 
 def adapt_pose(renderer: MeshRenderer | RasterRenderer, frame: traj.Frame, tc: TrajectoryConfig,
-               intrinsics: Intrinsics, n_faces: int,
+               intrinsics: Intrinsics, *, n_faces: int,
                whole_mesh: Callable[[], MeshRenderer | RasterRenderer],
                rendered: Render | None = None) -> np.ndarray | None:
     """``frame``'s world-to-camera pose, stepped back while the view is too close (mean rendered depth below

@@ -94,7 +94,7 @@ def sample_candidates(renderer: MeshRenderer, intrinsics: Intrinsics, cfg: Compl
 
 
 def completion_rounds(step: Callable, renderer_for: Callable[[View], MeshRenderer | RasterRenderer],
-                      mesh: Callable[[], Mesh], intrinsics: Intrinsics, cfg: CompletionConfig, prompt: str,
+                      mesh: Callable[[], Mesh], intrinsics: Intrinsics, cfg: CompletionConfig, *, prompt: str,
                       negative_prompt: str, seed: int, timings: dict, progress: bool = True) -> int:
     """Up to ``cfg.rounds`` rounds: select candidates (:func:`sample_candidates`) on the whole mesh, then fuse
     each one that still sees at least ``cfg.min_unobserved_pixels`` holes, with ``cfg.dilate_iterations``.

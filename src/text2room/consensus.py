@@ -176,6 +176,7 @@ def refine_from_frame(
     render: Render,
     view: View,
     predicted: np.ndarray,
+    *,
     scale: float,
     shift: float,
     new_region: np.ndarray,

@@ -441,9 +441,11 @@ class ConsensusFusion(MeshFusion):
         f = frame.config
         pixel_w = observation_weights(frame.depth, frame.view, f.edge_radius)
         if frame.votes is not None and frame.votes_fit is not None:
+            scale, shift = frame.votes_fit
             moved = refine_from_frame(frame.mesh, frame.weights, frame.rendered, frame.view, frame.votes,
-                                      *frame.votes_fit, frame.new_region, f.edge_radius, f.max_weight,
-                                      frame.candidate_faces, frame.camera_points)
+                                      scale=scale, shift=shift, new_region=frame.new_region,
+                                      edge_radius=f.edge_radius, max_weight=f.max_weight,
+                                      candidate_faces=frame.candidate_faces, camera_points=frame.camera_points)
             if frame.stats is not None:
                 frame.stats["refined_vertices"].append(moved)
         result, _ = super().fuse(frame)

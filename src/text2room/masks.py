@@ -42,6 +42,7 @@ def _kernel(size: int) -> np.ndarray:
 def clean_mask(
     mask: np.ndarray,
     image: np.ndarray,
+    *,
     erode_kernel: int = 3,
     dilate_kernel: int = 7,
     dilate_iterations: int = 1,

@@ -131,6 +131,7 @@ class Text2RoomPipeline:
         view: View,
         prompt: str,
         negative_prompt: str,
+        *,
         normal_threshold: float | None = None,
         dilate_iterations: int | None = None,
         stage: str = "generation",
@@ -161,8 +162,8 @@ class Text2RoomPipeline:
         t0 = time.perf_counter()
         iters = cfg.masks.dilate_iterations if dilate_iterations is None else dilate_iterations
         m = cfg.masks
-        cleaned = clean_mask(rendered.mask, rendered.rgb, m.erode_kernel, m.dilate_kernel, iters, m.telea_radius,
-                             m.keep_border)
+        cleaned = clean_mask(rendered.mask, rendered.rgb, erode_kernel=m.erode_kernel, dilate_kernel=m.dilate_kernel,
+                             dilate_iterations=iters, telea_radius=m.telea_radius, keep_border=m.keep_border)
         fusion_mask = cleaned.inpaint_mask | rendered.mask
         t["masks"].append(time.perf_counter() - t0)
         # 3. inpaint
@@ -265,8 +266,8 @@ class Text2RoomPipeline:
             t_render = time.perf_counter()  # the frame's render at its own pose: fused if the pose stays
             prerendered = (renderer.render(View(self.intrinsics, start)), time.perf_counter() - t_render)
             t0 = time.perf_counter()
-            E = adapt_pose(renderer, frame, self.config.trajectory, self.intrinsics, self.state.fused.n_faces,
-                           lambda: self.renderer_for(None), prerendered[0])
+            E = adapt_pose(renderer, frame, self.config.trajectory, self.intrinsics, n_faces=self.state.fused.n_faces,
+                           whole_mesh=lambda: self.renderer_for(None), rendered=prerendered[0])
             if E is None or not np.array_equal(E, start):  # moved back or discarded: that render was
                 prerendered, t0 = None, t_render                # part of choosing the pose
                 if E is not None:  # moved back: the frustum changed
@@ -278,7 +279,8 @@ class Text2RoomPipeline:
                 upkeep = self.state.timings["scene_build"][-1] + self.state.timings["adapt"][-1]
                 upkeep += self._detect_planes()
                 record = self.step(renderer, View(self.intrinsics, E), frame.prompt, frame.negative_prompt,
-                                   frame.surface_normal_threshold, upkeep=upkeep, prerendered=prerendered)
+                                   normal_threshold=frame.surface_normal_threshold, upkeep=upkeep,
+                                   prerendered=prerendered)
                 if record is not None:
                     record.trajectory = frame.trajectory_index
             self.state.next_frame = k + 1
@@ -318,8 +320,8 @@ class Text2RoomPipeline:
         if not self.config.completion.enabled or self.state.fused.n_faces == 0:
             return 0
         return completion_rounds(self.step, self.renderer_for, lambda: self.state.mesh, self.intrinsics,
-                                 self.config.completion, prompt, negative_prompt, seed, self.state.timings,
-                                 self.progress)
+                                 self.config.completion, prompt=prompt, negative_prompt=negative_prompt, seed=seed,
+                                 timings=self.state.timings, progress=self.progress)
 
     # ------------------------------------------------------------------ final mesh
     def finalize(self) -> Mesh:

@@ -309,7 +309,7 @@ class Displacement:
 
 
 def fit_displacement(points: np.ndarray, normals: np.ndarray, residual: np.ndarray, bounds: np.ndarray,
-                     step: float, smoothness: float, anchor: float = 1e-3) -> Displacement:
+                     *, step: float, smoothness: float, anchor: float = 1e-3) -> Displacement:
     """The smooth field u on a grid of ``step`` m over ``bounds`` ((2, 3) min, max) that minimises
     Σ_i w_i (n_i · u(p_i) - r_i)² + smoothness Σ_edges |u_a - u_b|² + anchor Σ |u_a|², with w_i = 1 / (the
     number of constraints in p_i's nearest node's cell), so that every node holds its data term to about 1:
@@ -396,7 +396,7 @@ class StructureStage:
         resid = po - (P[sel] * pn).sum(1)
         live = np.unique(faces)
         bounds = np.stack([V[live].min(0), V[live].max(0)]).astype(np.float64)
-        field = fit_displacement(P[sel], pn, resid, bounds, cfg.grid, cfg.smoothness)
+        field = fit_displacement(P[sel], pn, resid, bounds, step=cfg.grid, smoothness=cfg.smoothness)
         moves = field(V.astype(np.float64))
         V += moves.astype(V.dtype)
         out.update(planes=len(planes), captured=int(len(sel)),
