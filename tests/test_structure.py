@@ -284,3 +284,25 @@ def test_a_synthetic_room_run_corrects_its_frames_to_the_planes(tmp_path):
     frames = run["structure"]["frames"]
     assert 0 < frames["corrected"] <= frames["of"] and frames["detections"] >= 1
     assert "structure_frame" in run["per_frame_ms"]
+
+
+def test_a_checkpoint_keeps_the_planes_and_refuses_damaged_ones_in_one_line(tmp_path):
+    from text2room.checkpoint import CHECKPOINT, load_checkpoint, save_checkpoint
+    from text2room.errors import Text2RoomError
+
+    state = PipelineState(Mesh(np.eye(3, dtype=np.float32), np.zeros((3, 3), np.float32), np.array([[0, 1, 2]])),
+                          next_frame=1)
+    state.planes, state.planes_at = [Plane(np.array([0.0, 1.0, 0.0]), -1.25, 0.05, "floor")], 3
+    save_checkpoint(tmp_path, state, "fp")
+    back = load_checkpoint(tmp_path, "fp")
+    assert back is not None and back.planes_at == 3 and back.planes is not None
+    assert np.array_equal(back.planes[0].normal, [0.0, 1.0, 0.0]) and back.planes[0].offset == -1.25
+    with np.load(tmp_path / CHECKPOINT) as z:  # the planes' record loses a field
+        arrays = {k: z[k] for k in z.files}
+    meta = json.loads(arrays["state"].tobytes().decode())
+    del meta["planes"][0]["offset"]
+    arrays["state"] = np.frombuffer(json.dumps(meta).encode(), np.uint8)
+    np.savez(tmp_path / CHECKPOINT, **arrays)
+    with pytest.raises(Text2RoomError, match="is damaged") as err:
+        load_checkpoint(tmp_path, "fp")
+    assert "\n" not in str(err.value)

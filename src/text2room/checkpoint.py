@@ -397,7 +397,10 @@ def load_checkpoint(staging: Path, fingerprint: str, n_frames: int | None = None
     state.records.extend(records)
     state.structure_at = int(data.get("structure_at", 0))  # (structure.every_frames: where the stage last ran)
     if "planes" in data:  # the per-frame correction's planes (structure.detect_every: when they were found)
-        state.planes, state.planes_at = planes_from_json(data["planes"]), int(data["planes_at"])
+        try:
+            state.planes, state.planes_at = planes_from_json(data["planes"]), int(data["planes_at"])
+        except Exception as err:  # noqa: BLE001 - any damage: a missing key, a wrong type
+            raise damaged(f"planes: {type(err).__name__}") from None
     for k, v in data["timings"].items():
         state.timings[k] = list(v)
     for k, v in data.get("stats", {}).items():
