@@ -192,6 +192,7 @@ class Text2RoomPipeline:
                 t["depth_votes"].append(time.perf_counter() - t0)
         a = cfg.alignment
         sc = cfg.structure
+        structure_s = 0.0
         if sc.enabled and sc.correct_frames and self.state.planes:  # 4b. onto the known structure (structure)
             t0 = time.perf_counter()
             gamma, beta, fitted = fit_observed(predicted, rendered.depth, fusion_mask, a)
@@ -200,7 +201,8 @@ class Text2RoomPipeline:
                 corrected, figures = correct_frame(pre, rendered.depth, fusion_mask, view, self.state.planes, sc)
                 predicted = corrected  # (consensus's votes stay the model's own: independent evidence)
                 self.state.stats["structure_frame_pixels"].append(figures["pixels"])
-            t["structure_frame"].append(time.perf_counter() - t0)
+            structure_s = time.perf_counter() - t0
+            t["structure_frame"].append(structure_s)
         # 5. align: the least-squares fit and the smoothing at the mask edges (on top of stage 1, if any)
         t0 = time.perf_counter()
         aligned = align_depth(predicted, rendered.depth, fusion_mask, a)
@@ -225,9 +227,7 @@ class Text2RoomPipeline:
         fused.add(result, pixel_w.ravel()[result.new_vertex_pixels] if pixel_w is not None else None)
         fused.compact_slots()
         t["fuse"].append(time.perf_counter() - t0)
-        t["non_model"].append(upkeep + sum(t[k][-1] for k in ("render", "masks", "align", "fuse"))
-                              + (t["structure_frame"][-1] if sc.enabled and sc.correct_frames and self.state.planes
-                                 else 0.0))
+        t["non_model"].append(upkeep + sum(t[k][-1] for k in ("render", "masks", "align", "fuse")) + structure_s)
         record = FrameRecord(len(self.state.records), stage, view, prompt, result.n_new_faces, result.n_removed_faces,
                              n_holes)
         self.state.records.append(record)

@@ -418,20 +418,17 @@ def _interpolation_matrix(n_pixels: int, n_nodes: int) -> np.ndarray:
 
 
 def _jump_free(dist: np.ndarray, max_jump: float) -> np.ndarray:
-    """(H, W) bool: pixels none of whose 4-neighbours differs from it by more than ``max_jump`` in ``dist``."""
-    ok = np.isfinite(dist)
-    d = np.nan_to_num(dist, nan=0.0)
-    good = ok.copy()
-    for ax in (0, 1):
-        diff = np.abs(np.diff(d, axis=ax)) <= max_jump
-        both = np.logical_and(np.take(ok, range(d.shape[ax] - 1), axis=ax), np.take(ok, range(1, d.shape[ax]), axis=ax))
-        bad = both & ~diff
-        lo = [slice(None)] * 2
-        hi = [slice(None)] * 2
-        lo[ax], hi[ax] = slice(0, -1), slice(1, None)
-        good[tuple(lo)] &= ~bad
-        good[tuple(hi)] &= ~bad
-    return good
+    """(H, W) bool: finite pixels none of whose finite 4-neighbours differs from it by more than ``max_jump`` in
+    ``dist`` (as :func:`text2room.consensus.depth_edges` marks jumps, here of a signed distance with NaN holes)."""
+    jump = np.zeros(dist.shape, bool)
+    with np.errstate(invalid="ignore"):  # NaN - x: no jump (a comparison with NaN is False)
+        dx = np.abs(np.diff(dist, axis=1)) > max_jump
+        dy = np.abs(np.diff(dist, axis=0)) > max_jump
+    jump[:, 1:] |= dx
+    jump[:, :-1] |= dx
+    jump[1:, :] |= dy
+    jump[:-1, :] |= dy
+    return np.isfinite(dist) & ~jump
 
 
 def plane_targets(depth: np.ndarray, rendered: np.ndarray, new_region: np.ndarray, view, planes: list,
