@@ -38,8 +38,8 @@ from text2room.evaluate import (
     scale_mesh_about,
     stretched_face_ratio,
 )
-from text2room.export import write_ply
-from text2room.postprocess import finalize_mesh
+from text2room.exports.formats import write_ply
+from text2room.method.surface import finalize_mesh
 
 sys.path.insert(0, str(Path(__file__).parent))
 from robustness import ROOMS  # noqa: E402  (the bench rooms, one list)

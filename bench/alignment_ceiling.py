@@ -14,9 +14,9 @@ from __future__ import annotations
 import argparse
 import time
 
-from text2room.alignment import ALIGNMENT_METHODS, register_alignment_method
 from text2room.config import default_config, fast_config, update
 from text2room.evaluate import geometry_metrics
+from text2room.method.depth.alignment import ALIGNMENT_METHODS, register_alignment_method
 from text2room.synthetic import synthetic_world
 
 
@@ -59,7 +59,7 @@ def main():
 def stage1(prompt: str, cfg, oracle: bool):
     """(fused stage-1 mesh, room, first camera centre, seconds) of one run."""
     from text2room import trajectories as traj
-    from text2room.pipeline import Text2RoomPipeline
+    from text2room.run.pipeline import Text2RoomPipeline
 
     room, inpainter, depth = synthetic_world(prompt, cfg.synthetic, seed=cfg.seed)
     frames = traj.frames_for(traj.resolve_trajectory("bedroom", prompt), prompt, cfg.negative_prompt,

@@ -21,8 +21,8 @@ import text2room
 from text2room.camera import Intrinsics, View
 from text2room.config import default_config
 from text2room.evaluate import load_mesh
-from text2room.pipeline import frustum_margin
-from text2room.render import MeshRenderer, frustum_faces
+from text2room.method.render import MeshRenderer, frustum_faces
+from text2room.run.pipeline import frustum_margin
 
 
 def scene_build_comparison(mesh, views, margin: float) -> tuple[list, list, float]:

@@ -39,10 +39,11 @@ def capture(path: str, resolution: int, frames: int, every: int) -> None:
     import numpy as np
 
     import text2room
-    from text2room import consensus, pipeline
     from text2room.config import fast_config, update
     from text2room.mesh import Mesh
-    from text2room.render import Render
+    from text2room.method.fusion import consensus
+    from text2room.method.render import Render
+    from text2room.run import pipeline
 
     fuse_in, weights_in = [], []
     seen = {"frames": 0}
@@ -103,8 +104,8 @@ def _digest(*arrays) -> str:
 def time_calls(path: str, repeat: int) -> None:
     import numpy as np
 
-    from text2room.consensus import observation_weights
-    from text2room.fusion import fuse_frame
+    from text2room.method.fusion.consensus import observation_weights
+    from text2room.method.fusion.mesh import fuse_frame
 
     with open(path, "rb") as f:
         data = pickle.load(f)
@@ -138,7 +139,7 @@ def step_timing(resolution: int, frames: int) -> None:
 
     from text2room.api import make_backend, resolve_run
     from text2room.config import fast_config, update
-    from text2room.pipeline import Text2RoomPipeline
+    from text2room.run.pipeline import Text2RoomPipeline
 
     cfg = update(fast_config(), {"camera": {"width": resolution, "height": resolution}})
     prompt, cfg, all_frames = resolve_run("a bedroom with a bed and a wardrobe", cfg)

@@ -12,9 +12,9 @@ import numpy as np
 
 import text2room
 from text2room.evaluate import load_mesh, psnr, random_views_inside, room_sampler
+from text2room.exports.texture import read_glb
 from text2room.mesh import Mesh
-from text2room.render import MeshRenderer
-from text2room.texture import read_glb
+from text2room.method.render import MeshRenderer
 
 run = sys.argv[1]
 full = load_mesh(f"{run}/mesh.ply")

@@ -1,4 +1,4 @@
-"""The harmonic correction's solve (:func:`text2room.alignment.harmonic_correction`, :mod:`text2room._laplace`)
+"""The harmonic correction's solve (:func:`~text2room.method.depth.alignment.harmonic_correction`, :mod:`..._laplace`)
 against the sparse direct solve it replaced (scipy's ``spsolve``, SuperLU with COLAMD, on the same system), on
 the same inputs, alternating: per input its unknowns, both times (the median of ``--repeats``), and the
 largest absolute difference; then the median and total over the inputs, and whether the new solve repeats
@@ -21,7 +21,7 @@ import numpy as np
 from scipy import sparse
 from scipy.sparse import linalg as splinalg
 
-from text2room import alignment
+from text2room.method.depth import alignment
 
 
 def spsolve_reference(residual, known, region, eps=1e-6):

@@ -1,5 +1,5 @@
-"""The harmonic correction's solve: the hand-written multigrid PCG (:mod:`text2room._laplace`, what
-:func:`text2room.alignment.harmonic_correction` runs) against algebraic multigrid from a library, on the same
+"""The harmonic correction's solve: the hand-written multigrid PCG (:mod:`text2room.method.depth._laplace`, what
+:func:`...alignment.harmonic_correction` runs) against algebraic multigrid from a library, on the same
 systems ``(L + eps I) c = b`` over a frame's unknown region pixels (the frames of a default 512² run, or
 generated masks shaped like them).
 
@@ -18,7 +18,7 @@ Per input: the unknowns, each solver's median time over ``--repeats`` (run alter
 difference from ``spsolve`` and its max-norm residual relative to ``max|b|``; then the median and the total
 over the inputs. Prints figures; asserts nothing. Needs ``pip install pyamg``. The figures of the first 30
 frames of a default run, and the decision they support (keep the hand-written solver), are in
-:mod:`text2room._laplace`'s docstring.
+:mod:`text2room.method.depth._laplace`'s docstring.
 
     python bench/laplace_solver.py                          # generated 512² masks (a few seconds)
     python bench/harmonic_solve.py --capture DIR --frames 30  # record a default 512² run's inputs ...
@@ -36,7 +36,7 @@ import numpy as np
 from scipy import sparse
 from scipy.sparse import linalg as splinalg
 
-from text2room import alignment
+from text2room.method.depth import alignment
 
 sys.path.insert(0, str(Path(__file__).parent))
 from harmonic_solve import generated_inputs, saved_inputs  # noqa: E402  (the same inputs as its bench)
@@ -46,7 +46,7 @@ EPS = 1e-6
 
 
 def assemble(residual, known, region, eps=EPS):
-    """The system of :func:`text2room.alignment.harmonic_correction` over the unknown pixels ``region &
+    """The system of :func:`text2room.method.depth.alignment.harmonic_correction` over the unknown pixels ``region &
     ~known``, in row-major order: (A (n, n) CSR, b (n,), unknown (H, W) bool, c (H, W) with the residual at the
     known pixels and 0 elsewhere)."""
     H, W = residual.shape

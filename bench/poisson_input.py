@@ -5,7 +5,7 @@ final-surface step and the quality of its result.
 
 Generates each scene once (the 3 bench rooms of ``bench/robustness.py`` x seeds, package defaults: realistic
 depth error, consensus fusion, completion; Poisson off, so only the fused mesh is kept) into ``--runs`` (kept
-there, and reused by later calls), then runs :func:`text2room.postprocess.finalize_mesh` on every scene's
+there, and reused by later calls), then runs :func:`text2room.method.surface.finalize_mesh` on every scene's
 ``mesh_stage2.ply`` with each variant and scores the result against the ground truth after the best scale
 about the first camera centre: F@5cm, F@10cm, Chamfer-L1, and from 60 random in-room views (128²) the holes
 and the colour's PSNR against the ground truth's render where both see a surface (what a coarser octree
@@ -74,7 +74,7 @@ def finalize_and_score(job: tuple) -> dict:
         room_sampler,
         scale_mesh_about,
     )
-    from text2room.postprocess import finalize_mesh
+    from text2room.method.surface import finalize_mesh
 
     out = Path(out)
     run = json.loads((out / "run.json").read_text())

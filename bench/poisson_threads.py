@@ -14,8 +14,8 @@ import time
 import numpy as np
 
 from text2room._o3d import o3d
-from text2room.export import read_ply
-from text2room.postprocess import vertex_normals
+from text2room.exports.formats import read_ply
+from text2room.method.surface import vertex_normals
 
 
 def main():

@@ -29,8 +29,8 @@ from text2room.evaluate import (
     room_sampler,
     scale_mesh_about,
 )
-from text2room.export import write_ply
-from text2room.postprocess import finalize_mesh
+from text2room.exports.formats import write_ply
+from text2room.method.surface import finalize_mesh
 
 
 def main():

@@ -2,7 +2,7 @@
 
 ``render.frame_renderer`` = 'raycast' (an Embree BVH of the faces in view, built per frame; byte-identical to
 the versions before the rasteriser) against 'raster' (the default: z-buffer rasterisation with exact
-ray-triangle tests, ``text2room.render.RasterRenderer``). The two agree up to float rounding and ties, so
+ray-triangle tests, ``text2room.method.render.RasterRenderer``). The two agree up to float rounding and ties, so
 their runs diverge slowly; this bench shows the divergence does not move quality. Same scenes as
 ``bench/robustness.py`` (3 bench rooms x 2 seeds), package defaults otherwise (realistic depth error,
 consensus fusion). Prints per scene and the mean: F@5cm, F@10cm, Chamfer-L1, holes of the fused surface from

@@ -1,4 +1,4 @@
-"""World-frame structure priors (``structure``, :mod:`text2room.structure`): off, on (detected planes) and the
+"""World-frame structure priors (``structure``, :mod:`text2room.method.structure`): off, on (detected planes) and the
 oracle (the synthetic room's true planes), side by side on the bench rooms.
 
 On the ``--fast`` settings, the five bench rooms (bench/robustness.py's ROOMS) x the seeds, at the given synthetic
@@ -58,7 +58,7 @@ def _oracle_backend(prompt, config, first_camera_center=None):
 
 def _oracle_planes(vertices, normals, cfg):
     """The true planes in the pipeline's world: n . x' = n . a + s (d - n . a) for x' = a + s (x - a)."""
-    from text2room.structure import Plane
+    from text2room.method.structure import Plane
 
     frame = _TRUTH["frame"]
     a = np.zeros(3) if frame.anchor is None else np.asarray(frame.anchor, np.float64)
@@ -73,7 +73,7 @@ def _oracle_planes(vertices, normals, cfg):
 def _oracle_normals(vertices, normals, cfg):
     """The true planes' normals; each offset the median n . x of the mesh's vertices whose normal agrees and that
     lie within the capture window of the true plane."""
-    from text2room.structure import Plane
+    from text2room.method.structure import Plane
 
     out = []
     for p in _oracle_planes(vertices, normals, cfg):
@@ -86,7 +86,7 @@ def _oracle_normals(vertices, normals, cfg):
 
 def register_oracle() -> None:
     from text2room.api import register_backend
-    from text2room.structure import register_plane_source
+    from text2room.method.structure import register_plane_source
 
     register_backend("synthetic_oracle", _oracle_backend)
     register_plane_source("oracle", _oracle_planes)

@@ -4,8 +4,8 @@ import pytest
 from scipy import sparse
 from scipy.sparse import linalg as splinalg
 
-from text2room import _laplace
-from text2room.alignment import _line_fit, align_depth, fit_scale_shift, harmonic_correction
+from text2room.method.depth import _laplace
+from text2room.method.depth.alignment import _line_fit, align_depth, fit_scale_shift, harmonic_correction
 
 
 def scene_depth(h=64, w=80):
@@ -113,7 +113,7 @@ def spsolve_correction(residual, known, region, eps=1e-6):
 
 SOLVERS = {"banded": {"BAND_COST_LIMIT": float("inf")}, "multigrid": {"BAND_COST_LIMIT": -1.0},
            "default": {}, "fallback": {"BAND_COST_LIMIT": -1.0, "MAX_ITERATIONS": 2}}
-"""Settings of :mod:`text2room._laplace` that send every component to one solver (the fallback: SuperLU after
+"""Settings of ``method.depth._laplace`` that send every component to one solver (the fallback: SuperLU after
 two multigrid iterations)."""
 
 
@@ -251,7 +251,7 @@ def test_harmonic_correction_solves_a_spiral_corridor(monkeypatch):
 
 
 def test_seam_error_measures_the_jump_at_the_border():
-    from text2room.alignment import seam_error
+    from text2room.method.depth.alignment import seam_error
 
     rendered = np.full((20, 20), 2.0)
     new = np.zeros((20, 20), bool)

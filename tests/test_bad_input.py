@@ -230,7 +230,7 @@ def test_port_contract_violations_get_their_own_error(inpainter, depth, needle, 
 
 # ---------------------------------------------------------------------------------------- bugs vs user errors
 def test_a_bug_is_exit_1_with_a_hint_and_its_traceback_under_verbose(tmp_path, run_cli, monkeypatch):
-    from text2room import fusion
+    from text2room.method import fusion
 
     def broken(*a, **k):
         raise ValueError("operands could not be broadcast together")
@@ -280,7 +280,7 @@ def test_eval_of_a_folder_without_a_mesh(tmp_path, run_cli):
 
 
 def test_a_missing_depth_image_is_one_line(tmp_path):
-    from text2room.export import read_depth, write_depth
+    from text2room.exports.formats import read_depth, write_depth
 
     depth = np.full((4, 5), 2.5, np.float32)
     assert np.allclose(read_depth(write_depth(depth, tmp_path / "d.png")), 2.5)

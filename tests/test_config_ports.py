@@ -7,12 +7,14 @@ import numpy as np
 import pytest
 
 import text2room
-from text2room import alignment, api, fusion
+from text2room import api
 from text2room.camera import camera_rays
 from text2room.cli import main
 from text2room.config import choices_of, default_config, fast_config, nested, parse_assignment, update
 from text2room.errors import ConfigError, Text2RoomError
-from text2room.ports import Closeable, Resettable
+from text2room.method import fusion
+from text2room.method.depth import alignment
+from text2room.models.ports import Closeable, Resettable
 
 TINY = {"camera": {"width": 32, "height": 32}, "trajectory": {"n_images": 2, "max_trajectories": 2},
         "completion": {"enabled": False}, "postprocess": {"poisson": False},

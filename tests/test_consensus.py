@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from text2room.camera import Intrinsics, View, look_at, unproject
-from text2room.consensus import depth_edge_distance, observation_weights, refine_vertices
-from text2room.fusion import fuse
 from text2room.mesh import Mesh
-from text2room.render import MeshRenderer
+from text2room.method.fusion.consensus import depth_edge_distance, observation_weights, refine_vertices
+from text2room.method.fusion.mesh import fuse
+from text2room.method.render import MeshRenderer
 
 K = Intrinsics.from_fov(60.0, 48, 48)
 VIEW = View(K, look_at(np.zeros(3), np.array([0.0, 0.0, 1.0])))  # OpenCV frame = world frame here
@@ -98,7 +98,7 @@ def test_independent_predictions_average_out():
 
 def test_an_unknown_fusion_method_is_refused_before_any_work():
     from text2room.config import default_config, update
-    from text2room.pipeline import Text2RoomPipeline
+    from text2room.run.pipeline import Text2RoomPipeline
 
     class Never:
         def inpaint(self, *a):
@@ -120,7 +120,7 @@ def test_compiled_refinement_matches_the_array_one():
     """refine_vertices on a RasterRenderer's camera-frame points (one compiled loop) moves the same vertices
     to the same places as the array code, and keeps those points in step with the vertices."""
     from text2room.camera import to_camera
-    from text2room.render import RasterRenderer
+    from text2room.method.render import RasterRenderer
 
     rng = np.random.default_rng(1)
     mesh, w = _wall(2.0)
@@ -151,7 +151,7 @@ def test_compiled_weights_match_the_array_code_bit_for_bit(h, w):
     steps, the border's one-sided gradients, a flat map without edges, and e0 as a Python float, an int and a
     numpy float64 (which numpy's promotion divides in float64, not float32)."""
     from text2room.camera import pose_from_yaw_pitch
-    from text2room.consensus import _observation_weights_arrays
+    from text2room.method.fusion.consensus import _observation_weights_arrays
 
     rng = np.random.default_rng(h * w)
     jj, ii = np.meshgrid(np.arange(w), np.arange(h))
@@ -168,7 +168,7 @@ def test_compiled_weights_match_the_array_code_bit_for_bit(h, w):
 
 
 def test_compiled_depth_edges_match_the_array_code():
-    from text2room.consensus import _depth_edges_arrays, depth_edges
+    from text2room.method.fusion.consensus import _depth_edges_arrays, depth_edges
 
     rng = np.random.default_rng(4)
     for h, w in ((48, 48), (1, 5), (7, 1), (2, 2), (33, 20)):

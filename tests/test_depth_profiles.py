@@ -130,7 +130,7 @@ def test_completion_profile_holds_its_calibration():
 def test_completion_profile_reproduces_known_depth_and_errs_more_far_from_it(bedroom, bedroom_gt):
     import cv2
 
-    from text2room.ports import conditions_on_known_depth
+    from text2room.models.ports import conditions_on_known_depth
     from text2room.synthetic.backend import COMPLETION_MODEL, SyntheticCompletionDepth, WorldFrame
 
     room, gt = bedroom, bedroom_gt

@@ -25,7 +25,7 @@ from text2room.evaluate import (
     stretched_face_ratio,
 )
 from text2room.mesh import Mesh, box_mesh
-from text2room.render import MeshRenderer
+from text2room.method.render import MeshRenderer
 
 
 def grid_plane(size=2.0, cells=20, y=0.0):

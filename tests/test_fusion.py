@@ -2,9 +2,9 @@ import numpy as np
 import pytest
 
 from text2room.camera import Intrinsics, View, look_at
-from text2room.fusion import fuse, stretch_filter, triangulate_grid
 from text2room.mesh import Mesh
-from text2room.render import MeshRenderer
+from text2room.method.fusion.mesh import fuse, stretch_filter, triangulate_grid
+from text2room.method.render import MeshRenderer
 
 
 def wall_view(w=48, h=40):
@@ -176,7 +176,7 @@ def test_old_faces_stay_where_the_new_content_is_filtered_out():
 def test_frustum_candidates_replace_the_same_faces():
     """Replacement restricted to the frustum's faces (the pipeline's culled renderer) removes exactly what
     a search over every face removes, also with geometry beside and behind the view."""
-    from text2room.render import frustum_faces
+    from text2room.method.render import frustum_faces
 
     view, depth, m0, region = wall_and_square()
     side = View(view.intrinsics, look_at([0, 0, 0], [1, 0, 0]))
@@ -196,8 +196,8 @@ def test_frustum_candidates_replace_the_same_faces():
 
 def test_compiled_replacement_matches_the_array_one():
     """faces_to_replace from camera-frame points (one compiled loop) picks the faces the array code picks."""
-    from text2room.fusion import faces_to_replace
-    from text2room.render import RasterRenderer
+    from text2room.method.fusion.mesh import faces_to_replace
+    from text2room.method.render import RasterRenderer
 
     rng = np.random.default_rng(2)
     view = View(Intrinsics.from_fov(60, 40, 32), look_at([0.1, 0.0, 0.0], [0.2, 0.1, 1.0]))
@@ -245,7 +245,7 @@ def _random_frame(rng, h, w, yaw, pitch):
 def test_compiled_grid_faces_match_the_array_code_bit_for_bit(h, w, yaw, pitch):
     """The compiled vertex, face and stretch-filter pass gives the numpy reference's arrays exactly: the faces
     (order and numbering), the new vertices' pixels and points, the candidate count and the covered pixels."""
-    from text2room.fusion import _grid_faces, _grid_faces_arrays
+    from text2room.method.fusion.mesh import _grid_faces, _grid_faces_arrays
 
     rng = np.random.default_rng(h * w)
     vertices, nearest, mask, depth, view = _random_frame(rng, h, w, yaw, pitch)
@@ -271,8 +271,8 @@ def test_compiled_grid_faces_match_the_array_code_bit_for_bit(h, w, yaw, pitch):
 
 def test_fuse_frame_is_the_array_code_bit_for_bit(monkeypatch):
     """fuse_frame on the compiled pass returns what it returns on the numpy reference, field for field."""
-    from text2room import fusion
-    from text2room.render import RasterRenderer
+    from text2room.method.fusion import mesh as fusion
+    from text2room.method.render import RasterRenderer
 
     rng = np.random.default_rng(5)
     view = View(Intrinsics.from_fov(60, 40, 32), look_at([0.1, 0.0, 0.0], [0.3, 0.1, 1.0]))
@@ -306,8 +306,8 @@ def test_fuse_frame_is_the_array_code_bit_for_bit(monkeypatch):
 
 def test_live_faces_equal_the_numpy_mask_and_cast():
     """FusedMesh.live_faces (a compiled gather) is faces[alive].astype(dtype), in slot order."""
-    from text2room.fusion import FusedMesh
     from text2room.mesh import Mesh
+    from text2room.method.fusion.mesh import FusedMesh
 
     rng = np.random.default_rng(5)
     m = Mesh(rng.random((30, 3)).astype(np.float32), rng.random((30, 3)).astype(np.float32),
@@ -326,8 +326,8 @@ def test_live_faces_equal_the_numpy_mask_and_cast():
 def test_compact_slots_keeps_the_live_mesh_and_room_to_grow():
     """Once the dead slots outnumber the live ones (and 100k), compact_slots drops them: the live mesh is the
     same, every slot is live, and faces can still be appended."""
-    from text2room.fusion import FusedMesh
     from text2room.mesh import Mesh
+    from text2room.method.fusion.mesh import FusedMesh
 
     rng = np.random.default_rng(6)
     m = Mesh(rng.random((50, 3)).astype(np.float32), rng.random((50, 3)).astype(np.float32),

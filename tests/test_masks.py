@@ -1,6 +1,6 @@
 import numpy as np
 
-from text2room.masks import clean_mask
+from text2room.method.masks import clean_mask
 
 
 def test_small_holes_telea_large_dilated_border_kept():
@@ -46,7 +46,7 @@ def test_full_mask_stays_full():
 def test_fill_holes_is_scipys_binary_fill_holes():
     from scipy import ndimage
 
-    from text2room.masks import fill_holes
+    from text2room.method.masks import fill_holes
 
     rng = np.random.default_rng(0)
     for _ in range(100):

@@ -32,7 +32,7 @@ from text2room.models import (  # noqa: E402
 )
 from text2room.models.common import require  # noqa: E402
 from text2room.models.diffusers_inpainter import align_mask_to_grid, fit_image, resize_mask, working_size  # noqa: E402
-from text2room.ports import Inpainter, check_depth, check_inpainted  # noqa: E402
+from text2room.models.ports import Inpainter, check_depth, check_inpainted  # noqa: E402
 
 H, W = 96, 80  # a frame size the tiny inpainting model does not natively use
 STEPS = 2
@@ -370,7 +370,7 @@ def test_generate_end_to_end_with_tiny_models_is_repeatable(tiny_dirs, tmp_path)
 
     import trimesh
 
-    from text2room.export import read_depth
+    from text2room.exports.formats import read_depth
 
     cfg_path = tmp_path / "cfg.json"
     cfg_path.write_text(json.dumps(E2E_CONFIG))
@@ -425,7 +425,7 @@ def _known_left_part(scale=1.0):
 
 
 def test_prompt_depth_declares_conditioning_and_follows_the_known_depth(prompt_depth, depth):
-    from text2room.ports import conditions_on_known_depth
+    from text2room.models.ports import conditions_on_known_depth
 
     img, _ = _frame(3)
     assert conditions_on_known_depth(prompt_depth) and not conditions_on_known_depth(depth)

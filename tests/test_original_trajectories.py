@@ -359,7 +359,7 @@ def _copy_unchanged(room, folder):
 @pytest.mark.parametrize("room", ROOMS)
 def test_preview_runs_each_file_unchanged_on_the_originals_path(room, tmp_path, capsys):
     from text2room.cli import main
-    from text2room.preview import read_plotted
+    from text2room.exports.preview import read_plotted
 
     path = _copy_unchanged(room, tmp_path)
     out = tmp_path / "plot.png"

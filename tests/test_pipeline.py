@@ -213,7 +213,7 @@ def test_an_unconditioned_model_is_called_once_per_frame_and_the_votes_setting_i
 
 def test_a_bad_conditioning_flag_breaks_the_contract():
     from text2room.errors import PortContractError
-    from text2room.pipeline import Text2RoomPipeline
+    from text2room.run.pipeline import Text2RoomPipeline
 
     class Odd(SphereDepth):
         conditions_on_known_depth = "yes"

@@ -2,7 +2,7 @@ import numpy as np
 import trimesh
 
 from text2room.mesh import Mesh, box_mesh
-from text2room.postprocess import (
+from text2room.method.surface import (
     clean_mesh,
     fill_small_holes,
     first_faces,
@@ -171,7 +171,7 @@ def test_non_manifold_removal_agrees_with_open3d_where_the_order_does_not_matter
 
 
 def test_write_ply_is_trimeshs_ply_and_reads_back(tmp_path):
-    from text2room.export import ply_run_id, write_ply
+    from text2room.exports.formats import ply_run_id, write_ply
 
     m = _random_mesh(2)
     m.colors[0] = [-0.2, 0.5, 1.3]  # clipped
@@ -190,7 +190,7 @@ def test_write_ply_is_trimeshs_ply_and_reads_back(tmp_path):
 
 
 def test_half_edge_counts_are_those_of_numpys_unique():
-    from text2room.postprocess import _half_edges
+    from text2room.method.surface import _half_edges
 
     f = np.random.default_rng(3).integers(0, 40, size=(400, 3))
     half, shared, forward = _half_edges(f, 40)
@@ -204,7 +204,7 @@ def test_face_components_are_scipys_labels():
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
-    from text2room.postprocess import face_components
+    from text2room.method.surface import face_components
 
     rng = np.random.default_rng(4)
     n = 500

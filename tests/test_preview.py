@@ -9,7 +9,7 @@ from PIL import Image
 
 from text2room import trajectories as traj
 from text2room.cli import main
-from text2room.preview import cameras_path, frustum_xz, read_plotted
+from text2room.exports.preview import cameras_path, frustum_xz, read_plotted
 
 
 @pytest.mark.parametrize("preset", traj.list_presets())

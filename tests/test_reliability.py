@@ -150,7 +150,7 @@ def test_export_beside_a_run_still_works(tmp_path, finished, run_cli):
 @pytest.fixture(scope="module")
 def interrupted(tmp_path_factory, short_config):
     """An unfinished run (killed in its second trajectory, after the first checkpoint) and its frame count."""
-    from text2room import pipeline
+    from text2room.run import pipeline
 
     out = tmp_path_factory.mktemp("int") / "run"
     real_step = pipeline.Text2RoomPipeline.step
@@ -196,7 +196,7 @@ def test_a_checkpoint_is_checked_against_its_run(tmp_path, interrupted, short_co
     out = copy_of(interrupted, tmp_path)
     edit_checkpoint(out / STAGING / CHECKPOINT, **edit)
     if why is None:
-        from text2room.checkpoint import load_checkpoint
+        from text2room.run.checkpoint import load_checkpoint
 
         fp = json.loads(np.load(out / STAGING / CHECKPOINT)["state"].tobytes())["fingerprint"]
         assert load_checkpoint(out / STAGING, fp, 24, out / STAGING / "frames") is not None

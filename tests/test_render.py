@@ -3,7 +3,7 @@ import pytest
 
 from text2room.camera import Intrinsics, View, camera_rays, look_at, pose_from_yaw_pitch
 from text2room.mesh import Mesh, box_mesh
-from text2room.render import MeshRenderer, render
+from text2room.method.render import MeshRenderer, render
 
 
 def analytic_box_depth(view, lo, hi):
@@ -62,7 +62,7 @@ def _fine_room(max_edge=0.09):
 @pytest.mark.parametrize("yaw,pitch,pos", [(0, 0, (0, 0, 0)), (75, 30, (0.5, 0.2, -1.0)), (-150, -60, (-1.2, 0.5, 1.0)),
                                            (190, 85, (1.5, -1.0, 1.4))])
 def test_frustum_culled_renderer_renders_the_same(yaw, pitch, pos):
-    from text2room.render import frustum_faces
+    from text2room.method.render import frustum_faces
 
     room = _fine_room()
     view = View(Intrinsics.from_fov(55, 64, 48), pose_from_yaw_pitch(pos, yaw, pitch))
@@ -77,7 +77,7 @@ def test_frustum_culled_renderer_renders_the_same(yaw, pitch, pos):
 
 def test_frustum_culling_keeps_faces_that_cross_the_border():
     """A face whose corners are all outside the frustum but that spans it is kept (margin >= its edges)."""
-    from text2room.render import frustum_faces
+    from text2room.method.render import frustum_faces
 
     view = View(Intrinsics.from_fov(60, 32, 32), look_at([0, 0, 0], [0, 0, 1]))
     big = Mesh(np.array([[-5, -5, 3], [5, -5, 3], [0, 6, 3]], float), np.ones((3, 3)), [[0, 1, 2]])
@@ -90,7 +90,7 @@ def test_frustum_culling_keeps_faces_that_cross_the_border():
 # ------------------------------------------------------------------------------------------- RasterRenderer
 @pytest.mark.parametrize("yaw,pitch", [(0, 0), (33, 12), (-120, -50), (200, 70)])
 def test_raster_box_depth_matches_analytic(yaw, pitch):
-    from text2room.render import RasterRenderer
+    from text2room.method.render import RasterRenderer
 
     lo, hi = np.array([-2.0, -1.4, -2.5]), np.array([2.0, 1.2, 1.8])
     view = View(Intrinsics.from_fov(55, 96, 80), pose_from_yaw_pitch([0.3, 0.1, -0.2], yaw, pitch))
@@ -100,7 +100,7 @@ def test_raster_box_depth_matches_analytic(yaw, pitch):
 
 
 def test_raster_holes_and_colours_match_the_ray_caster():
-    from text2room.render import RasterRenderer
+    from text2room.method.render import RasterRenderer
 
     v = np.array([[-1, -1, 3], [1, -1, 3], [1, 1, 3], [-1, 1, 3]], float)
     c = np.array([[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]], float)
@@ -116,7 +116,7 @@ def test_raster_holes_and_colours_match_the_ray_caster():
                                            (190, 85, (1.5, -1.0, 1.4))])
 def test_raster_renderer_agrees_with_the_culled_ray_caster(yaw, pitch, pos):
     """Same frustum candidates as frustum_faces, same picture up to rounding and ties."""
-    from text2room.render import RasterRenderer, frustum_faces
+    from text2room.method.render import RasterRenderer, frustum_faces
 
     room = _fine_room()
     view = View(Intrinsics.from_fov(55, 64, 48), pose_from_yaw_pitch(pos, yaw, pitch))
@@ -133,7 +133,7 @@ def test_culled_raster_renderer_has_the_camera_points_of_its_faces_and_the_same_
     """The cull computes the camera-frame points itself, only for the kept faces' corners: exactly the values
     of a renderer that transformed every vertex, and the same picture bit for bit."""
     from text2room.camera import to_camera
-    from text2room.render import RasterRenderer
+    from text2room.method.render import RasterRenderer
 
     room = _fine_room()
     view = View(Intrinsics.from_fov(55, 64, 48), pose_from_yaw_pitch((0.5, 0.2, -1.0), 75, 30))
@@ -152,8 +152,8 @@ def test_raster_leaves_no_crack_where_pixel_centres_hit_vertices_exactly():
     """A surface fused from a frame, seen again from the same pose: every pixel centre lies on a vertex or an
     edge of it (the systematic tie of the pipeline). Not one pixel may fall through."""
     from text2room.camera import unproject
-    from text2room.fusion import triangulate_grid
-    from text2room.render import RasterRenderer
+    from text2room.method.fusion.mesh import triangulate_grid
+    from text2room.method.render import RasterRenderer
 
     K = Intrinsics.from_fov(60, 40, 30)
     view = View(K, pose_from_yaw_pitch([0.2, 0.1, 0.3], 20, -10))
@@ -169,7 +169,7 @@ def test_raster_leaves_no_crack_where_pixel_centres_hit_vertices_exactly():
 
 def test_raster_triangle_through_the_camera_plane():
     """A face with a corner behind the camera renders its visible part, like the ray caster."""
-    from text2room.render import RasterRenderer
+    from text2room.method.render import RasterRenderer
 
     mesh = Mesh(np.array([[-3, -1, 2], [3, -1, 2], [0, -1, -4]], float), np.ones((3, 3)), [[0, 1, 2]])
     view = View(Intrinsics.from_fov(90, 48, 48), look_at([0, 0, 0], [0, -0.3, 1]))
@@ -181,7 +181,7 @@ def test_raster_triangle_through_the_camera_plane():
 
 
 def test_raster_cast_matches_the_ray_caster():
-    from text2room.render import RasterRenderer
+    from text2room.method.render import RasterRenderer
 
     room = _fine_room()
     rng = np.random.default_rng(3)
@@ -198,7 +198,7 @@ def test_raster_renders_from_several_threads_at_once():
     thread gets the picture one thread alone gets."""
     import threading
 
-    from text2room.render import RasterRenderer
+    from text2room.method.render import RasterRenderer
 
     room = _fine_room()
     views = [View(Intrinsics.from_fov(55, 64, 48), pose_from_yaw_pitch((0, 0, 0), yaw, 0)) for yaw in range(0, 360, 45)]

@@ -45,8 +45,8 @@ def test_two_runs_with_the_same_seed_are_byte_identical(reference, short_config,
 @pytest.mark.slow
 def test_final_stage_twice_gives_the_same_bytes(reference, tmp_path):
     from text2room.config import default_config, fast_config
-    from text2room.export import read_ply, write_ply
-    from text2room.postprocess import finalize_mesh
+    from text2room.exports.formats import read_ply, write_ply
+    from text2room.method.surface import finalize_mesh
 
     fused = read_ply(reference / "mesh_stage2.ply")
     cfg = fast_config(default_config()).postprocess
@@ -97,7 +97,7 @@ def test_killed_while_writing_the_checkpoint(reference, short_config, tmp_path, 
         return real_savez(fh, **arrays)
 
     monkeypatch.setattr(api.np, "savez", dies_mid_write)
-    monkeypatch.setattr("text2room.checkpoint.CHECKPOINT_INTERVAL_S", 0.0)  # a checkpoint after every trajectory
+    monkeypatch.setattr("text2room.run.checkpoint.CHECKPOINT_INTERVAL_S", 0.0)  # a checkpoint after every trajectory
     assert main(args_for(out, short_config)) == 130
     monkeypatch.setattr(api.np, "savez", real_savez)
     assert (out / STAGING / CHECKPOINT).exists()  # the first checkpoint, whole
@@ -117,7 +117,7 @@ def test_damaged_checkpoint_is_one_line(short_config, tmp_path, capsys):
 
 
 def test_resume_with_another_trajectory_is_refused(short_config, tmp_path, monkeypatch, capsys):
-    from text2room import pipeline
+    from text2room.run import pipeline
 
     out = tmp_path / "mixed"
     real_step = pipeline.Text2RoomPipeline.step
@@ -157,7 +157,7 @@ def test_the_output_folder_is_one_unit(reference, short_config, tmp_path, capsys
     assert_same_meshes(reference, out)
     assert sorted(p.name for p in out.iterdir() if p.name.startswith(".")) == []  # no temp files left
     # every mesh says which run wrote it, and eval checks it
-    from text2room.export import ply_run_id
+    from text2room.exports.formats import ply_run_id
 
     run_id = json.loads((out / "run.json").read_text())["run_id"]
     assert all(ply_run_id(out / n) == run_id for n in MESHES)
@@ -179,7 +179,7 @@ def test_overwrite_never_clears_a_foreign_folder(short_config, tmp_path, capsys)
 def test_eval_refuses_a_folder_that_mixes_two_runs(reference, tmp_path, capsys):
     import shutil
 
-    from text2room.export import read_ply, write_ply
+    from text2room.exports.formats import read_ply, write_ply
 
     mixed = tmp_path / "mixed"
     shutil.copytree(reference, mixed)
@@ -196,7 +196,7 @@ def _umask():
 
 
 def test_checkpoints_first_last_and_every_interval(monkeypatch, tmp_path):
-    from text2room import checkpoint
+    from text2room.run import checkpoint
 
     saved = []
     monkeypatch.setattr(checkpoint, "save_checkpoint", lambda staging, state, fp: saved.append(state.next_frame))
@@ -215,7 +215,7 @@ def test_checkpoints_first_last_and_every_interval(monkeypatch, tmp_path):
 
 
 def test_background_writer_keeps_order_and_hands_back_the_first_error():
-    from text2room.export import BackgroundWriter
+    from text2room.exports.formats import BackgroundWriter
 
     done = []
     w = BackgroundWriter(max_pending=2)  # (a small queue: submit waits for room)
@@ -242,10 +242,10 @@ def test_background_writer_keeps_order_and_hands_back_the_first_error():
 def test_a_background_checkpoint_is_the_state_when_it_was_taken(tmp_path):
     """The checkpoint written on the writer's thread holds the same bytes as save_checkpoint's, even if the
     fused mesh changes right after the call (the pipeline goes on with the next frame)."""
-    from text2room import checkpoint
-    from text2room.export import BackgroundWriter
+    from text2room.exports.formats import BackgroundWriter
     from text2room.mesh import Mesh
-    from text2room.pipeline import PipelineState
+    from text2room.run import checkpoint
+    from text2room.run.pipeline import PipelineState
 
     rng = np.random.default_rng(0)
     mesh = Mesh(rng.random((50, 3)).astype(np.float32), rng.random((50, 3)).astype(np.float32),

@@ -10,7 +10,7 @@ import pytest
 
 from text2room.geometry import inside_polygon
 from text2room.mesh import Mesh
-from text2room.render import MeshRenderer
+from text2room.method.render import MeshRenderer
 from text2room.synthetic import build_room
 from text2room.synthetic.prompt import asks_for_shape, room_shape
 

@@ -1,4 +1,4 @@
-"""World-frame structure priors (text2room.structure): plane detection, the smooth deformation, the off switch."""
+"""World-frame structure priors (method.structure): plane detection, the smooth deformation, the off switch."""
 import json
 
 import numpy as np
@@ -6,8 +6,15 @@ import pytest
 
 from text2room.config import StructureConfig, default_config, update
 from text2room.mesh import Mesh
-from text2room.pipeline import PipelineState
-from text2room.structure import Plane, StructureStage, correct_frame, detect_planes, plane_targets, vertex_normals
+from text2room.method.structure import (
+    Plane,
+    StructureStage,
+    correct_frame,
+    detect_planes,
+    plane_targets,
+    vertex_normals,
+)
+from text2room.run.pipeline import PipelineState
 
 
 def patch(origin, a, b, step=0.05, bend=None):
@@ -136,8 +143,8 @@ def test_disabled_the_stage_is_never_called(monkeypatch):
     from tests.test_pipeline import ConstantInpainter, SphereDepth, small_config
 
     import text2room
-    from text2room import structure
     from text2room import trajectories as traj
+    from text2room.method import structure
 
     assert default_config().structure.enabled is False
     calls = []
@@ -162,7 +169,7 @@ def test_an_unknown_plane_source_is_a_config_error():
 
 
 def test_layers_and_parts_of_one_wall_merge_and_distinct_planes_do_not():
-    from text2room.structure import Plane, merge_layers
+    from text2room.method.structure import Plane, merge_layers
 
     cfg = StructureConfig(merge_distance=0.35)
     front, _ = patch([0.2, 0, 0], [0, 2.5, 0], [0, 0, 3])       # a layer of the wall x = 0, 20 cm inside
@@ -259,7 +266,7 @@ def test_a_frame_without_known_structure_is_unchanged():
 
 
 def test_planes_survive_a_checkpoint_exactly():
-    from text2room.checkpoint import planes_from_json, planes_json
+    from text2room.run.checkpoint import planes_from_json, planes_json
 
     rng = np.random.default_rng(3)
     planes = [Plane(unit(rng.standard_normal(3)), float(rng.standard_normal()), 0.05, "plane_0"),
@@ -287,8 +294,8 @@ def test_a_synthetic_room_run_corrects_its_frames_to_the_planes(tmp_path):
 
 
 def test_a_checkpoint_keeps_the_planes_and_refuses_damaged_ones_in_one_line(tmp_path):
-    from text2room.checkpoint import CHECKPOINT, load_checkpoint, save_checkpoint
     from text2room.errors import Text2RoomError
+    from text2room.run.checkpoint import CHECKPOINT, load_checkpoint, save_checkpoint
 
     state = PipelineState(Mesh(np.eye(3, dtype=np.float32), np.zeros((3, 3), np.float32), np.array([[0, 1, 2]])),
                           next_frame=1)

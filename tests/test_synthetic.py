@@ -9,8 +9,8 @@ import pytest
 
 from text2room.camera import Intrinsics, View, look_at, pose_from_yaw_pitch
 from text2room.config import SyntheticConfig
-from text2room.ports import DepthEstimator, Inpainter, check_depth, check_inpainted
-from text2room.render import MeshRenderer, RasterRenderer
+from text2room.method.render import MeshRenderer, RasterRenderer
+from text2room.models.ports import DepthEstimator, Inpainter, check_depth, check_inpainted
 from text2room.synthetic import (
     FURNITURE_KINDS,
     OracleInpainter,

@@ -7,7 +7,7 @@ import pytest
 
 from text2room.camera import camera_center, pose_from_yaw_pitch, yaw_pitch_of
 from text2room.cli import main
-from text2room.video import flythrough_poses, path_poses, probe
+from text2room.exports.video import flythrough_poses, path_poses, probe
 
 
 @pytest.fixture(scope="module")

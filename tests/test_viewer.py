@@ -90,7 +90,7 @@ def test_view_without_a_glb_is_one_line(tmp_path, capsys):
 
 
 def test_viewer_page_embeds_pinned_three_with_its_licence():
-    from text2room.viewer import THREE_VERSION, viewer_html
+    from text2room.exports.viewer import THREE_VERSION, viewer_html
 
     html = viewer_html(b"glTF", [], "a <room>")
     assert f"three.js {THREE_VERSION}" in html and "The MIT License" in html and "a &lt;room&gt;" in html

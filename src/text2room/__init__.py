@@ -8,8 +8,8 @@ from .api import Backend, GenerationResult, Text2RoomError, generate
 from .camera import Intrinsics, View
 from .config import Text2RoomConfig, default_config, fast_config, load_config
 from .mesh import Mesh
-from .pipeline import Text2RoomPipeline
-from .ports import DepthEstimator, Inpainter
+from .models.ports import DepthEstimator, Inpainter
+from .run.pipeline import Text2RoomPipeline
 
 __all__ = [
     "generate", "GenerationResult", "Backend", "Text2RoomError", "Text2RoomConfig", "default_config",

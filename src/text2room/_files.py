@@ -1,6 +1,6 @@
 """Atomic file writes, the bottom of the package (standard library only): every file a run writes goes to a
 temporary name beside its target and is renamed into place, so a run that dies never leaves a half-written
-file where a finished one belongs. :mod:`text2room.export` re-exports these names.
+file where a finished one belongs. :mod:`text2room.exports.formats` re-exports these names.
 """
 
 from __future__ import annotations

@@ -1,7 +1,8 @@
 """numba kernels of the per-frame work whose cost must not grow with the mesh: rasterising the fused mesh
-(:class:`text2room.render.RasterRenderer`) and shading renders, culling it to a view, and the fusion step's
-loops over the faces and vertices in view (:mod:`text2room.fusion`, :mod:`text2room.consensus`); and of the
-final mesh's O(M) passes (:mod:`text2room.postprocess`) and the texture bake (:mod:`text2room.texture`). Plain
+(:class:`text2room.method.render.RasterRenderer`) and shading renders, culling it to a view, and the fusion step's
+loops over the faces and vertices in view (:mod:`text2room.method.fusion`); and of the
+final mesh's O(M) passes (:mod:`text2room.method.surface`) and the texture bake (:mod:`text2room.exports.texture`).
+Plain
 loops over arrays, most of them serial; a parallel kernel writes each output element from one loop iteration
 only, so results do not depend on thread timing.
 
@@ -293,7 +294,7 @@ def _fusion_kernels(numba) -> dict:
     @numba.njit(cache=True)
     def refine(V, P, faces, index, n_weighted, weights, center, fx, fy, cx, cy, rdepth, observed, depth,
                pixel_w, tolerance, max_weight):
-        # the consensus update of text2room.consensus.refine_vertices, on the camera-frame points P of the
+        # the consensus update of text2room.method.fusion.consensus.refine_vertices, on the camera-frame points P of the
         # view (updated with the vertices); returns the number of vertices moved
         n = V.shape[0]
         mark = np.zeros(n, np.bool_)
@@ -527,7 +528,7 @@ def _fusion_kernels(numba) -> dict:
 
 
 def _mesh_kernels(numba) -> dict:
-    # the final mesh's O(M) passes (text2room.postprocess): the same float64 operations, in the same order, as
+    # the final mesh's O(M) passes (text2room.method.surface): the same float64 operations, in the same order, as
     # the numpy expressions they replace, without their (M, 3, 3) temporaries
 
     @numba.njit(cache=True)

@@ -1,8 +1,8 @@
 """``text2room.generate``: the Python API behind ``text2room generate``.
 
-It resolves the trajectory and the model backend, runs :class:`~text2room.pipeline.Text2RoomPipeline`,
+It resolves the trajectory and the model backend, runs :class:`~text2room.run.pipeline.Text2RoomPipeline`,
 checkpoints after trajectories (at most every 30 s; ``resume=True`` continues a run that died,
-:mod:`text2room.checkpoint`) and writes the outputs (:mod:`text2room.outputs`).
+:mod:`text2room.run.checkpoint`) and writes the outputs (:mod:`text2room.run.outputs`).
 """
 
 from __future__ import annotations
@@ -20,7 +20,15 @@ from typing import cast
 import numpy as np
 
 from . import trajectories as traj
-from .checkpoint import (  # noqa: F401
+from .config import ModelsConfig, Text2RoomConfig, check_config, default_config, layered
+from .errors import ArgumentError, PortContractError, Text2RoomError
+from .exports.formats import BackgroundWriter, frame_writer, write_ply
+from .mesh import Mesh
+from .method.fusion.mesh import FusedMesh
+from .method.surface import finalize_mesh, is_watertight
+from .models.ports import Closeable, DepthEstimator, Inpainter, conditions_on_known_depth
+from .registry import lookup, register
+from .run.checkpoint import (  # noqa: F401
     CHECKPOINT,
     STAGING,
     Checkpointer,
@@ -33,16 +41,8 @@ from .checkpoint import (  # noqa: F401
     save_checkpoint,
     unlock_staging,
 )
-from .config import ModelsConfig, Text2RoomConfig, check_config, default_config, layered
-from .errors import ArgumentError, PortContractError, Text2RoomError
-from .export import BackgroundWriter, frame_writer, write_ply
-from .fusion import FusedMesh
-from .mesh import Mesh
-from .outputs import write_outputs
-from .pipeline import Text2RoomPipeline
-from .ports import Closeable, DepthEstimator, Inpainter, conditions_on_known_depth
-from .postprocess import finalize_mesh, is_watertight
-from .registry import lookup, register
+from .run.outputs import write_outputs
+from .run.pipeline import Text2RoomPipeline
 
 log = logging.getLogger("text2room")
 
@@ -236,7 +236,7 @@ def generate(
                      force=force, progress=progress)
     for name, port, method in (("inpainter", inpainter, "inpaint"), ("depth_estimator", depth_estimator, "predict")):
         if port is not None and not callable(getattr(port, method, None)):
-            raise PortContractError(f"{name} has no {method}() method: see text2room.ports")
+            raise PortContractError(f"{name} has no {method}() method: see text2room.models.ports")
     backend = (config or default_config()).backend if backend is None else backend
     # 1. check inputs, all before any work and before anything is written
     prompt, config, frames = resolve_run(prompt, config, trajectory=trajectory, backend=backend, seed=seed,

@@ -213,7 +213,7 @@ def _preview_parser(sub):
 
 def cmd_preview(args) -> int:
     from .errors import Text2RoomError
-    from .preview import cameras_path, preview
+    from .exports.preview import cameras_path, preview
 
     if args.n_images is not None and not 1 <= args.n_images <= 1000:
         raise Text2RoomError(f"--n-images must be in 1..1000, got {args.n_images}")
@@ -221,7 +221,7 @@ def cmd_preview(args) -> int:
         raise Text2RoomError("--prompt is empty")
     if not args.out.lower().endswith(".png"):
         raise Text2RoomError(f"--out must name a .png file, got '{args.out}'")
-    from .checkpoint import refuse_run_output
+    from .run.checkpoint import refuse_run_output
 
     refuse_run_output(Path(args.out))
     refuse_run_output(cameras_path(args.out))
@@ -245,14 +245,14 @@ def _video_parser(sub):
 
 def cmd_video(args) -> int:
     from .errors import Text2RoomError
-    from .video import make_flythrough
+    from .exports.video import make_flythrough
 
     try:
         w, h = (int(x) for x in args.size.lower().split("x"))
     except ValueError:
         raise Text2RoomError(f"--size must be WIDTHxHEIGHT, e.g. 640x360, got '{args.size}'") from None
     if args.out is not None:
-        from .checkpoint import refuse_run_output
+        from .run.checkpoint import refuse_run_output
 
         out = Path(args.out)
         if out.name != "flythrough.mp4" or Path(os.path.abspath(out)).parent != Path(os.path.abspath(args.run_dir)):
@@ -277,11 +277,11 @@ def _export_parser(sub):
 
 
 def cmd_export(args) -> int:
-    from .checkpoint import refuse_run_output
     from .errors import Text2RoomError
-    from .export import load_mesh, write_ply
-    from .postprocess import decimate
-    from .texture import textured_mesh, write_glb, write_obj
+    from .exports.formats import load_mesh, write_ply
+    from .exports.texture import textured_mesh, write_glb, write_obj
+    from .method.surface import decimate
+    from .run.checkpoint import refuse_run_output
 
     run = Path(args.run_dir)
     if not 100 <= args.faces <= 100_000_000:
@@ -317,7 +317,7 @@ def _view_parser(sub):
 
 
 def cmd_view(args) -> int:
-    from .viewer import serve, write_viewer
+    from .exports.viewer import serve, write_viewer
 
     path = write_viewer(args.run_dir)
     print(f"text2room: wrote {path}")

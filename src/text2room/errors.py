@@ -14,7 +14,7 @@ the CLI exits with after printing it:
 - ``models.ModelNotAvailableError`` (3): a model whose weights cannot be loaded.
 - ``evaluate.MetricUnavailable`` (3): a metric's model or package is missing (``text2room eval`` records
   the metric as skipped).
-- :class:`PortContractError` (4): a model adapter (yours or ours) broke the :mod:`text2room.ports` contract,
+- :class:`PortContractError` (4): a model adapter (yours or ours) broke the :mod:`text2room.models.ports` contract,
   e.g. returned the wrong shape.
 
 They derive from ``ValueError`` so that code catching the built-in keeps working (the model and metric errors

@@ -30,7 +30,7 @@ class Mesh:
     @classmethod
     def trusted(cls, vertices: np.ndarray, colors: np.ndarray, faces: np.ndarray) -> Mesh:
         """A mesh over the given arrays as they are (no copy, no checks): for arrays that already have the
-        dtypes and shapes above and valid face indices, e.g. views into :class:`~text2room.fusion.FusedMesh`'s
+        dtypes and shapes above and valid face indices, e.g. views into :class:`~text2room.method.fusion.FusedMesh`'s
         buffers, where the O(M) checks of the constructor would cost more than the frame's own work."""
         mesh = object.__new__(cls)
         mesh.vertices, mesh.colors, mesh.faces = vertices, colors, faces

@@ -7,7 +7,7 @@ import csv
 import json
 from pathlib import Path
 
-from ..export import atomic_path, write_json
+from ..exports.formats import atomic_path, write_json
 from .spec import Scene
 
 COLUMNS = ("name", "prompt", "seed", "backend", "status", "error", "attempts", "frames", "faces", "wall_s",

@@ -64,7 +64,7 @@ class MaskConfig:
 class AlignmentConfig:
     """Depth alignment (§3.2 and supplement)."""
 
-    method: str = setting("harmonic", choices=registered("alignment", "ALIGNMENT_METHODS"))
+    method: str = setting("harmonic", choices=registered("method.depth.alignment", "ALIGNMENT_METHODS"))
     """'harmonic' (default: the paper's least-squares scale and shift in disparity plus a smooth correction
     field that carries the residual at the observed pixels into the new region; it beat the paper's on seam
     error and F-score in bench/ablation.py), 'least_squares' (the paper, §3.2), 'none' (ablation) or a method
@@ -92,10 +92,10 @@ class FusionConfig:
     """δ_sn: faces with n·v <= δ_sn are dropped (v: unit direction from the face to the camera)."""
     stretch_removal: bool = True
     """Apply the two filters at all (off only for the ablation 'w/o stretch removal')."""
-    method: str = setting("consensus", choices=registered("fusion", "FUSION_METHODS"))
+    method: str = setting("consensus", choices=registered("method.fusion", "FUSION_METHODS"))
     """'consensus' (default): new content is fused as in the paper, and every later frame that sees a vertex
     again moves it towards its own prediction, in a running mean weighted by how reliable that prediction is
-    (``text2room.consensus``); 'mesh': the paper's fusion, where the first frame that sees a surface fixes it
+    (``method.fusion.consensus``); 'mesh': the paper's fusion, where the first frame that sees a surface fixes it
     (or a method registered with ``fusion.register_fusion_method``)."""
     max_weight: float = setting(50.0, 0.001, 1e6)
     """Consensus: a vertex's accumulated weight is capped here (in units of one head-on observation at 1 m
@@ -193,7 +193,7 @@ class OutputConfig:
     """Renders of the final mesh written with transforms.json (nerfstudio)."""
     glb: bool = True
     """Write ``mesh.glb``: the final mesh decimated to ``glb_faces``, UV-unwrapped (xatlas), with a colour
-    texture baked from the full-resolution mesh (``text2room.texture``)."""
+    texture baked from the full-resolution mesh (``text2room.exports.texture``)."""
     glb_faces: int = setting(300_000, 100, 100_000_000)
     """Face budget of ``mesh.glb``."""
     texture_size: int = setting(4096, 64, 16384)
@@ -306,13 +306,13 @@ class ModelsConfig:
 
 @dataclass
 class StructureConfig:
-    """World-frame structure priors (:mod:`text2room.structure`): after each trajectory, the large planes of the
+    """World-frame structure priors (:mod:`text2room.method.structure`): after each trajectory, the large planes of the
     fused mesh (floor, walls, ceilings at any orientation) are detected and a smooth displacement field bends the
     whole mesh onto them. Off by default."""
 
     enabled: bool = False
     """Run the stage (off: the pipeline is exactly as without it)."""
-    planes: str = setting("detected", choices=registered("structure", "PLANE_SOURCES"))
+    planes: str = setting("detected", choices=registered("method.structure", "PLANE_SOURCES"))
     """Where the planes come from: 'detected' (RANSAC on the fused mesh) or a source registered with
     ``structure.register_plane_source`` (e.g. a benchmark's true planes)."""
     every_frames: int = setting(12, 1, 10_000)
@@ -355,7 +355,7 @@ class StructureConfig:
     smoothness: float = setting(0.1, 0.0, 1e6)
     """Weight of the field's membrane term (per grid edge, against about 1 per node of data)."""
     correct_frames: bool = False
-    """Correct each new frame's depth to the known planes before it is fused (:func:`text2room.structure.
+    """Correct each new frame's depth to the known planes before it is fused (:func:`text2room.method.structure.
     correct_frame`): a smooth log-depth field over the image that holds the observed pixels on the mesh and moves
     the new pixels that see a known plane onto it. Off by default: with detected planes it loses on the bench
     rooms (docs/structure.md); with the true planes it wins."""

@@ -34,7 +34,7 @@ renders, hole ratio), :mod:`.images` (PSNR, SSIM, novel views), :mod:`.scorers` 
 :mod:`.run` (a run directory); every name is importable from here.
 """
 
-from ..export import load_mesh
+from ..exports.formats import load_mesh
 from .geometry import (
     DISTANCE_METHOD,
     best_scale_about,

@@ -11,7 +11,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..camera import View
-from ..render import Render
+from ..method.render import Render
 from .views import render_views
 
 PSNR_CAP_DB = 100.0

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..camera import Intrinsics
 from ..errors import Text2RoomError
-from ..export import load_mesh, ply_run_id, write_rgb
+from ..exports.formats import load_mesh, ply_run_id, write_rgb
 from ..mesh import Mesh
 from .geometry import geometry_metrics, scale_mesh_about, stretched_face_ratio, wall_straightness
 from .images import _novel_view_from_renders

@@ -13,7 +13,7 @@ import numpy as np
 from ..camera import Intrinsics, View, pose_from_yaw_pitch
 from ..geometry import inside_polygon, polygon_distance
 from ..mesh import Mesh
-from ..render import MeshRenderer, Render
+from ..method.render import MeshRenderer, Render
 from .geometry import _Surface
 
 

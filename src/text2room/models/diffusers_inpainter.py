@@ -17,7 +17,6 @@ from typing import Any
 import cv2
 import numpy as np
 
-from ..ports import Closeable, Resettable
 from .common import (
     Releasable,
     StartImageError,
@@ -30,6 +29,7 @@ from .common import (
     resolve_device,
     resolve_dtype,
 )
+from .ports import Closeable, Resettable
 
 DEFAULT_INPAINT_MODEL = "sd2-community/stable-diffusion-2-inpainting"
 """The paper's Stable Diffusion 2 inpainting model. Alternatives: ``stable-diffusion-v1-5/stable-diffusion-inpainting``,
@@ -274,7 +274,7 @@ class _DiffusersModel(Releasable):
 
 
 class DiffusersInpainter(_DiffusersModel):
-    """The :class:`~text2room.ports.Inpainter` port on any diffusers inpainting pipeline.
+    """The :class:`~text2room.models.ports.Inpainter` port on any diffusers inpainting pipeline.
 
     ``model`` is a Hub id or a local folder loaded through ``AutoPipelineForInpainting.from_pretrained``. The frame is
     resized to the working size (longest side ``resolution``, sides multiples of the model's granularity), the mask

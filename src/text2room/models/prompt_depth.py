@@ -1,5 +1,5 @@
 """Prompt Depth Anything adapter: the paper's depth-*inpainting* stage (§3.2, ``d̂ = F_d(I, d)``) on the
-:class:`~text2room.ports.DepthEstimator` port, through transformers' ``PromptDepthAnythingForDepthEstimation``
+:class:`~text2room.models.ports.DepthEstimator` port, through transformers' ``PromptDepthAnythingForDepthEstimation``
 (e.g. ``depth-anything/prompt-depth-anything-vits-hf``, Apache-2.0).
 
 Prompt Depth Anything takes, beside the image, a *prompt depth*: a complete, low-resolution metric depth map
@@ -79,7 +79,7 @@ class PromptDepthAnything(TransformersDepth):
         resized by area to ``prompt_size`` (its longest side)."""
         import cv2
 
-        from ..alignment import MIN_DISPARITY, fit_scale_shift
+        from ..method.depth.alignment import MIN_DISPARITY, fit_scale_shift
 
         known = np.asarray(known_depth, np.float64)
         observed = np.isfinite(known) & (known > 0)

@@ -1,4 +1,4 @@
-"""Transformers adapter: the :class:`~text2room.ports.DepthEstimator` port on any ``AutoModelForDepthEstimation``.
+"""Transformers adapter: the :class:`~.ports.DepthEstimator` port on any ``AutoModelForDepthEstimation``.
 
 Default: Depth Anything V2 Metric Indoor Small (metric z-depth in metres, Apache-2.0). Models that predict
 disparity (relative Depth Anything, DPT/MiDaS) are inverted. The prediction is resized to the frame (bilinear) and

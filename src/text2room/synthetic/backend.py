@@ -29,11 +29,11 @@ from typing import cast
 import cv2
 import numpy as np
 
-from ..alignment import harmonic_correction
 from ..camera import View
 from ..config import SyntheticConfig
-from ..consensus import depth_edges
-from ..render import MeshRenderer, RasterRenderer, Render
+from ..method.depth.alignment import harmonic_correction
+from ..method.fusion.consensus import depth_edges
+from ..method.render import MeshRenderer, RasterRenderer, Render
 from .room import SyntheticRoom, build_room
 
 #: depth (metres) given to pixels whose ray misses the GT room when no pixel hits it

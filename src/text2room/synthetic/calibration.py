@@ -114,8 +114,8 @@ def measure_completion(prompts=ROOM_TYPE_PROMPTS, views_per_room: int = 8, resol
     elsewhere. ``multiplier``: the completion model's ``error_multiplier`` to measure (None: the frozen one).
     Returns ``{"completion_mae", "realistic_mae", "ratio", "views", "per_room": {prompt: ratio}}`` (MAEs: the
     mean over views of each view's masked-pixel MAE)."""
-    from ..alignment import fit_scale_shift
     from ..evaluate import random_views_inside, room_free_point_sampler
+    from ..method.depth.alignment import fit_scale_shift
     from . import backend
 
     K = Intrinsics.from_fov(55.0, resolution, resolution)

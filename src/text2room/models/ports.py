@@ -17,7 +17,7 @@ A depth estimator that conditions on ``known_depth`` (a depth-*inpainting* model
 ``d̂ = F_d(I, d)``, §3.2) says so with the class attribute ``conditions_on_known_depth = True``; the pipeline
 reads it once, with :func:`conditions_on_known_depth`, when it is built. Called with ``known_depth`` 0
 everywhere, such a model must return its plain, unconditioned prediction (the pipeline asks for one to get
-votes on the observed pixels that do not copy the mesh, :mod:`text2room.consensus`).
+votes on the observed pixels that do not copy the mesh, :mod:`text2room.method.fusion.consensus`).
 """
 
 from __future__ import annotations
@@ -26,8 +26,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from .camera import View
-from .errors import PortContractError
+from ..camera import View
+from ..errors import PortContractError
 
 
 @runtime_checkable

@@ -28,10 +28,10 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from .alignment import MIN_DISPARITY
-from .camera import View, project, unproject, unproject_parts
-from .mesh import Mesh
-from .render import Render
+from ...camera import View, project, unproject, unproject_parts
+from ...mesh import Mesh
+from ..depth.alignment import MIN_DISPARITY
+from ..render import Render
 
 #: a vertex counts as seen in a frame when its z-depth is within this fraction (plus 1 cm) of the render's
 VISIBILITY_TOLERANCE = 0.03
@@ -39,7 +39,7 @@ VISIBILITY_TOLERANCE = 0.03
 
 def depth_edges(depth: np.ndarray, threshold: float = 0.05) -> np.ndarray:
     """(H, W) bool: pixels next to a jump in log-depth larger than ``threshold`` (a depth discontinuity)."""
-    from ._kernels import kernels
+    from ..._kernels import kernels
 
     logd = np.log(np.maximum(np.asarray(depth, np.float64), 1e-6))  # (numpy's log: the kernel compares)
     edges = np.empty(logd.shape, bool)
@@ -72,7 +72,7 @@ def observation_weights(depth: np.ndarray, view: View, edge_radius: float = 0.02
     """(H, W) float64 reliability of a depth map's pixels: ``cos θ / z² · min(1, e / e0)`` (module docstring).
 
     ``depth``: (H, W) z-depth > 0 in metres; ``edge_radius``: ``e0`` as a fraction of the image width."""
-    from ._kernels import PARALLEL_LOCK, kernels
+    from ..._kernels import PARALLEL_LOCK, kernels
 
     depth = np.ascontiguousarray(depth, np.float64)
     rotated, translation = unproject_parts(depth, view)
@@ -126,12 +126,12 @@ def refine_vertices(
     Returns (mesh, weights, number of vertices moved); the inputs are not modified, unless ``inplace``
     (then ``mesh.vertices`` and ``weights`` are updated and returned). ``camera_points``: with ``inplace``,
     optionally the (N, 3) float64 camera-frame vertices for ``view`` (e.g. a
-    :class:`~text2room.render.RasterRenderer`'s); the update then runs as one compiled loop and moves them too.
+    :class:`~text2room.method.render.RasterRenderer`'s); the update then runs as one compiled loop and moves them too.
     """
     if mesh.n_vertices == 0:
         return mesh, weights, 0
     if inplace and camera_points is not None:
-        from ._kernels import kernels
+        from ..._kernels import kernels
 
         k = view.intrinsics
         index = np.arange(mesh.n_faces) if candidate_faces is None else np.asarray(candidate_faces, np.int64)

@@ -1,4 +1,4 @@
-"""The linear solve behind :func:`text2room.alignment.harmonic_correction`: the 4-neighbour Laplace equation on
+"""The linear solve behind :func:`~.alignment.harmonic_correction`: the 4-neighbour Laplace equation on
 the unknown pixels of a mask, with Dirichlet values at known neighbours, Neumann (no coupling) elsewhere and a
 small ``eps`` on the diagonal.
 
@@ -57,7 +57,7 @@ _LOCK = threading.Lock()
 
 
 def kernels() -> SimpleNamespace:
-    """The kernels of :mod:`text2room._laplace_kernels`, imported (and compiled, or loaded from numba's disk
+    """The kernels of :mod:`._laplace_kernels`, imported (and compiled, or loaded from numba's disk
     cache) once per process."""
     global _KERNELS
     if _KERNELS is not None:

@@ -2,7 +2,7 @@
 ``transforms.json``, the fly-through video and ``run.json`` (the run's summary, written last).
 
 Everything is written into the run's staging folder and then moved into its output folder as one set
-(:func:`text2room.checkpoint.publish`).
+(:func:`text2room.run.checkpoint.publish`).
 """
 
 from __future__ import annotations
@@ -12,12 +12,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ..exports.formats import write_json, write_ply, write_transforms
+from ..exports.preview import plot_poses, record_groups
+from ..mesh import Mesh
+from ..models.ports import model_name
 from .checkpoint import publish
-from .export import write_json, write_ply, write_transforms
-from .mesh import Mesh
 from .pipeline import Text2RoomPipeline
-from .ports import model_name
-from .preview import plot_poses, record_groups
 
 
 def write_outputs(staging: Path, out: Path, pipe: Text2RoomPipeline, final: Mesh, *, prompt: str, fingerprint: str,
@@ -37,7 +37,7 @@ def write_outputs(staging: Path, out: Path, pipe: Text2RoomPipeline, final: Mesh
     paths = {"mesh": write_ply(final, staging / "mesh.ply", fingerprint), **paths}
     if config.output.glb:
         t0 = time.perf_counter()
-        from .texture import textured_mesh, write_glb
+        from ..exports.texture import textured_mesh, write_glb
 
         o = config.output
         steps["glb"] = {}
@@ -60,7 +60,7 @@ def write_outputs(staging: Path, out: Path, pipe: Text2RoomPipeline, final: Mesh
     if config.output.save_frames:
         paths["frames"] = staging / "frames"
     if config.output.video:
-        from .video import make_flythrough
+        from ..exports.video import make_flythrough
 
         paths["video"] = make_flythrough(staging, progress=progress)
     timings["outputs"] = time.perf_counter() - t_out - timings.get("glb", 0.0)  # everything but the GLB

@@ -14,7 +14,7 @@ import json
 from importlib import resources
 from pathlib import Path
 
-from ..errors import Text2RoomError
+from ...errors import Text2RoomError
 
 THREE_VERSION = "0.170.0"
 _MODULES = {  # import specifier -> vendored file
@@ -26,7 +26,7 @@ _MODULES = {  # import specifier -> vendored file
 
 
 def _vendor(name: str) -> str:
-    return (resources.files("text2room.viewer") / "vendor" / name).read_text(encoding="utf-8")
+    return (resources.files("text2room.exports.viewer") / "vendor" / name).read_text(encoding="utf-8")
 
 
 def _data_url(source: str) -> str:
@@ -39,7 +39,7 @@ def _data_url(source: str) -> str:
 def viewer_html(glb: bytes, poses: list, title: str) -> str:
     """The page's HTML for a GLB and a run's poses (records of ``poses.json``)."""
     importmap = json.dumps({"imports": {spec: _data_url(_vendor(f)) for spec, f in _MODULES.items()}})
-    page = (resources.files("text2room.viewer") / "viewer.html").read_text(encoding="utf-8")
+    page = (resources.files("text2room.exports.viewer") / "viewer.html").read_text(encoding="utf-8")
     safe_title = title.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
     licence = _vendor("LICENSE-three.txt").replace("--", "- -")
     poses_json = json.dumps([{"camera_to_world_opengl": p["camera_to_world_opengl"]} for p in poses])
@@ -50,7 +50,7 @@ def viewer_html(glb: bytes, poses: list, title: str) -> str:
 
 def write_viewer(run_dir: str | Path, out: str | Path | None = None) -> Path:
     """Write ``run_dir/viewer.html`` (or ``out``) for ``run_dir/mesh.glb`` and ``run_dir/poses.json``."""
-    from ..export import atomic_path
+    from ..formats import atomic_path
 
     run_dir = Path(run_dir)
     glb = run_dir / "mesh.glb"

@@ -21,11 +21,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .camera import Intrinsics, View
-from .config import Text2RoomConfig, to_dict
-from .errors import Text2RoomError
-from .export import BackgroundWriter, atomic_path
-from .mesh import Mesh
+from ..camera import Intrinsics, View
+from ..config import Text2RoomConfig, to_dict
+from ..errors import Text2RoomError
+from ..exports.formats import BackgroundWriter, atomic_path
+from ..mesh import Mesh
 from .pipeline import FrameRecord, PipelineState, records_json
 
 log = logging.getLogger("text2room")
@@ -67,7 +67,7 @@ def run_id_of(folder: Path) -> str | None:
     """The run id of ``folder`` if it provably holds a finished text2room run: its ``run.json`` is a JSON
     object whose ``run_id`` (16 hex digits) is the one in the header of one of its meshes (``mesh.ply``,
     ``mesh_stage1.ply``, ``mesh_stage2.ply``); else None (another tool's ``run.json`` is not ours)."""
-    from .export import ply_run_id
+    from ..exports.formats import ply_run_id
 
     path = folder / "run.json"
     try:
@@ -126,7 +126,7 @@ def refuse_run_output(path: Path, flag: str = "--out") -> None:
         return
     own = name in RUN_FILES or (folder / STAGING).name == name
     if not own and name.endswith(".ply") and path.is_file():
-        from .export import ply_run_id
+        from ..exports.formats import ply_run_id
 
         own = ply_run_id(path) is not None
     if own:
@@ -240,7 +240,7 @@ def clear_run(out: Path) -> list[Path]:
     contents (its lock kept), :data:`RUN_FILES` and :data:`LATER_FILES`, the PLYs whose header carries the
     run id, and the frames and renders (by their names; the folders only when that leaves them empty).
     Returns the user's files left in place (e.g. a ``thesis.tex`` beside the run)."""
-    from .export import ply_run_id
+    from ..exports.formats import ply_run_id
 
     staging = out / STAGING
     if staging.is_dir():
@@ -290,11 +290,11 @@ def _move(src: Path, target: Path) -> None:
 
 
 class Checkpointer:
-    """The ``checkpoint(state)`` callback of :meth:`~text2room.pipeline.Text2RoomPipeline.run_generation`:
+    """The ``checkpoint(state)`` callback of :meth:`~text2room.run.pipeline.Text2RoomPipeline.run_generation`:
     :func:`save_checkpoint` after the first trajectory, after the last (``state.next_frame == n_frames``), and
     after any other that ends :data:`CHECKPOINT_INTERVAL_S` or more after the last save began.
 
-    With a ``writer`` (:class:`~text2room.export.BackgroundWriter`, the one the frames go to) a copy of the
+    With a ``writer`` (:class:`~text2room.exports.formats.BackgroundWriter`, the one the frames go to) a copy of the
     state is written on its thread, after the frames queued before it (so a checkpoint on disk never runs
     ahead of the frames), and only once the previous checkpoint is written: the same bytes."""
 
@@ -323,7 +323,7 @@ def planes_json(planes: list) -> list[dict]:
 
 
 def planes_from_json(items: list) -> list:
-    from .structure import Plane
+    from ..method.structure import Plane
 
     return [Plane(np.array(p["normal"], np.float64), float(p["offset"]), float(p["seed_tolerance"]), p["name"],
                   p["band"]) for p in items]

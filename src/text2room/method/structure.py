@@ -3,7 +3,7 @@
 A smooth bending of the whole scene looks, to every frame, like that frame's own scale and shift, so no
 per-frame alignment can see it. What can is knowledge in the world frame: a floor, a wall, a ceiling is one
 plane, seen by many frames from many places. After each trajectory (:meth:`StructureStage.after_trajectory`,
-called by :meth:`text2room.pipeline.Text2RoomPipeline.run_generation` when ``structure.enabled``):
+called by :meth:`text2room.run.pipeline.Text2RoomPipeline.run_generation` when ``structure.enabled``):
 
 1. **Detect** (:func:`detect_planes`): the large planes of the fused mesh at any orientation, by RANSAC over
    oriented vertices (a hypothesis: one vertex and its neighbourhood's mean normal; inliers: near the plane
@@ -39,7 +39,7 @@ from scipy import sparse
 from scipy.sparse.linalg import spsolve
 from scipy.spatial import KDTree
 
-from .registry import lookup, register
+from ..registry import lookup, register
 
 
 @dataclass
@@ -419,7 +419,7 @@ def _interpolation_matrix(n_pixels: int, n_nodes: int) -> np.ndarray:
 
 def _jump_free(dist: np.ndarray, max_jump: float) -> np.ndarray:
     """(H, W) bool: finite pixels none of whose finite 4-neighbours differs from it by more than ``max_jump`` in
-    ``dist`` (as :func:`text2room.consensus.depth_edges` marks jumps, here of a signed distance with NaN holes)."""
+    ``dist`` (as :func:`~..fusion.consensus.depth_edges` marks jumps, here of a signed distance with NaN holes)."""
     jump = np.zeros(dist.shape, bool)
     with np.errstate(invalid="ignore"):  # NaN - x: no jump (a comparison with NaN is False)
         dx = np.abs(np.diff(dist, axis=1)) > max_jump
@@ -446,7 +446,7 @@ def plane_targets(depth: np.ndarray, rendered: np.ndarray, new_region: np.ndarra
     Each pixel goes to its nearest kept plane."""
     import cv2
 
-    from .camera import camera_rays
+    from ..camera import camera_rays
 
     H, W = depth.shape
     rays = camera_rays(view.intrinsics)

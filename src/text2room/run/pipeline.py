@@ -2,13 +2,13 @@
 
 For every pose: ``# 1. render`` the current mesh, ``# 2. clean the mask``, ``# 3. inpaint``,
 ``# 4. predict depth``, ``# 5. align`` it to the rendered depth, ``# 6. fuse`` the frame into the mesh.
-Stage 1 walks the predefined trajectories (with adaptive observation distance, :mod:`text2room.adaptive`);
-stage 2 (:mod:`text2room.completion`) picks poses that see the remaining holes and inpaints them with dilated
-masks; then Poisson (:mod:`text2room.postprocess`).
+Stage 1 walks the predefined trajectories (with adaptive observation distance, :mod:`text2room.method.adaptive`);
+stage 2 (:mod:`text2room.method.completion`) picks poses that see the remaining holes and inpaints them with dilated
+masks; then Poisson (:mod:`text2room.method.surface`).
 
-The pipeline holds an :class:`~text2room.ports.Inpainter` and a :class:`~text2room.ports.DepthEstimator`
+The pipeline holds an :class:`~text2room.models.ports.Inpainter` and a :class:`~text2room.models.ports.DepthEstimator`
 and never asks which implementation they are. It writes no files: each fused frame goes to its ``on_frame``
-callbacks (e.g. :func:`text2room.export.frame_writer`), each finished trajectory to ``run_generation``'s
+callbacks (e.g. :func:`text2room.exports.formats.frame_writer`), each finished trajectory to ``run_generation``'s
 ``checkpoint``.
 """
 
@@ -22,20 +22,27 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .adaptive import adapt_pose
-from .alignment import MIN_DISPARITY, align_depth, fit_observed, seam_error
-from .camera import Intrinsics, View
-from .completion import completion_rounds
-from .config import Text2RoomConfig, check_config, to_dict
-from .export import pose_record
-from .fusion import FrameToFuse, FusedMesh, fusion_method
-from .masks import clean_mask
-from .mesh import Mesh
-from .ports import DepthEstimator, Inpainter, Resettable, check_depth, check_inpainted, conditions_on_known_depth
-from .postprocess import finalize_mesh
+from ..camera import Intrinsics, View
+from ..config import Text2RoomConfig, check_config, to_dict
+from ..exports.formats import pose_record
+from ..mesh import Mesh
+from ..method.adaptive import adapt_pose
+from ..method.completion import completion_rounds
+from ..method.depth.alignment import MIN_DISPARITY, align_depth, fit_observed, seam_error
+from ..method.fusion import FrameToFuse, FusedMesh, fusion_method
+from ..method.masks import clean_mask
+from ..method.render import MeshRenderer, RasterRenderer, Render, frustum_faces
+from ..method.structure import StructureStage, correct_frame
+from ..method.surface import finalize_mesh
+from ..models.ports import (
+    DepthEstimator,
+    Inpainter,
+    Resettable,
+    check_depth,
+    check_inpainted,
+    conditions_on_known_depth,
+)
 from .progress import progress_bar
-from .render import MeshRenderer, RasterRenderer, Render, frustum_faces
-from .structure import StructureStage, correct_frame
 
 log = logging.getLogger("text2room")
 
@@ -56,7 +63,7 @@ class FrameRecord:
 class PipelineState:
     """Everything needed to resume a run after a finished trajectory.
 
-    ``fused``: the mesh under construction and its consensus weights (a :class:`~text2room.fusion.FusedMesh`);
+    ``fused``: the mesh under construction and its consensus weights (a :class:`~text2room.method.fusion.FusedMesh`);
     :attr:`mesh` and :attr:`weights` are copies of its live part.
     """
 
@@ -64,7 +71,7 @@ class PipelineState:
         self.fused = FusedMesh(mesh, weights)
         self.next_frame = next_frame
         self.structure_at = 0
-        """Fused frames when the structure stage last ran (:mod:`text2room.structure`)."""
+        """Fused frames when the structure stage last ran (:mod:`text2room.method.structure`)."""
         self.planes: list | None = None
         """The planes the per-frame structure correction uses (``structure.correct_frames``), None: none found
         yet; ``planes_at``: fused frames when they were found."""
@@ -82,7 +89,7 @@ class PipelineState:
     @property
     def weights(self) -> np.ndarray:
         """(N,) float64 consensus weight of each vertex of :attr:`mesh` (``fusion.method = 'consensus'``; zeros
-        otherwise), see :mod:`text2room.consensus`."""
+        otherwise), see :mod:`text2room.method.fusion.consensus`."""
         return self.fused.weights.copy()
 
 
@@ -112,7 +119,7 @@ class Text2RoomPipeline:
         self.inpainter = inpainter
         self.depth_estimator = depth_estimator
         self.depth_conditioned = conditions_on_known_depth(depth_estimator)
-        """Whether the depth model conditions on the known depth (:func:`~text2room.ports.conditions_on_known_depth`):
+        """Whether the depth model conditions on the known depth (:func:`~..models.ports.conditions_on_known_depth`):
         then its prediction is the paper's first alignment stage, and consensus takes its votes as
         ``fusion.votes`` says."""
         self.progress = progress
@@ -121,7 +128,7 @@ class Text2RoomPipeline:
         c = config.camera
         self.intrinsics = Intrinsics.from_fov(c.fov_deg, c.width, c.height)
         self.fusion = fusion_method(config.fusion.method)
-        """The :class:`~text2room.fusion.FusionMethod` of ``fusion.method``."""
+        """The :class:`~text2room.method.fusion.FusionMethod` of ``fusion.method``."""
         self.state = PipelineState()
 
     # ------------------------------------------------------------------ one frame
@@ -253,7 +260,7 @@ class Text2RoomPipeline:
     # ------------------------------------------------------------------ stage 1
     def run_generation(self, frames: list, checkpoint=None) -> None:
         """Stage 1: fuse ``frames`` (:class:`~text2room.trajectories.Frame`) from ``state.next_frame`` on, each
-        pose first moved back if too close (:func:`~text2room.adaptive.adapt_pose`). ``checkpoint(state)``:
+        pose first moved back if too close (:func:`~text2room.method.adaptive.adapt_pose`). ``checkpoint(state)``:
         called after each finished trajectory."""
         bar = progress_bar(total=len(frames), initial=self.state.next_frame, desc="stage 1: trajectories",
                             unit="frame", disable=not self.progress)
@@ -315,7 +322,7 @@ class Text2RoomPipeline:
 
     # ------------------------------------------------------------------ stage 2
     def run_completion(self, prompt: str, negative_prompt: str, seed: int) -> int:
-        """Stage 2 (:func:`~text2room.completion.completion_rounds`) on the mesh of stage 1; returns the number
+        """Stage 2 (:func:`~text2room.method.completion.completion_rounds`) on the mesh of stage 1; returns the number
         of completion frames fused."""
         if not self.config.completion.enabled or self.state.fused.n_faces == 0:
             return 0
@@ -336,12 +343,12 @@ class Text2RoomPipeline:
 
 def frustum_margin(fusion) -> float:
     """Metres around a view's frustum whose faces go into its renderer, for ``fusion`` (a
-    :class:`~text2room.config.FusionConfig`): its method's :meth:`~text2room.fusion.FusionMethod.frustum_margin`."""
+    :class:`~text2room.config.FusionConfig`): its method's :meth:`~..method.fusion.FusionMethod.frustum_margin`."""
     return fusion_method(fusion.method).frustum_margin(fusion)
 
 
 def records_json(records: list[FrameRecord]) -> list[dict]:
-    """JSON-ready poses of the frames (see :func:`text2room.export.pose_record`)."""
+    """JSON-ready poses of the frames (see :func:`text2room.exports.formats.pose_record`)."""
     return [pose_record(r.view, index=r.index, stage=r.stage, trajectory=r.trajectory, prompt=r.prompt,
                         new_faces=r.new_faces, removed_faces=r.removed_faces, unobserved_pixels=r.unobserved_pixels)
             for r in records]

@@ -27,9 +27,9 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from ...config import AlignmentConfig
+from ...registry import lookup, register
 from . import _laplace
-from .config import AlignmentConfig
-from .registry import lookup, register
 
 MIN_DISPARITY = 1e-3  # 1 / (1 km): keeps aligned depth finite and positive
 
@@ -118,7 +118,7 @@ def harmonic_correction(residual: np.ndarray, known: np.ndarray, region: np.ndar
     neighbours' residuals. ``eps`` pulls region components that touch no known pixel to 0 so the system is
     never singular (such a component is exactly 0, whatever ``eps``).
 
-    Solved per 4-connected component (:mod:`text2room._laplace`): small ones directly, large ones by
+    Solved per 4-connected component (:mod:`text2room.method.depth._laplace`): small ones directly, large ones by
     multigrid-preconditioned conjugate gradients to ``max|b − A c| <= 1e-13 max|b|``. The result therefore
     differs from an exact solve by at most ``1e-13 max|b| / eps`` (``||A⁻¹||∞ <= 1 / eps``), i.e. 1e-7 ·
     max|b| at the default ``eps`` (about 4e-8 1/m for disparity residuals up to 0.1 1/m); on real frames the

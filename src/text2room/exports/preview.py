@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ._files import atomic_path
-from .camera import Intrinsics, View
+from .._files import atomic_path
+from ..camera import Intrinsics, View
 
 FRUSTUM_LENGTH = 0.35
 """Metres from a camera's centre to the far edge of its frustum in the plot."""
@@ -54,7 +54,7 @@ def plot_poses(groups: list[PoseGroup], path: str | Path, intrinsics: Intrinsics
     from matplotlib import pyplot as plt
     from matplotlib.collections import PolyCollection
 
-    from .export import write_json
+    from .formats import write_json
 
     path = Path(path)
     fig, ax = plt.subplots(figsize=(12, 7), dpi=100)
@@ -116,7 +116,7 @@ def trajectory_groups(frames) -> list[PoseGroup]:
 
 
 def record_groups(records) -> list[PoseGroup]:
-    """Groups of a run's own poses (:class:`text2room.pipeline.FrameRecord`): one per trajectory, as moved by
+    """Groups of a run's own poses (:class:`text2room.run.pipeline.FrameRecord`): one per trajectory, as moved by
     the adaptive step-back, then the completion poses."""
     groups: dict = {}
     for r in records:
@@ -136,7 +136,7 @@ def preview(trajectory: str | list, prompt: str, path: str | Path = "trajectory.
             n_images: int | None = None, max_trajectories: int | None = None, fov_deg: float = 55.0,
             negative_prompt: str = "") -> Path:
     """Plot a trajectory (preset name, JSON path, 'auto' or entries) for ``prompt`` without running anything."""
-    from . import trajectories as traj
+    from .. import trajectories as traj
 
     entries = (traj.load_trajectory(trajectory) if isinstance(trajectory, list)
                else traj.resolve_trajectory(trajectory, prompt))

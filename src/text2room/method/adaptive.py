@@ -13,9 +13,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-from . import trajectories as traj
-from .camera import Intrinsics, View
-from .config import TrajectoryConfig
+from .. import trajectories as traj
+from ..camera import Intrinsics, View
+from ..config import TrajectoryConfig
 from .render import MeshRenderer, RasterRenderer, Render
 
 

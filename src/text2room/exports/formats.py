@@ -18,11 +18,11 @@ import cv2
 import numpy as np
 
 # the atomic write lives in the bottom module _files (texture.py and video.py import it there); re-exported
-from ._files import FILE_MODE as FILE_MODE
-from ._files import atomic_path as atomic_path
-from .camera import View, opencv_to_opengl
-from .errors import Text2RoomError, error_line
-from .mesh import Mesh
+from .._files import FILE_MODE as FILE_MODE
+from .._files import atomic_path as atomic_path
+from ..camera import View, opencv_to_opengl
+from ..errors import Text2RoomError, error_line
+from ..mesh import Mesh
 
 
 def write_json(data, path: str | Path) -> Path:
@@ -173,10 +173,10 @@ def transforms_json(views: list[View], image_paths: list[str]) -> dict:
 def write_transforms(mesh: Mesh, views: list[View], out_dir: Path) -> Path:
     """Render the final mesh from ``views`` into ``renders/`` and write nerfstudio's ``transforms.json``.
 
-    The renders are z-buffer rasterisations (:class:`~text2room.render.RasterRenderer`: no ray-casting
+    The renders are z-buffer rasterisations (:class:`~text2room.method.render.RasterRenderer`: no ray-casting
     scene to build, which took longer than the views themselves and a few hundred MB for a 2.5M-face
     surface); they equal ray-cast renders up to float rounding and ties."""
-    from .render import RasterRenderer
+    from ..method.render import RasterRenderer
 
     renderer = RasterRenderer(mesh)
     paths = []

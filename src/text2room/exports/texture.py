@@ -15,9 +15,9 @@ from typing import Any, cast
 
 import numpy as np
 
-from ._files import atomic_path
-from .errors import Text2RoomError
-from .mesh import Mesh
+from .._files import atomic_path
+from ..errors import Text2RoomError
+from ..mesh import Mesh
 
 
 @dataclass
@@ -96,8 +96,8 @@ def bake_texture(vertices: np.ndarray, faces: np.ndarray, uvs: np.ndarray, sourc
 
     Which face covers a texel centre, and where, is a compiled rasterisation of the UV layout
     (``_kernels.uv_raster``); the nearest points are open3d's (Embree), in blocks of 4M texels."""
-    from ._kernels import PARALLEL_LOCK, kernels
-    from ._o3d import o3d, tensor
+    from .._kernels import PARALLEL_LOCK, kernels
+    from .._o3d import o3d, tensor
 
     R = int(resolution)
     k = kernels()

@@ -1,4 +1,4 @@
-"""numba kernels of :mod:`text2room._laplace` (a module of their own, imported when first needed: kernels
+"""numba kernels of :mod:`text2room.method.depth._laplace` (a module of their own, imported when first needed: kernels
 that call each other are cached on disk only as module-level functions)."""
 
 from __future__ import annotations

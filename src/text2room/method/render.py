@@ -11,9 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._kernels import PARALLEL_LOCK, kernels
-from .camera import View, camera_rays, to_camera
-from .mesh import Mesh
+from .._kernels import PARALLEL_LOCK, kernels
+from ..camera import View, camera_rays, to_camera
+from ..mesh import Mesh
 
 
 @dataclass
@@ -63,7 +63,7 @@ class MeshRenderer:
 
     def __init__(self, mesh: Mesh, faces: np.ndarray | None = None, uvs: np.ndarray | None = None,
                  texture: np.ndarray | None = None):
-        from ._o3d import o3d, tensor
+        from .._o3d import o3d, tensor
 
         self.mesh = mesh
         self.uvs, self.texture = uvs, texture
@@ -88,7 +88,7 @@ class MeshRenderer:
             n = len(rays)
             return {"t_hit": np.full(n, np.inf, np.float32), "primitive_ids": np.full(n, -1, np.int64),
                     "primitive_uvs": np.zeros((n, 2), np.float32)}
-        from ._o3d import tensor
+        from .._o3d import tensor
 
         out = self._scene.cast_rays(tensor(rays))
         ids = out["primitive_ids"].numpy().astype(np.int64)
@@ -112,12 +112,12 @@ class MeshRenderer:
         rgb = np.zeros((H * W, 3), np.float32)
         nearest = np.full(H * W, -1, np.int64)
         if valid.any() and self.texture is None:  # colour and nearest corner per pixel (compiled, the same bytes)
-            from ._kernels import kernels
+            from .._kernels import kernels
 
             uv = np.ascontiguousarray(hit["primitive_uvs"], np.float32)
             kernels().shade(ids, uv[:, 0], uv[:, 1], False, self.mesh.faces, self.mesh.colors, rgb, nearest)
         elif valid.any():  # sampled from the texture at the interpolated UVs
-            from .texture import sample_texture
+            from ..exports.texture import sample_texture
 
             if self.uvs is None or self.texture is None:  # (indexing None would raise this TypeError too)
                 raise TypeError("MeshRenderer: a texture needs uvs")
@@ -139,7 +139,7 @@ class MeshRenderer:
         points = np.asarray(points, np.float32).reshape(-1, 3)
         if not self.n_scene_faces:
             return np.full(len(points), np.inf)
-        from ._o3d import tensor
+        from .._o3d import tensor
 
         return self._scene.compute_distance(tensor(points)).numpy()
 

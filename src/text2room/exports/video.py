@@ -1,6 +1,6 @@
 """``flythrough.mp4``: a smooth path through a run's own poses, then a 360° turn from the room centre.
 
-Rendered with the project's renderer (:class:`~text2room.render.MeshRenderer`, vertex colours, holes black)
+Rendered with the project's renderer (:class:`~text2room.method.render.MeshRenderer`, vertex colours, holes black)
 and encoded H.264, yuv420p (plays in browsers and QuickTime) with the ffmpeg that ``imageio-ffmpeg`` ships.
 The path: keyframes taken evenly from the run's generation poses, positions through a cubic spline,
 rotations by spherical interpolation (scipy). The turn: the mean generation camera centre, level, yaw
@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ._files import atomic_path
-from .camera import Intrinsics, View, camera_center, pose_from_yaw_pitch, yaw_pitch_of
-from .errors import Text2RoomError
+from .._files import atomic_path
+from ..camera import Intrinsics, View, camera_center, pose_from_yaw_pitch, yaw_pitch_of
+from ..errors import Text2RoomError
 
 
 def path_poses(world_to_camera: list[np.ndarray], n_frames: int, n_keyframes: int = 12) -> list[np.ndarray]:
@@ -94,9 +94,9 @@ def make_flythrough(run_dir: str | Path, out: str | Path | None = None, *, fps: 
                     progress: bool = True) -> Path:
     """Render ``run_dir/mesh.ply`` along :func:`flythrough_poses` of ``run_dir/poses.json`` into
     ``out`` (default ``run_dir/flythrough.mp4``)."""
-    from .export import load_mesh
-    from .progress import progress_bar
-    from .render import MeshRenderer
+    from ..method.render import MeshRenderer
+    from ..run.progress import progress_bar
+    from .formats import load_mesh
 
     run_dir = Path(run_dir)
     if not (run_dir / "poses.json").is_file():
