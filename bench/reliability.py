@@ -110,10 +110,12 @@ def main() -> int:
 
 def run_cases(root: Path) -> None:  # noqa: C901 - one flat list of cases reads best
     import text2room
-    from text2room.api import BACKENDS, CHECKPOINT, STAGING, resolve_run, synthetic_backend
+    from text2room.api import BACKENDS, resolve_run
     from text2room.config import default_config, update
     from text2room.errors import PortContractError, Text2RoomError
     from text2room.run import pipeline
+    from text2room.run.backends import synthetic_backend
+    from text2room.run.folder import CHECKPOINT, STAGING
 
     tiny, short = root / "tiny.json", root / "short.json"
     tiny.write_text(json.dumps(TINY))

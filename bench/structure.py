@@ -48,7 +48,7 @@ _TRUTH: dict = {}  # the current oracle run's true planes and its synthetic worl
 
 
 def _oracle_backend(prompt, config, first_camera_center=None):
-    from text2room.api import synthetic_backend
+    from text2room.run.backends import synthetic_backend
 
     be = synthetic_backend(prompt, config, first_camera_center)
     _TRUTH["planes"] = be.info["room"]["planes"]

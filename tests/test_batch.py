@@ -16,9 +16,9 @@ import time
 
 import pytest
 
-from text2room.api import CHECKPOINT, STAGING
 from text2room.batch import BATCH_DIR, SCENES_FAILED, default_name, read_attempts, read_spec
 from text2room.cli import main
+from text2room.run.folder import CHECKPOINT, STAGING
 
 # --fast, then smaller still: 64x64 frames, 2 trajectories of 3 frames, 2 completion poses, Poisson depth 6
 SMALL = {"camera": {"width": 64, "height": 64}, "trajectory": {"max_trajectories": 2, "n_images": 3},

@@ -19,10 +19,12 @@ import numpy as np
 import pytest
 
 import text2room
-from text2room.api import BACKENDS, CHECKPOINT, STAGING, EmptyMeshError, resolve_run, synthetic_backend
+from text2room.api import BACKENDS, EmptyMeshError, resolve_run
 from text2room.cli import main
 from text2room.config import default_config, update
 from text2room.errors import ArgumentError, PortContractError, Text2RoomError
+from text2room.run.backends import synthetic_backend
+from text2room.run.folder import CHECKPOINT, STAGING
 
 PROMPT = "a bedroom with a bed and a wardrobe"
 # a tiny run: two frames of one trajectory, no completion (a few seconds)
@@ -385,12 +387,12 @@ def test_unusable_depth_gives_one_line_and_leaves_nothing(tmp_path, scale, dtype
 
 
 def test_an_empty_mesh_names_small_frames():
-    from text2room.api import _check_mesh
     from text2room.mesh import Mesh
+    from text2room.run.run import check_mesh
 
     cfg = update(default_config(), {"camera": {"width": 16, "height": 16}})
     with pytest.raises(EmptyMeshError, match=r"frames are too small \(16x16 px: use --resolution 64"):
-        _check_mesh(Mesh(), "stage 1", cfg, [2.0, 2.1])
+        check_mesh(Mesh(), "stage 1", cfg, [2.0, 2.1])
 
 
 # ---------------------------------------------------------------------------------------- 5. the API's arguments

@@ -16,8 +16,8 @@ import time
 import numpy as np
 import pytest
 
-from text2room.api import CHECKPOINT, STAGING
 from text2room.cli import main
+from text2room.run.folder import CHECKPOINT, STAGING
 
 PROMPT = "a bedroom with a bed and a wardrobe"
 MESHES = ("mesh_stage1.ply", "mesh_stage2.ply", "mesh.ply")

@@ -295,7 +295,8 @@ def test_a_synthetic_room_run_corrects_its_frames_to_the_planes(tmp_path):
 
 def test_a_checkpoint_keeps_the_planes_and_refuses_damaged_ones_in_one_line(tmp_path):
     from text2room.errors import Text2RoomError
-    from text2room.run.checkpoint import CHECKPOINT, load_checkpoint, save_checkpoint
+    from text2room.run.checkpoint import load_checkpoint, save_checkpoint
+    from text2room.run.folder import CHECKPOINT
 
     state = PipelineState(Mesh(np.eye(3, dtype=np.float32), np.zeros((3, 3), np.float32), np.array([[0, 1, 2]])),
                           next_frame=1)

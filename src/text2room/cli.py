@@ -221,7 +221,7 @@ def cmd_preview(args) -> int:
         raise Text2RoomError("--prompt is empty")
     if not args.out.lower().endswith(".png"):
         raise Text2RoomError(f"--out must name a .png file, got '{args.out}'")
-    from .run.checkpoint import refuse_run_output
+    from .run.folder import refuse_run_output
 
     refuse_run_output(Path(args.out))
     refuse_run_output(cameras_path(args.out))
@@ -252,7 +252,7 @@ def cmd_video(args) -> int:
     except ValueError:
         raise Text2RoomError(f"--size must be WIDTHxHEIGHT, e.g. 640x360, got '{args.size}'") from None
     if args.out is not None:
-        from .run.checkpoint import refuse_run_output
+        from .run.folder import refuse_run_output
 
         out = Path(args.out)
         if out.name != "flythrough.mp4" or Path(os.path.abspath(out)).parent != Path(os.path.abspath(args.run_dir)):
@@ -281,7 +281,7 @@ def cmd_export(args) -> int:
     from .exports.formats import load_mesh, write_ply
     from .exports.texture import textured_mesh, write_glb, write_obj
     from .method.surface import decimate
-    from .run.checkpoint import refuse_run_output
+    from .run.folder import refuse_run_output
 
     run = Path(args.run_dir)
     if not 100 <= args.faces <= 100_000_000:

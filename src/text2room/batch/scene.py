@@ -13,8 +13,9 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
-from ..api import CHECKPOINT, STAGING, generate
+from ..api import generate
 from ..errors import Text2RoomError, one_line
+from ..run.folder import CHECKPOINT, STAGING
 from .spec import Scene
 from .tables import _metrics, _read_metrics, _read_run_json, _run_info
 

@@ -12,10 +12,11 @@ import unicodedata
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..api import resolve_run, run_fingerprint
+from ..api import resolve_run
 from ..config import Text2RoomConfig, layered, update
 from ..config.layers import absolute_path, trajectory_path
 from ..errors import Text2RoomError, first_line, parse_json, read_user_text
+from ..run.checkpoint import run_fingerprint
 
 FIELDS = ("prompt", "seed", "trajectory", "config", "backend", "name")
 """The fields of a JSON spec line."""

@@ -381,7 +381,7 @@ class StructureConfig:
 @dataclass
 class Text2RoomConfig:
     seed: int = setting(0, 0, 2**32 - 1)
-    backend: str = setting("synthetic", choices=registered("api", "BACKENDS", "custom"))
+    backend: str = setting("synthetic", choices=registered("run.backends", "BACKENDS", "custom"))
     """Where the two model ports come from: 'synthetic' (default, no weights), 'diffusers' (real models, the
     ``models`` section), a backend registered with ``api.register_backend``, or 'custom' (recorded for your own
     ports passed to :func:`text2room.generate`)."""

@@ -85,6 +85,7 @@ def load_backend(
     t2i_model: str | None = None,
     depth_model: str | None = None,
     device: str = "auto",
+    *,
     offload: bool = False,
     steps: int = 50,
     guidance: float = 7.5,
@@ -93,7 +94,6 @@ def load_backend(
     start_image=None,
     depth_output: str = "auto",
     prompt_depth_model: str | None = None,
-    *,
     attention_slicing: bool | None = None,
     progress: bool = False,
 ) -> tuple[StartFrameInpainter, TransformersDepth | PromptDepthAnything]:

@@ -1,8 +1,9 @@
 """A finished run's outputs: the final mesh (PLY, GLB), the poses and their preview, the config, nerfstudio's
-``transforms.json``, the fly-through video and ``run.json`` (the run's summary, written last).
+``transforms.json``, the fly-through video (:func:`write_result_files`) and ``run.json`` (:func:`run_record`, the
+run's summary, written last).
 
 Everything is written into the run's staging folder and then moved into its output folder as one set
-(:func:`text2room.run.checkpoint.publish`).
+(:meth:`text2room.run.run.Run.write_outputs`, :func:`text2room.run.folder.publish`).
 """
 
 from __future__ import annotations
@@ -16,25 +17,18 @@ from ..exports.formats import write_json, write_ply, write_transforms
 from ..exports.preview import plot_poses, record_groups
 from ..mesh import Mesh
 from ..models.ports import model_name
-from .checkpoint import publish
 from .pipeline import Text2RoomPipeline
 
 
-def write_outputs(staging: Path, out: Path, pipe: Text2RoomPipeline, final: Mesh, *, prompt: str, fingerprint: str,
-                  paths: dict, timings: dict, faces: dict, n_completion: int, watertight: bool,
-                  extra_meshes: dict, info: dict, started: float, progress: bool = True,
-                  steps: dict | None = None) -> dict:
-    """Write the outputs of the run ``pipe`` made (``final``: its final mesh) into ``staging``, then publish
-    them into ``out``; returns output name -> path in ``out``.
+def write_result_files(staging: Path, pipe: Text2RoomPipeline, final: Mesh, extra_meshes: dict, *, prompt: str,
+                       fingerprint: str, timings: dict, steps: dict, progress: bool = True) -> dict:
+    """Write the outputs of the run ``pipe`` made (``final``: its final mesh) into ``staging``, all but
+    ``run.json``; returns output name -> path.
 
-    ``paths``: what the run wrote already (the stage meshes); ``timings``: stage -> seconds, gets ``glb`` and
-    ``total`` (since ``started``, a ``time.perf_counter()``); ``faces``: faces after stage 1 and 2;
-    ``extra_meshes``: name -> Mesh, written as ``<name>.ply``; ``info``: merged into ``run.json``; ``steps``:
-    stage -> {step: seconds} (e.g. the final surface's), written as ``run.json``'s ``steps_s`` with the GLB's."""
+    ``extra_meshes``: name -> Mesh, written as ``<name>.ply``; ``timings``: stage -> seconds, gets ``glb``;
+    ``steps``: stage -> {step: seconds}, gets the GLB's steps."""
     config = pipe.config
-    steps = dict(steps or {})
-    t_out = time.perf_counter()
-    paths = {"mesh": write_ply(final, staging / "mesh.ply", fingerprint), **paths}
+    paths = {"mesh": write_ply(final, staging / "mesh.ply", fingerprint)}
     if config.output.glb:
         t0 = time.perf_counter()
         from ..exports.texture import textured_mesh, write_glb
@@ -63,16 +57,10 @@ def write_outputs(staging: Path, out: Path, pipe: Text2RoomPipeline, final: Mesh
         from ..exports.video import make_flythrough
 
         paths["video"] = make_flythrough(staging, progress=progress)
-    timings["outputs"] = time.perf_counter() - t_out - timings.get("glb", 0.0)  # everything but the GLB
-    timings["total"] = time.perf_counter() - started
-    run = run_record(pipe, prompt, fingerprint, {**faces, "final": final.n_faces}, n_completion, watertight,
-                     timings, {**info, "steps_s": steps})
-    paths["run"] = write_json(run, staging / "run.json")
-    publish(staging, out)
-    return {k: out / Path(v).relative_to(staging) for k, v in paths.items()}
+    return paths
 
 
-def run_record(pipe: Text2RoomPipeline, prompt: str, fingerprint: str, faces: dict, n_completion: int,
+def run_record(pipe: Text2RoomPipeline, *, prompt: str, fingerprint: str, faces: dict, n_completion: int,
                watertight: bool, timings: dict, info: dict) -> dict:
     """``run.json``: the run id, its inputs, frame and face counts, timings (seconds; per frame: median
     milliseconds), the median seam error of the alignment, and the backend's ``info``."""
