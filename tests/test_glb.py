@@ -14,7 +14,8 @@ import pytest
 import text2room
 from text2room.cli import main
 from text2room.evaluate import load_mesh, psnr, random_views_inside, room_free_point_sampler
-from text2room.exports.texture import bake_texture, read_glb, sample_texture
+from text2room.exports.texture import bake_texture, read_glb
+from text2room.geometry import sample_texture
 from text2room.mesh import Mesh
 from text2room.method.render import MeshRenderer
 

@@ -243,16 +243,3 @@ def read_glb(path: str | Path) -> TexturedMesh:
     tex = np.asarray(img.convert("RGB"), np.float32) / 255.0
     return TexturedMesh(np.asarray(geom.vertices, np.float32), np.asarray(geom.faces, np.int64),
                         np.asarray(geom.visual.uv, np.float32), tex)
-
-
-def sample_texture(texture: np.ndarray, uv: np.ndarray) -> np.ndarray:
-    """Bilinear samples (n, 3) of ``texture`` at ``uv`` (n, 2), origin bottom left, clamped at the borders."""
-    H, W = texture.shape[:2]
-    x = np.clip(np.asarray(uv[:, 0], np.float64) * W - 0.5, 0, W - 1)
-    y = np.clip((1.0 - np.asarray(uv[:, 1], np.float64)) * H - 0.5, 0, H - 1)
-    x0, y0 = np.floor(x).astype(np.int64), np.floor(y).astype(np.int64)
-    x1, y1 = np.minimum(x0 + 1, W - 1), np.minimum(y0 + 1, H - 1)
-    fx, fy = (x - x0)[:, None], (y - y0)[:, None]
-    top = texture[y0, x0] * (1 - fx) + texture[y0, x1] * fx
-    bottom = texture[y1, x0] * (1 - fx) + texture[y1, x1] * fx
-    return (top * (1 - fy) + bottom * fy).astype(np.float32)

@@ -95,7 +95,7 @@ def make_flythrough(run_dir: str | Path, out: str | Path | None = None, *, fps: 
     """Render ``run_dir/mesh.ply`` along :func:`flythrough_poses` of ``run_dir/poses.json`` into
     ``out`` (default ``run_dir/flythrough.mp4``)."""
     from ..method.render import MeshRenderer
-    from ..run.progress import progress_bar
+    from ..progress import progress_bar
     from .formats import load_mesh
 
     run_dir = Path(run_dir)

@@ -20,7 +20,7 @@ from .. import trajectories as traj
 from ..camera import Intrinsics, View, pose_from_yaw_pitch
 from ..config import CompletionConfig
 from ..mesh import Mesh
-from ..run.progress import progress_bar
+from ..progress import progress_bar
 from .render import MeshRenderer, RasterRenderer
 
 # 14 directions: the 6 axes and the 8 diagonals

@@ -117,7 +117,7 @@ class MeshRenderer:
             uv = np.ascontiguousarray(hit["primitive_uvs"], np.float32)
             kernels().shade(ids, uv[:, 0], uv[:, 1], False, self.mesh.faces, self.mesh.colors, rgb, nearest)
         elif valid.any():  # sampled from the texture at the interpolated UVs
-            from ..exports.texture import sample_texture
+            from ..geometry import sample_texture
 
             if self.uvs is None or self.texture is None:  # (indexing None would raise this TypeError too)
                 raise TypeError("MeshRenderer: a texture needs uvs")

@@ -1,2 +1,3 @@
-"""Running the method: the pipeline loop (:mod:`.pipeline`), the run folder with its checkpoint and atomic writes
-(:mod:`.checkpoint`), the finished run's outputs (:mod:`.outputs`) and progress bars (:mod:`.progress`)."""
+"""Running the method: the pipeline loop (:mod:`.pipeline`), a run with its folder, checkpoint and outputs
+(:mod:`.run`: :class:`~text2room.run.run.Run`; :mod:`.folder`, :mod:`.checkpoint`, :mod:`.outputs`), the model
+backends (:mod:`.backends`) and a run's memory estimate (:mod:`.budget`)."""

@@ -42,7 +42,7 @@ from ..models.ports import (
     check_inpainted,
     conditions_on_known_depth,
 )
-from .progress import progress_bar
+from ..progress import progress_bar
 
 log = logging.getLogger("text2room")
 
