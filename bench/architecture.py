@@ -3,9 +3,10 @@ three lists and their counts; asserts nothing.
 
 - Functions with more than ``--max-positional`` (6) positional parameters: positional-only plus
   positional-or-keyword, ``self``/``cls`` not counted, keyword-only parameters (after ``*``) not counted.
-  Excluded: the numba kernels (functions decorated with numba's ``njit``/``jit``, and every function in
-  ``_kernels.py`` / ``_laplace_kernels.py``) and the trajectory functions of ``trajectories/original.py``
-  (their parameters are the trajectory file's own arguments).
+  Excluded: the numba kernels (functions decorated with numba's ``njit``/``jit``, and every function in a
+  kernel file: one whose name ends in ``_kernels.py``, such as ``method/_render_kernels.py``) and the
+  trajectory functions of ``trajectories/original.py`` (their parameters are the trajectory file's own
+  arguments).
 - The module import graph: every import of a ``text2room`` module, at the top of a file or inside a
   function, ``TYPE_CHECKING`` blocks included; and its cycles (strongly connected components of more than
   one module, or a module that imports itself).
@@ -24,7 +25,7 @@ from collections import defaultdict
 from pathlib import Path
 
 PACKAGE = "text2room"
-KERNEL_FILES = {"_kernels.py", "_laplace_kernels.py"}
+KERNEL_SUFFIX = "_kernels.py"  # a kernel file: _kernels.py, _render_kernels.py, _laplace_kernels.py, ...
 TRAJECTORY_FILE = Path("trajectories") / "original.py"
 
 
@@ -56,7 +57,7 @@ def positional_count(node: ast.FunctionDef | ast.AsyncFunctionDef, in_class: boo
 
 def wide_functions(tree: ast.Module, rel: Path, limit: int) -> list[tuple[int, str, int]]:
     """``(line, qualified name, positional count)`` of every function in ``tree`` over ``limit``."""
-    if rel.name in KERNEL_FILES:
+    if rel.name.endswith(KERNEL_SUFFIX):
         return []
     out: list[tuple[int, str, int]] = []
 

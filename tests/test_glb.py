@@ -118,7 +118,7 @@ def test_texels_outside_the_charts_take_a_nearby_charts_colour():
 def test_bake_kernels_equal_the_numpy_expressions():
     """The bake's compiled steps give the bytes of the numpy expressions they replaced: texel points (float64
     mix, then float32), colours at a scene's primitive uvs, and the fill from a labelled distance transform."""
-    from text2room._kernels import kernels
+    from text2room.exports._texture_kernels import kernels
 
     k = kernels()
     rng = np.random.default_rng(3)

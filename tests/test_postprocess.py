@@ -119,8 +119,8 @@ def _random_mesh(seed=0, n=300, m=900):
 
 
 def test_mesh_kernels_equal_the_numpy_expressions_bit_for_bit():
-    from text2room._kernels import kernels
     from text2room.geometry import face_crosses, triangles
+    from text2room.method._surface_kernels import kernels
 
     m = _random_mesh()
     crosses = face_crosses(triangles(m.vertices, m.faces))

@@ -185,7 +185,7 @@ def unproject_parts(depth: np.ndarray, view: View) -> tuple[np.ndarray, np.ndarr
     and the (3,) translation; their sum (float64, ``parts[0] + parts[1]``) is :func:`unproject`'s result bit for
     bit. For compiled loops that add the translation where they read a point (the camera-frame points come
     from one, the rotation is :func:`unproject`'s own matrix product)."""
-    from ._kernels import kernels
+    from ._camera_kernels import kernels
 
     depth = np.ascontiguousarray(depth, dtype=np.float64)
     if depth.shape != (view.height, view.width):

@@ -69,7 +69,7 @@ class Mesh:
 
     def compact(self) -> Mesh:
         """Drop vertices no face uses, renumbering faces (the kept vertices stay in order; compiled, O(N + M))."""
-        from ._kernels import kernels
+        from ._mesh_kernels import kernels
 
         used = np.zeros(len(self.vertices), bool)
         faces = np.empty_like(self.faces)

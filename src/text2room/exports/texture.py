@@ -95,9 +95,10 @@ def bake_texture(vertices: np.ndarray, faces: np.ndarray, uvs: np.ndarray, sourc
     bilinear filtering and mipmaps do not bleed black into the seams). Returns (R, R, 3) float32.
 
     Which face covers a texel centre, and where, is a compiled rasterisation of the UV layout
-    (``_kernels.uv_raster``); the nearest points are open3d's (Embree), in blocks of 4M texels."""
-    from .._kernels import PARALLEL_LOCK, kernels
+    (``_texture_kernels.uv_raster``); the nearest points are open3d's (Embree), in blocks of 4M texels."""
+    from .._numba import PARALLEL_LOCK
     from .._o3d import o3d, tensor
+    from ._texture_kernels import kernels
 
     R = int(resolution)
     k = kernels()

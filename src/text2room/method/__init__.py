@@ -11,5 +11,7 @@
 - :mod:`.completion`: the completion stage's poses that see the remaining holes (§3.3);
 - :mod:`.surface`: Poisson reconstruction and cleanup (the final, watertight surface).
 
-:mod:`text2room.run.pipeline` composes them. Each stage reads its own section of the config.
+:mod:`text2room.run.pipeline` composes them. Each stage reads its own section of the config. A stage's numba
+kernels sit beside it (:mod:`._render_kernels`, :mod:`.fusion._kernels`, :mod:`.depth._laplace_kernels`,
+:mod:`._surface_kernels`); what they share (the lock, the compile-once accessor) is :mod:`text2room._numba`.
 """

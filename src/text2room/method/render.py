@@ -11,9 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._kernels import PARALLEL_LOCK, kernels
+from .._numba import PARALLEL_LOCK
 from ..camera import View, camera_rays, to_camera
 from ..mesh import Mesh
+from ._render_kernels import kernels
 
 
 @dataclass
@@ -112,7 +113,7 @@ class MeshRenderer:
         rgb = np.zeros((H * W, 3), np.float32)
         nearest = np.full(H * W, -1, np.int64)
         if valid.any() and self.texture is None:  # colour and nearest corner per pixel (compiled, the same bytes)
-            from .._kernels import kernels
+            from ._render_kernels import kernels
 
             uv = np.ascontiguousarray(hit["primitive_uvs"], np.float32)
             kernels().shade(ids, uv[:, 0], uv[:, 1], False, self.mesh.faces, self.mesh.colors, rgb, nearest)
@@ -154,7 +155,7 @@ def render(mesh: Mesh, view: View) -> Render:
 # vertices), so a BVH built per frame costs more than the frame's own work. Each face in view is tested at the
 # pixel centres of its projected bounding box with the same ray-triangle test a ray caster makes (in the
 # camera frame, rays (x, y, 1), so the ray parameter is the z-depth): the same picture as MeshRenderer up to
-# float rounding and ties, at O(faces in view) with no structure to build. Kernels: text2room._kernels.
+# float rounding and ties, at O(faces in view) with no structure to build. Kernels: text2room.method._render_kernels.
 
 
 class RasterRenderer:

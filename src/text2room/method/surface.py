@@ -18,7 +18,7 @@ def clean_mesh(mesh: Mesh, min_component_faces: int = 50) -> Mesh:
     """Drop duplicate and degenerate faces, connected components under ``min_component_faces``, unused vertices."""
     if not mesh.n_faces:
         return mesh.compact()
-    from .._kernels import kernels
+    from ._surface_kernels import kernels
 
     faces = mesh.faces
     area2 = np.empty(len(faces))  # twice the area, float64
@@ -38,7 +38,7 @@ def first_faces(faces: np.ndarray, n_vertices: int) -> np.ndarray:
     """(M,) bool: True at the first of every set of faces (M, 3) with the same three corners, in any order
     (the first indices of ``np.unique(np.sort(faces, axis=1), axis=0, return_index=True)``), by a compiled
     bucket pass over each face's lowest corner, O(M)."""
-    from .._kernels import kernels
+    from ._surface_kernels import kernels
 
     keep = np.zeros(len(faces), bool)
     if len(faces):
@@ -50,7 +50,7 @@ def face_components(mesh: Mesh) -> np.ndarray:
     """(M,) int component label of each face (faces sharing a vertex are connected); labels numbered as
     scipy's ``connected_components`` of the vertex graph numbers them (by each component's lowest vertex,
     unused vertices included), by a compiled union-find."""
-    from .._kernels import kernels
+    from ._surface_kernels import kernels
 
     if not mesh.n_faces:
         return np.zeros(0, np.int64)
@@ -60,7 +60,7 @@ def face_components(mesh: Mesh) -> np.ndarray:
 
 def vertex_normals(mesh: Mesh) -> np.ndarray:
     """(N, 3) area-weighted unit vertex normals (zero for unused vertices)."""
-    from .._kernels import kernels
+    from ._surface_kernels import kernels
 
     vn = np.zeros((mesh.n_vertices, 3))
     kernels().vertex_cross_sums(mesh.vertices, mesh.faces, vn)  # per vertex, the sum of its faces' 2 x area x normal
@@ -162,7 +162,7 @@ def _half_edges(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndar
     so half-edge ``j * M + i`` belongs to face ``i`` — and, per half-edge, how many half-edges lie on its
     undirected edge and how many of those run it from the lower to the higher vertex index (a well-oriented
     interior edge: 2 and 1). Counted by a compiled bucket pass over the lower vertex (O(M))."""
-    from .._kernels import kernels
+    from ._surface_kernels import kernels
 
     half = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
     shared = np.empty(len(half), np.int64)
@@ -254,7 +254,7 @@ def remove_non_manifold_edges(mesh: Mesh) -> Mesh:
     through open3d does). On a 2.5M-face Poisson surface: about 1 s, against 17 s in open3d. (The two differ
     where a face lies on two non-manifold edges, which marching cubes' pinches often make: there the visiting
     order decides.)"""
-    from .._kernels import kernels
+    from ._surface_kernels import kernels
 
     faces = mesh.faces
     area = np.empty(len(faces))  # twice the area: only compared

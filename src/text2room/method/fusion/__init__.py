@@ -2,7 +2,8 @@
 
 ``fusion.method`` names a :class:`FusionMethod` of :data:`FUSION_METHODS` (:func:`register_fusion_method` adds
 one): :class:`MeshFusion` (the paper's, :mod:`.mesh`) or :class:`ConsensusFusion` (the default, :mod:`.consensus`).
-The pipeline holds one and calls :meth:`FusionMethod.fuse` for every frame.
+The pipeline holds one and calls :meth:`FusionMethod.fuse` for every frame. The compiled loops of both are in
+:mod:`._kernels`.
 """
 
 from __future__ import annotations

@@ -39,7 +39,7 @@ VISIBILITY_TOLERANCE = 0.03
 
 def depth_edges(depth: np.ndarray, threshold: float = 0.05) -> np.ndarray:
     """(H, W) bool: pixels next to a jump in log-depth larger than ``threshold`` (a depth discontinuity)."""
-    from ..._kernels import kernels
+    from ._kernels import kernels
 
     logd = np.log(np.maximum(np.asarray(depth, np.float64), 1e-6))  # (numpy's log: the kernel compares)
     edges = np.empty(logd.shape, bool)
@@ -72,7 +72,8 @@ def observation_weights(depth: np.ndarray, view: View, edge_radius: float = 0.02
     """(H, W) float64 reliability of a depth map's pixels: ``cos θ / z² · min(1, e / e0)`` (module docstring).
 
     ``depth``: (H, W) z-depth > 0 in metres; ``edge_radius``: ``e0`` as a fraction of the image width."""
-    from ..._kernels import PARALLEL_LOCK, kernels
+    from ..._numba import PARALLEL_LOCK
+    from ._kernels import kernels
 
     depth = np.ascontiguousarray(depth, np.float64)
     rotated, translation = unproject_parts(depth, view)
@@ -131,7 +132,7 @@ def refine_vertices(
     if mesh.n_vertices == 0:
         return mesh, weights, 0
     if inplace and camera_points is not None:
-        from ..._kernels import kernels
+        from ._kernels import kernels
 
         k = view.intrinsics
         index = np.arange(mesh.n_faces) if candidate_faces is None else np.asarray(candidate_faces, np.int64)

@@ -97,7 +97,7 @@ class FusedMesh:
 
     def live_faces(self, dtype: type = np.int64, out: np.ndarray | None = None) -> np.ndarray:
         """(F, 3) a copy of the live faces in slot order, as ``dtype`` (or written into ``out``, (F, 3))."""
-        from ..._kernels import kernels
+        from ._kernels import kernels
 
         out = np.empty((self.n_faces, 3), dtype) if out is None else out
         kernels().live_rows(self._f[: self.n_slots], self.alive, out)
@@ -199,7 +199,7 @@ def faces_to_replace(mesh: Mesh, render: Render, view: View, region: np.ndarray,
     seen = render.face_ids[region & (render.face_ids >= 0)]
     remove[seen] = True
     if mesh.n_faces and region.any() and camera_points is not None:
-        from ..._kernels import kernels
+        from ._kernels import kernels
 
         k = view.intrinsics
         index = np.arange(mesh.n_faces) if candidates is None else np.asarray(candidates, np.int64)
@@ -297,7 +297,8 @@ def _grid_faces(vertices: np.ndarray, nearest_vertex: np.ndarray, fusion_mask: n
     Returns the (K, 3) int64 kept faces (new corners numbered after the mesh's vertices, used ones only), the
     (n,) flat pixel index and (n, 3) float32 world point of each used new vertex, the number of candidate faces
     (before the stretch filters) and (H, W) bool: the pixels whose four surrounding quads kept both faces."""
-    from ..._kernels import PARALLEL_LOCK, kernels
+    from ..._numba import PARALLEL_LOCK
+    from ._kernels import kernels
 
     H, W = fusion_mask.shape
     n_old = len(vertices)
