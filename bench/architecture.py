@@ -1,5 +1,5 @@
 """An audit of the package's architecture, read from its source with :mod:`ast` (nothing is imported). Prints
-three lists and their counts; asserts nothing.
+four reports and their counts; asserts nothing.
 
 - Functions with more than ``--max-positional`` (6) positional parameters: positional-only plus
   positional-or-keyword, ``self``/``cls`` not counted, keyword-only parameters (after ``*``) not counted.
@@ -9,6 +9,13 @@ three lists and their counts; asserts nothing.
 - The module import graph: every import of a ``text2room`` module, at the top of a file or inside a
   function, ``TYPE_CHECKING`` blocks included; and its cycles (strongly connected components of more than
   one module, or a module that imports itself).
+- The floors (``FLOORS``, docs/architecture.md): each module's floor, from 0 (the bottom: camera, mesh, geometry,
+  errors, registry, the private helpers and kernels at the package's top) to 6 (the front ends); every arrow
+  from a module to one on a higher floor ("back up"), an arrow within one top-level package not counted; and
+  the arrows through the plug-in registries, which the config follows by name (``registered("method.fusion",
+  "FUSION_METHODS")`` in ``config/sections.py``: no import, so not in the graph above). An upward arrow that
+  is an import, not such a look-up, is flagged ``<- an import``. Also the arrows between two packages of one
+  floor, and the modules no floor covers.
 - Source files longer than ``--max-lines`` (450) lines.
 
     python bench/architecture.py                 # the tree beside this script
@@ -20,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import re
 from collections import defaultdict
 from pathlib import Path
 
@@ -78,30 +86,105 @@ def wide_functions(tree: ast.Module, rel: Path, limit: int) -> list[tuple[int, s
     return out
 
 
-def imported_modules(tree: ast.Module, this: str, is_package: bool, known: set[str]) -> set[str]:
-    """The ``text2room`` modules that ``tree`` (module ``this``) imports anywhere in its body.
-
-    ``from a import b`` counts as an arrow to ``a.b`` when that is a module, else to ``a``."""
-    targets: set[str] = set()
+def import_sites(tree: ast.Module, this: str, is_package: bool, known: set[str]) -> list[tuple[str, int, str]]:
+    """``(target module, line, where)`` of every import of a ``text2room`` module in ``tree`` (module ``this``);
+    ``where``: 'top' (run on import), 'function' (inside a function: run when it is called) or 'type-checking'
+    (an ``if TYPE_CHECKING:`` block). ``from a import b`` is an arrow to ``a.b`` when that is a module, else to
+    ``a``."""
+    sites: list[tuple[str, int, str]] = []
     base_parts = this.split(".") if is_package else this.split(".")[:-1]
-    for node in ast.walk(tree):
+
+    def visit(node: ast.AST, where: str) -> None:
+        for child in ast.iter_child_nodes(node):
+            inner = where
+            if isinstance(child, ast.FunctionDef | ast.AsyncFunctionDef | ast.Lambda):
+                inner = "function" if where == "top" else where
+            elif isinstance(child, ast.If) and "TYPE_CHECKING" in ast.unparse(child.test):
+                for grand in child.body:
+                    visit_one(grand, "type-checking")
+                for grand in child.orelse:
+                    visit_one(grand, where)
+                continue
+            visit_one(child, inner)
+
+    def visit_one(node: ast.AST, where: str) -> None:
         if isinstance(node, ast.Import):
             for alias in node.names:
                 if alias.name.split(".")[0] == PACKAGE:
-                    targets.add(nearest_module(alias.name, known))
+                    sites.append((nearest_module(alias.name, known), node.lineno, where))
         elif isinstance(node, ast.ImportFrom):
             if node.level:
                 parts = base_parts[: len(base_parts) - (node.level - 1)]
                 base = ".".join([*parts, *([node.module] if node.module else [])])
             else:
                 base = node.module or ""
-            if base.split(".")[0] != PACKAGE:
-                continue
-            for alias in node.names:
-                full = f"{base}.{alias.name}"
-                targets.add(full if full in known else nearest_module(base, known))
-    targets.discard(this)
-    return {t for t in targets if t}
+            if base.split(".")[0] == PACKAGE:
+                for alias in node.names:
+                    full = f"{base}.{alias.name}"
+                    sites.append((full if full in known else nearest_module(base, known), node.lineno, where))
+        visit(node, where)
+
+    visit(tree, "top")
+    return [(t, line, where) for t, line, where in sites if t and t != this]
+
+
+def imported_modules(tree: ast.Module, this: str, is_package: bool, known: set[str]) -> set[str]:
+    """The ``text2room`` modules that ``tree`` (module ``this``) imports anywhere in its body (:func:`import_sites`)."""
+    return {target for target, _, _ in import_sites(tree, this, is_package, known)}
+
+
+def registry_lookups(tree: ast.Module, known: set[str]) -> list[tuple[str, int, str]]:
+    """``(module, line, call)`` of every registry looked up by name in ``tree``: a call of a
+    :data:`REGISTRY_CALLS` function whose first two arguments are strings (``registered("method.fusion",
+    "FUSION_METHODS")`` -> ``text2room.method.fusion``)."""
+    out: list[tuple[str, int, str]] = []
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.Call) or len(node.args) < 2:
+            continue
+        name = node.func.attr if isinstance(node.func, ast.Attribute) else getattr(node.func, "id", "")
+        first, second = node.args[:2]
+        if name in REGISTRY_CALLS and all(isinstance(a, ast.Constant) and isinstance(a.value, str)
+                                          for a in (first, second)):
+            assert isinstance(first, ast.Constant) and isinstance(second, ast.Constant)  # (for the type checker)
+            target = nearest_module(f"{PACKAGE}.{first.value}", known)
+            if target:
+                out.append((target, node.lineno, f'{name}("{first.value}", "{second.value}")'))
+    return out
+
+
+FLOORS = {
+    0: ("the bottom", ("camera", "mesh", "geometry", "errors", "registry", "_files", "_o3d")),
+    1: ("settings and poses", ("config", "trajectories")),
+    2: ("the method and the models", ("method", "models")),
+    3: ("what uses the method", ("synthetic", "exports", "evaluate")),
+    4: ("a run", ("run",)),
+    5: ("the Python API", ("api",)),
+    6: ("the front ends", ("batch", "cli", "__main__", "")),
+}
+"""Floor -> (its name, the top-level modules and packages on it; "" is the package's ``__init__``, which
+re-exports). A private top-level module of numba kernels (``_kernels``, ``_mesh_kernels``, ``_numba``, ...) is
+on floor 0 too. An import may point down a floor or stay on its own, never up: see docs/architecture.md."""
+REGISTRY_CALLS = {"registered"}
+"""Functions whose call ``registered("<module>", "<REGISTRY>", ...)`` looks a registry up by name (config/fields.py)."""
+
+
+def floor_of(module: str) -> int | None:
+    """The floor of ``module`` (a dotted name in the package) by its top-level module or package (:data:`FLOORS`);
+    None: no floor holds it."""
+    rest = module.removeprefix(PACKAGE).removeprefix(".")
+    top = rest.split(".")[0]
+    for floor, (_, tops) in FLOORS.items():
+        if top in tops:
+            return floor
+    if "." not in rest and re.fullmatch(r"_\w*(kernels|numba)", top):
+        return 0
+    return None
+
+
+def package_of(module: str) -> str:
+    """The top-level module or package of ``module`` (``text2room.method.fusion.mesh`` -> ``text2room.method``)."""
+    parts = module.split(".")
+    return ".".join(parts[:2])
 
 
 def nearest_module(name: str, known: set[str]) -> str:
@@ -152,6 +235,48 @@ def strongly_connected(graph: dict[str, set[str]]) -> list[list[str]]:
     return sorted(components)
 
 
+def print_floors(trees: dict, names: dict, known: set[str], edges: list[tuple[str, str]],
+                 sites: dict[tuple[str, str], list[tuple[int, str]]]) -> None:
+    """Print the floors report (see the module's docstring)."""
+    floors = {m: floor_of(m) for m in sorted(known)}
+    print("\n== floors (an import may point down or stay on its floor; an arrow within one package is not counted)")
+    for floor, (title, _) in FLOORS.items():
+        members = sorted({package_of(m) for m, f in floors.items() if f == floor})
+        count = sum(1 for f in floors.values() if f == floor)
+        shown = ["__init__" if m == PACKAGE else m.removeprefix(f"{PACKAGE}.") for m in members]
+        print(f"  {floor}  {title} ({count} module{'s' * (count != 1)}): " + ", ".join(shown))
+    homeless = [m for m, f in floors.items() if f is None]
+    print("modules on no floor: " + (", ".join(homeless) if homeless else "none"))
+
+    lookups = sorted((names[path], target, line, call) for path, tree in trees.items()
+                     for target, line, call in registry_lookups(tree, known))
+    up: list[tuple[int, int, str, str, str]] = []  # (from floor, to floor, a, b, how)
+    side: list[tuple[int, str, str]] = []
+    for a, b in edges:
+        fa, fb = floors[a], floors[b]
+        if fa is None or fb is None or package_of(a) == package_of(b):
+            continue
+        how = ", ".join(f"line {line}" + ("" if where == "top" else f" ({where})")
+                        for line, where in sorted(sites[a, b]))
+        if fb > fa:
+            up.append((fa, fb, a, b, f"import at {how}  <- an import"))
+        elif fb == fa:
+            side.append((fa, a, b))
+    for a, b, line, call in lookups:
+        fa, fb = floors[a], floors[b]
+        if fa is not None and fb is not None and fb > fa and package_of(a) != package_of(b):
+            up.append((fa, fb, a, b, f"registry, line {line}: {call}"))
+    print("arrows back up a floor (from floor -> to floor):")
+    for fa, fb, a, b, how in sorted(up):
+        print(f"  {fa} -> {fb}  {a} -> {b}   {how}")
+    not_registry = sum(1 for *_, how in up if not how.startswith("registry"))
+    print(f"count: {len(up)} ({not_registry} an import, {len(up) - not_registry} through a registry)")
+    print("arrows between two packages of one floor:")
+    for floor, a, b in sorted(side):
+        print(f"  {floor}  {a} -> {b}")
+    print(f"count: {len(side)}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--src", type=Path, default=Path(__file__).resolve().parent.parent / "src" / PACKAGE,
@@ -177,9 +302,13 @@ def main() -> None:
     print(f"count: {len(wide)}")
 
     graph: dict[str, set[str]] = defaultdict(set)
+    sites: dict[tuple[str, str], list[tuple[int, str]]] = defaultdict(list)  # (a, b) -> [(line, where)]
     for path, tree in trees.items():
         this = names[path]
-        graph[this] |= imported_modules(tree, this, path.name == "__init__.py", known)
+        graph[this] |= set()
+        for target, line, where in import_sites(tree, this, path.name == "__init__.py", known):
+            graph[this].add(target)
+            sites[this, target].append((line, where))
     edges = sorted((a, b) for a, targets in graph.items() for b in targets)
     print(f"\n== import graph: {len(known)} modules, {len(edges)} arrows (every import of a {PACKAGE} module)")
     if args.edges:
@@ -193,6 +322,8 @@ def main() -> None:
         for a, b in inner:
             print(f"      {a} -> {b}")
     print(f"count: {len(cycles)}")
+
+    print_floors(trees, names, known, edges, sites)
 
     long_files = sorted(
         (n, str(path.relative_to(root))) for path in files
