@@ -1,0 +1,135 @@
+"""World-frame structure priors: the large planes of the fused mesh pin its smooth bending (``structure`` config).
+
+A smooth bending of the whole scene looks, to every frame, like that frame's own scale and shift, so no
+per-frame alignment can see it. What can is knowledge in the world frame: a floor, a wall, a ceiling is one
+plane, seen by many frames from many places. After each trajectory (:meth:`StructureStage.after_trajectory`,
+called by :meth:`text2room.run.pipeline.Text2RoomPipeline.run_generation` when ``structure.enabled``):
+
+1. **Detect** (:func:`detect_planes`): the large planes of the fused mesh at any orientation, by RANSAC over
+   oriented vertices (a hypothesis: one vertex and its neighbourhood's mean normal; inliers: near the plane
+   *and* with an agreeing normal), one plane after the other. Gravity (world +y) is the only prior: a normal
+   within ``gravity_snap_deg`` of vertical or horizontal is snapped to it. No right angles are assumed.
+2. **Capture** (:func:`capture_sheet`): a plane's sheet is followed over a grid of cells in the plane's own
+   coordinates, from the cells that lie on it to neighbours whose median offset differs by at most ``max_jump``
+   (a smoothly bent wall is followed up to ``capture`` away; a wardrobe in front of it is a jump, not a bend).
+   A plane is kept only if its sheet covers ``min_area`` m².
+3. **Correct** (:func:`fit_displacement`): a smooth world-frame displacement field on a grid of ``grid`` m,
+   trilinear in each cell, fitted by sparse least squares so that every captured vertex lands on its plane
+   (n · (x + u(x)) = d) under a membrane term (``smoothness``) and a weak pull to zero, then applied to every
+   vertex of the fused mesh: furniture moves with its surroundings. Consensus weights are kept.
+
+With ``structure.correct_frames`` (off by default) each new frame is also corrected before it is fused
+(:func:`correct_frame`): a smooth log-depth field over the image holds its observed pixels on the mesh and moves
+its new pixels that see a known plane (:func:`plane_targets`) onto it, and carries its furniture along.
+
+Planes come from a plane source (``structure.planes``; :data:`PLANE_SOURCES`, :func:`register_plane_source`):
+'detected' (the default) or one a caller registers, e.g. a benchmark's true planes (an oracle). Where no plane
+has enough support nothing changes. Units: metres; planes as (unit normal n into the room, offset d) with
+n · x = d on the plane.
+
+The modules follow these parts: :mod:`.planes` (1, 2 and the plane sources), :mod:`.deform` (3), :mod:`.frames`
+(the per-frame correction); :class:`StructureStage`, here, composes them, and every public name is re-exported
+here (``from text2room.method.structure import ...``; ``PLANE_SOURCES`` is the registry itself).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .deform import Displacement, fit_displacement
+from .frames import correct_frame, plane_targets
+from .planes import (
+    PLANE_SOURCES,
+    SCORE_POINTS,
+    Plane,
+    PlaneSource,
+    capture_sheet,
+    detect_planes,
+    merge_layers,
+    plane_source,
+    register_plane_source,
+    sheet_curvature,
+    snap_to_gravity,
+    vertex_normals,
+)
+
+__all__ = [
+    "PLANE_SOURCES",
+    "SCORE_POINTS",
+    "Displacement",
+    "Plane",
+    "PlaneSource",
+    "StructureStage",
+    "capture_sheet",
+    "correct_frame",
+    "detect_planes",
+    "fit_displacement",
+    "merge_layers",
+    "plane_source",
+    "plane_targets",
+    "register_plane_source",
+    "sheet_curvature",
+    "snap_to_gravity",
+    "vertex_normals",
+]
+
+
+class StructureStage:
+    """The ``structure`` stage of a pipeline (``cfg``: a :class:`~text2room.config.StructureConfig`)."""
+
+    def __init__(self, cfg, seed: int = 0):
+        self.cfg = cfg
+        self.seed = seed
+
+    def detect(self, state) -> list:
+        """The planes of ``state.fused`` now (from ``cfg.planes``'s source), for the per-frame correction."""
+        if state.fused.n_faces == 0:
+            return []
+        return self._planes_of(state.fused)[3]
+
+    def _planes_of(self, fused) -> tuple[np.ndarray, np.ndarray, np.ndarray, list]:
+        """``(vertices (N, 3), a view into the buffer; live faces (F, 3); unit vertex normals (N, 3); the planes
+        of cfg.planes's source on them)`` of the fused mesh ``fused`` (with faces)."""
+        V = fused.view().vertices
+        faces = fused.live_faces()
+        Nv = vertex_normals(V, faces)
+        return V, faces, Nv, plane_source(self.cfg.planes)(V, Nv, self.cfg)
+
+    def after_trajectory(self, state) -> dict:
+        """Detect the planes of ``state.fused`` and bend its vertices onto them (in place; weights and faces
+        kept). Returns figures for the run's stats: planes, captured vertices, median |move| (m), seconds."""
+        t0 = time.perf_counter()
+        cfg, fused = self.cfg, state.fused
+        out = {"planes": 0, "captured": 0, "median_move_m": 0.0}
+        if fused.n_faces == 0:
+            return {**out, "seconds": time.perf_counter() - t0}
+        V, faces, Nv, planes = self._planes_of(fused)  # V: a view into the buffer, written in place below
+        state.planes, state.planes_at = planes, len(state.records)
+        rng = np.random.default_rng(self.seed + 7919 * len(state.records))
+        has_face = np.flatnonzero(np.linalg.norm(Nv, axis=1) > 0.5)
+        sample = has_face if len(has_face) <= cfg.max_samples else \
+            np.sort(rng.choice(has_face, cfg.max_samples, replace=False))
+        P, N = V[sample].astype(np.float64), Nv[sample]
+        owner = np.full(len(P), -1)
+        dist = np.full(len(P), np.inf)
+        for j, pl in enumerate(planes):
+            sheet = capture_sheet(P, N, pl, cfg)
+            dj = np.abs(P[sheet] @ pl.normal - pl.offset)
+            closer = dj < dist[sheet]
+            owner[sheet[closer]], dist[sheet[closer]] = j, dj[closer]
+        sel = np.flatnonzero(owner >= 0)
+        if len(sel) < 100:
+            return {**out, "planes": len(planes), "seconds": time.perf_counter() - t0}
+        pn = np.stack([planes[j].normal for j in owner[sel]])
+        po = np.array([planes[j].offset for j in owner[sel]])
+        resid = po - (P[sel] * pn).sum(1)
+        live = np.unique(faces)
+        bounds = np.stack([V[live].min(0), V[live].max(0)]).astype(np.float64)
+        field = fit_displacement(P[sel], pn, resid, bounds, step=cfg.grid, smoothness=cfg.smoothness)
+        moves = field(V.astype(np.float64))
+        V += moves.astype(V.dtype)
+        out.update(planes=len(planes), captured=int(len(sel)),
+                   median_move_m=float(np.median(np.linalg.norm(moves[live], axis=1))))
+        return {**out, "seconds": time.perf_counter() - t0}
