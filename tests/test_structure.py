@@ -168,6 +168,38 @@ def test_an_unknown_plane_source_is_a_config_error():
         check_config(update(default_config(), {"structure": {"planes": "nope"}}))
 
 
+def test_a_registered_plane_source_feeds_both_halves_of_the_stage_and_the_config_accepts_it():
+    """register_plane_source puts the source into the registry the config reads (PLANE_SOURCES of
+    text2room.method.structure); after_trajectory and detect call it with the mesh's unit vertex normals."""
+    from text2room.config import check_config
+    from text2room.errors import ConfigError
+    from text2room.method.structure import PLANE_SOURCES, register_plane_source
+
+    m = join(room_parts())
+    calls = []
+
+    def oracle(vertices, normals, cfg):
+        calls.append((vertices.copy(), normals))
+        return [Plane(n, d) for n, d in TRUE]
+
+    register_plane_source("test_oracle", oracle)
+    try:
+        check_config(update(default_config(), {"structure": {"planes": "test_oracle"}}))
+        stage = StructureStage(StructureConfig(enabled=True, planes="test_oracle"))
+        state = PipelineState(m)
+        figures = stage.after_trajectory(state)
+        assert figures["planes"] == len(TRUE) and figures["captured"] > 0
+        assert [p.offset for p in state.planes] == [d for _, d in TRUE]
+        assert [p.offset for p in stage.detect(state)] == [d for _, d in TRUE]
+        assert len(calls) == 2
+        np.testing.assert_array_equal(calls[0][0], m.vertices)
+        np.testing.assert_allclose(calls[0][1], vertex_normals(m.vertices, m.faces))
+    finally:
+        PLANE_SOURCES.pop("test_oracle")
+    with pytest.raises(ConfigError, match="test_oracle"):  # gone again: the registry is the config's
+        check_config(update(default_config(), {"structure": {"planes": "test_oracle"}}))
+
+
 def test_layers_and_parts_of_one_wall_merge_and_distinct_planes_do_not():
     from text2room.method.structure import Plane, merge_layers
 

@@ -90,8 +90,9 @@ class StructureStage:
         return self._planes_of(state.fused)[3]
 
     def _planes_of(self, fused) -> tuple[np.ndarray, np.ndarray, np.ndarray, list]:
-        """``(vertices (N, 3), a view into the buffer; live faces (F, 3); unit vertex normals (N, 3); the planes
-        of cfg.planes's source on them)`` of the fused mesh ``fused`` (with faces)."""
+        """The one lookup of ``cfg.planes``'s source, for both halves of the stage. Of a fused mesh with faces:
+        ``(vertices (N, 3), a view into its buffer; live faces (F, 3); unit vertex normals (N, 3); the planes the
+        source finds on them)``."""
         V = fused.view().vertices
         faces = fused.live_faces()
         Nv = vertex_normals(V, faces)

@@ -54,9 +54,8 @@ def register_plane_source(name: str, source: PlaneSource) -> None:
     register(PLANE_SOURCES, name, source, "plane source")
 
 
-
 def plane_source(name: str) -> PlaneSource:
-    """The plane source registered as ``name`` (``structure.planes``); an unknown name is a one-line error."""
+    """The plane source registered as ``name`` (``structure.planes``); an unknown name: a one-line ConfigError."""
     return lookup(PLANE_SOURCES, name, "plane source")
 
 
