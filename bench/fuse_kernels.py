@@ -112,13 +112,13 @@ def time_calls(path: str, repeat: int) -> None:
     out = {"fuse_frame": [], "observation_weights": [], "digests": []}
     for args in data["fuse"][:1]:  # warm-up (compilation, caches)
         m, r, v, im, d, mask, cfg, kw = args
-        fuse_frame(m, r, v, im, d, mask, cfg, **kw)
+        fuse_frame(m, r, v, im, d, mask, config=cfg, **kw)
     for d, v, e in data["weights"][:1]:
         observation_weights(d, v, e)
     for m, r, v, im, d, mask, cfg, kw in data["fuse"]:
         for _ in range(repeat):
             t0 = time.perf_counter()
-            res = fuse_frame(m, r, v, im, d, mask, cfg, **kw)
+            res = fuse_frame(m, r, v, im, d, mask, config=cfg, **kw)
             out["fuse_frame"].append(time.perf_counter() - t0)
         out["digests"].append(_digest(res.new_vertex_pixels, res.new_vertices, res.new_colors, res.new_faces,
                                       res.replaced, np.array([res.n_new_faces, res.n_new_vertices,

@@ -207,8 +207,9 @@ def test_compiled_replacement_matches_the_array_one():
     raster = RasterRenderer(mesh, None, view, margin=20.0)
     render = raster.render(view)
     region = rng.random((32, 40)) < 0.3
-    want = faces_to_replace(mesh, render, view, region, 0.05, raster.face_index)
-    got = faces_to_replace(mesh, render, view, region, 0.05, raster.face_index, raster.camera_points(view))
+    want = faces_to_replace(mesh, render, view, region, 0.05, candidates=raster.face_index)
+    got = faces_to_replace(mesh, render, view, region, 0.05, candidates=raster.face_index,
+                           camera_points=raster.camera_points(view))
     assert 0 < want.sum() < mesh.n_faces
     np.testing.assert_array_equal(got, want)
 
@@ -254,8 +255,9 @@ def test_compiled_grid_faces_match_the_array_code_bit_for_bit(h, w, yaw, pitch):
              (0.0, 0.1, True), (np.inf, 0.99, True)]
     for mesh_vertices, m in ((vertices, mask), (vertices, np.zeros_like(mask)), (vertices[:0], np.ones_like(mask))):
         for edge, normal, stretch in cases:
-            args = (mesh_vertices, nearest, m, depth, view, edge, normal, stretch)
-            got, want = _grid_faces(*args), _grid_faces_arrays(*args)
+            args = (mesh_vertices, nearest, m, depth, view)
+            kw = {"edge_threshold": edge, "normal_threshold": normal, "stretch_removal": stretch}
+            got, want = _grid_faces(*args, **kw), _grid_faces_arrays(*args, **kw)
             assert got[3] == want[3]
             for a, b in zip(got[:3] + got[4:], want[:3] + want[4:], strict=True):
                 assert a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b)
@@ -263,9 +265,11 @@ def test_compiled_grid_faces_match_the_array_code_bit_for_bit(h, w, yaw, pitch):
     beyond[~mask] = len(vertices)  # (a render of another mesh)
     if (~mask).any():
         with pytest.raises(ValueError, match="beyond the mesh"):
-            _grid_faces(vertices, beyond, mask, depth, view, 1.0, 0.1, True)
+            _grid_faces(vertices, beyond, mask, depth, view, edge_threshold=1.0, normal_threshold=0.1,
+                        stretch_removal=True)
     if h * w > 100:  # the filters and the covered pixels had work to do
-        kept = _grid_faces(vertices, nearest, mask, depth, view, 1.5 * step, 0.1, True)
+        kept = _grid_faces(vertices, nearest, mask, depth, view, edge_threshold=1.5 * step, normal_threshold=0.1,
+                           stretch_removal=True)
         assert 0 < len(kept[0]) < kept[3] and kept[4].any()
 
 

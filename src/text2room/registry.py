@@ -1,7 +1,8 @@
 """Small registries: plain dicts from a name (a config value) to what it stands for.
 
-``alignment.ALIGNMENT_METHODS``, ``fusion.FUSION_METHODS`` and ``api.BACKENDS`` are such dicts, each with a
-``register_*`` function; the config accepts the names registered when it is checked.
+``method.depth.alignment.ALIGNMENT_METHODS``, ``method.fusion.FUSION_METHODS``, ``method.structure.PLANE_SOURCES``
+and ``run.backends.BACKENDS`` are such dicts, each with a ``register_*`` function; the config accepts the names
+registered when it is checked (it looks them up by module name: the one import that points up a floor).
 """
 
 from __future__ import annotations

@@ -82,7 +82,7 @@ class MeshFusion(FusionMethod):
 
     def fuse(self, frame: FrameToFuse) -> tuple[FusionResult, np.ndarray | None]:
         return self.function(frame.mesh, frame.rendered, frame.view, frame.image, frame.depth, frame.new_region,
-                             frame.config, normal_threshold=frame.normal_threshold,
+                             config=frame.config, normal_threshold=frame.normal_threshold,
                              replace_tolerance=frame.replace_tolerance, candidate_faces=frame.candidate_faces,
                              camera_points=frame.camera_points), None
 

@@ -184,7 +184,7 @@ def _stretch_filter_corners(tri: np.ndarray, camera_center: np.ndarray, edge_thr
     return keep
 
 
-def faces_to_replace(mesh: Mesh, render: Render, view: View, region: np.ndarray, rel_tol: float,
+def faces_to_replace(mesh: Mesh, render: Render, view: View, region: np.ndarray, rel_tol: float, *,
                      candidates: np.ndarray | None = None, camera_points: np.ndarray | None = None) -> np.ndarray:
     """(M,) bool: faces that fall into ``region`` (H, W bool) and lie close to the rendered depth.
 
@@ -250,8 +250,8 @@ def fuse_frame(
     image: np.ndarray,
     depth: np.ndarray,
     fusion_mask: np.ndarray,
-    config: FusionConfig | None = None,
     *,
+    config: FusionConfig | None = None,
     edge_threshold: float | None = None,
     normal_threshold: float | None = None,
     stretch_removal: bool | None = None,
@@ -273,8 +273,8 @@ def fuse_frame(
     # 1.-3. and 5.: a vertex per pixel, the faces of the quads touching the mask, the stretch filters, the new
     #    vertices that a face uses
     faces, pixels, points, n_candidates, covered = _grid_faces(
-        mesh.vertices, render.nearest_vertex, fusion_mask, depth, view, edge_threshold, normal_threshold,
-        stretch_removal)
+        mesh.vertices, render.nearest_vertex, fusion_mask, depth, view, edge_threshold=edge_threshold,
+        normal_threshold=normal_threshold, stretch_removal=stretch_removal)
     # 4. the existing faces that the new content replaces: observed pixels inside the mask (a dilated mask)
     #    whose four surrounding quads survived the filters — where the new content was dropped, the old
     #    surface stays
@@ -282,7 +282,8 @@ def fuse_frame(
     if replace_tolerance is not None:
         replaced = fusion_mask & ~render.mask & covered
         if replaced.any():
-            drop = faces_to_replace(mesh, render, view, replaced, replace_tolerance, candidate_faces, camera_points)
+            drop = faces_to_replace(mesh, render, view, replaced, replace_tolerance, candidates=candidate_faces,
+                                    camera_points=camera_points)
             n_removed = int(drop.sum())
     colors = np.asarray(image).reshape(-1, 3)[pixels].astype(np.float32)
     return FusionResult(None, len(faces), len(pixels), n_removed, n_candidates - len(faces), pixels, points,
@@ -290,7 +291,7 @@ def fuse_frame(
 
 
 def _grid_faces(vertices: np.ndarray, nearest_vertex: np.ndarray, fusion_mask: np.ndarray, depth: np.ndarray,
-                view: View, edge_threshold: float, normal_threshold: float, stretch_removal: bool):
+                view: View, *, edge_threshold: float, normal_threshold: float, stretch_removal: bool):
     """:func:`fuse_frame`'s new vertices and faces (steps 1-3 and 5), in compiled loops; the same arrays as
     :func:`_grid_faces_arrays`, bit for bit. ``vertices``: the mesh's; ``nearest_vertex``: the render's (a
     vertex of the mesh, or -1, at each pixel outside the mask); ``fusion_mask``: (H, W) bool, holes included.
@@ -322,7 +323,7 @@ def _grid_faces(vertices: np.ndarray, nearest_vertex: np.ndarray, fusion_mask: n
 
 
 def _grid_faces_arrays(vertices: np.ndarray, nearest_vertex: np.ndarray, fusion_mask: np.ndarray,
-                       depth: np.ndarray, view: View, edge_threshold: float, normal_threshold: float,
+                       depth: np.ndarray, view: View, *, edge_threshold: float, normal_threshold: float,
                        stretch_removal: bool):
     """:func:`_grid_faces` in numpy (the reference)."""
     H, W = fusion_mask.shape
