@@ -1,4 +1,4 @@
-"""Real-model adapters on tiny random models built offline (see tests/tiny_models.py). CPU only, no network."""
+"""Real-model adapters on tiny random models built offline (see tests/models/tiny_models.py). CPU only, no network."""
 
 from __future__ import annotations
 
@@ -18,6 +18,7 @@ import huggingface_hub.constants  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).parent))
 import tiny_models  # noqa: E402
+
 from text2room.models import (  # noqa: E402
     DeviceNotAvailableError,
     DiffusersInpainter,
