@@ -12,6 +12,7 @@ cm), the median per-frame non-model ms and the stage's own seconds per run. Asse
 
     nice -n 5 python bench/structure.py                     # realistic profile, seed 0
     nice -n 5 python bench/structure.py --profiles realistic completion --seeds 0 1
+    nice -n 5 python bench/structure.py --seeds 0 1 --variants paper off on on_frames oracle oracle_frames
 """
 
 from __future__ import annotations
@@ -28,7 +29,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from robustness import ROOMS, run_one  # noqa: E402
 
-VARIANTS = {"off": {"structure": {"enabled": False}},
+VARIANTS = {# the paper's method: first-come mesh fusion, no structure stage
+            "paper": {"structure": {"enabled": False}, "fusion": {"method": "mesh"}},
+            "off": {"structure": {"enabled": False}},
             # the mesh correction only (structure.enabled's default)
             "on": {"structure": {"enabled": True, "planes": "detected"}},
             # and the per-frame correction: with every plane found every 4 frames; with the horizontal planes the

@@ -140,7 +140,7 @@ def test_a_flat_scene_is_left_unchanged():
 
 def test_disabled_the_stage_is_never_called(monkeypatch):
     """structure.enabled = False (the default): the pipeline never runs the stage."""
-    from tests.test_pipeline import ConstantInpainter, SphereDepth, small_config
+    from tests.run.test_pipeline import ConstantInpainter, SphereDepth, small_config
 
     import text2room
     from text2room import trajectories as traj
@@ -225,7 +225,7 @@ def test_run_json_records_the_stage_when_it_is_on(tmp_path):
     and run.json says so."""
     import json
 
-    from tests.test_pipeline import ConstantInpainter, SphereDepth, small_config
+    from tests.run.test_pipeline import ConstantInpainter, SphereDepth, small_config
 
     import text2room
 
