@@ -150,8 +150,8 @@ def _batch_parser(sub):
     p.add_argument("--eval", action="store_true",
                    help="also run `text2room eval` on each scene; its numbers go in the tables")
     p.add_argument("--eval-views", type=int, default=60, metavar="N", help="novel views of --eval (default 60)")
-    p.add_argument("--backend", default="synthetic", choices=["synthetic", "diffusers"],
-                   help="for lines that name none (default synthetic)")
+    p.add_argument("--backend", default=None, choices=["synthetic", "diffusers"],
+                   help="for lines that name none (default: the config's, synthetic)")
     p.add_argument("--config", default=None, help="JSON file with settings under every line's own config")
     p.add_argument("--fast", action="store_true",
                    help="the --fast settings for every scene (a line's config goes over them)")

@@ -390,3 +390,20 @@ def test_text_spec_and_default_names(tmp_path):
     assert a.config.camera.width == 128  # --fast
     assert default_name("日本の部屋", 3).startswith("room-") and default_name("日本の部屋", 3).endswith("-3")
     assert len(default_name("a " * 100, 0)) <= 42
+
+
+def test_a_scene_backend_comes_from_the_line_the_flag_or_the_config(tmp_path):
+    """defaults < --config (or a line's config) < --backend < a line's "backend": the config's backend is not
+    overridden by a default of the batch command (reading the spec loads no model)."""
+    from text2room.config import default_config, update
+
+    spec = tmp_path / "rooms.jsonl"
+    spec.write_text("\n".join(json.dumps(x) for x in (
+        {"prompt": "a hall"}, {"prompt": "a den", "backend": "synthetic"},
+        {"prompt": "a loft", "config": {"backend": "synthetic"}})) + "\n")
+    real = update(default_config(), {"backend": "diffusers"})
+    assert [s.backend for s in read_spec(spec)] == ["synthetic", "synthetic", "synthetic"]
+    assert [s.backend for s in read_spec(spec, config=real)] == ["diffusers", "synthetic", "synthetic"]
+    assert [s.backend for s in read_spec(spec, config=real, backend="synthetic")] == ["synthetic"] * 3
+    assert [s.backend for s in read_spec(spec, backend="diffusers")] == ["diffusers", "synthetic", "diffusers"]
+    assert all(s.config.backend == s.backend for s in read_spec(spec, config=real))

@@ -120,7 +120,7 @@ def _check_resources(ray, need_gpus: float, need_cpus: float) -> None:
 
 def run_batch(spec: str | Path, out: str | Path, *, ray: str = "auto", gpus_per_scene: float | None = None,
               cpus_per_scene: float = 1.0, max_retries: int = 2, evaluate: bool = False, eval_views: int = 60,
-              config: Text2RoomConfig | None = None, fast: bool = False, backend: str = "synthetic",
+              config: Text2RoomConfig | None = None, fast: bool = False, backend: str | None = None,
               overwrite: bool = False, progress: bool = True, show_logs: bool = False) -> BatchResult:
     """Generate every scene of ``spec`` into ``out`` (see the module's docstring).
 

@@ -65,7 +65,8 @@ def _type_name(value) -> str:
         type(value), "a number" if isinstance(value, (int, float)) else type(value).__name__)
 
 
-def _parse_line(no: int, text: str, jsonl: bool, folder: Path, base: Text2RoomConfig, backend: str) -> Scene:
+def _parse_line(no: int, text: str, jsonl: bool, folder: Path, base: Text2RoomConfig,
+                backend: str | None) -> Scene:
     if not jsonl:
         fields = {"prompt": text}
     else:
@@ -92,7 +93,7 @@ def _parse_line(no: int, text: str, jsonl: bool, folder: Path, base: Text2RoomCo
         if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= 2**32 - 1:
             raise Text2RoomError(f"\"seed\" must be an integer in 0..{2**32 - 1}, got {json.dumps(seed)}")
         cfg = update(cfg, {"seed": seed})
-    backend = fields.get("backend", backend)
+    backend = fields.get("backend", cfg.backend if backend is None else backend)
     if backend not in BACKENDS:
         raise Text2RoomError(f"\"backend\" must be one of {', '.join(BACKENDS)}, got {json.dumps(backend)}")
     trajectory = fields.get("trajectory")
@@ -112,14 +113,14 @@ def _parse_line(no: int, text: str, jsonl: bool, folder: Path, base: Text2RoomCo
 
 
 def read_spec(spec: str | Path, *, config: Text2RoomConfig | None = None, fast: bool = False,
-              backend: str = "synthetic") -> list[Scene]:
+              backend: str | None = None) -> list[Scene]:
     """Parse and resolve every line of ``spec``; raise one :class:`Text2RoomError` naming the first bad line
     (``SPEC:LINE: ...``) and how many others are bad. ``config``: the settings under every line (a line's own
     ``config`` goes over them); ``fast``: the ``--fast`` settings over ``config``; ``backend``: for lines
-    that name none."""
+    that name none (None: the config's, ``backend`` of ``config`` or of the line's own config)."""
     path = Path(spec)
     text = read_user_text(path, "spec file")
-    if backend not in BACKENDS:
+    if backend is not None and backend not in BACKENDS:
         raise Text2RoomError(f"unknown backend '{backend}' (choose {' or '.join(BACKENDS)})")
     if text.startswith("\ufeff"):
         text = text[1:]
