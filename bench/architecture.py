@@ -154,7 +154,7 @@ def registry_lookups(tree: ast.Module, known: set[str]) -> list[tuple[str, int, 
 
 
 FLOORS = {
-    0: ("the bottom", ("camera", "mesh", "geometry", "errors", "registry", "_files", "_o3d")),
+    0: ("the bottom", ("camera", "mesh", "geometry", "errors", "registry", "progress", "_files", "_o3d")),
     1: ("settings and poses", ("config", "trajectories")),
     2: ("the method and the models", ("method", "models")),
     3: ("what uses the method", ("synthetic", "exports", "evaluate")),
