@@ -13,8 +13,9 @@ four reports and their counts; asserts nothing.
 - The floors (``FLOORS``, docs/architecture.md): each module's floor, from 0 (the bottom: camera, mesh, geometry,
   errors, registry, the private helpers and kernels at the package's top) to 6 (the front ends); every arrow
   from a module to one on a higher floor ("back up"), an arrow within one top-level package not counted; and
-  the arrows through the plug-in registries, which the config follows by name (``registered("method.fusion",
-  "FUSION_METHODS")`` in ``config/sections.py``: no import, so not in the graph above). An upward arrow that
+  the arrows through the plug-in registries, which the config follows by name (``registered("fusion method")``
+  in ``config/sections.py`` reaches ``text2room.registries`` by name: no import, so not in the graph
+  above). An upward arrow that
   is an import, not such a look-up, is flagged ``<- an import``. Also the arrows between two packages of one
   floor, and the modules no floor covers.
 - Source files longer than ``--max-lines`` (450) lines.
@@ -135,22 +136,19 @@ def imported_modules(tree: ast.Module, this: str, is_package: bool, known: set[s
 
 
 def registry_lookups(tree: ast.Module, known: set[str]) -> list[tuple[str, int, str]]:
-    """``(module, line, call)`` of every registry looked up by name in ``tree``: a call of a
-    :data:`REGISTRY_CALLS` function whose first two arguments are strings (``registered("method.fusion",
-    "FUSION_METHODS")`` -> ``text2room.method.fusion``)."""
-    out: list[tuple[str, int, str]] = []
+    """``(module, line, call)`` of the registry module looked up by name in ``tree``: the first call of a
+    :data:`REGISTRY_CALLS` function whose first argument is a string (``registered("fusion method")`` ->
+    :data:`REGISTRY_MODULE`). One arrow per module that looks registries up, however many it looks up."""
     for node in ast.walk(tree):
-        if not isinstance(node, ast.Call) or len(node.args) < 2:
+        if not isinstance(node, ast.Call) or not node.args:
             continue
         name = node.func.attr if isinstance(node.func, ast.Attribute) else getattr(node.func, "id", "")
-        first, second = node.args[:2]
-        if name in REGISTRY_CALLS and all(isinstance(a, ast.Constant) and isinstance(a.value, str)
-                                          for a in (first, second)):
-            assert isinstance(first, ast.Constant) and isinstance(second, ast.Constant)  # (for the type checker)
-            target = nearest_module(f"{PACKAGE}.{first.value}", known)
+        first = node.args[0]
+        if name in REGISTRY_CALLS and isinstance(first, ast.Constant) and isinstance(first.value, str):
+            target = nearest_module(REGISTRY_MODULE, known)
             if target:
-                out.append((target, node.lineno, f'{name}("{first.value}", "{second.value}")'))
-    return out
+                return [(target, node.lineno, f'{name}("{first.value}") and the like')]
+    return []
 
 
 FLOORS = {
@@ -159,14 +157,16 @@ FLOORS = {
     2: ("the method and the models", ("method", "models")),
     3: ("what uses the method", ("synthetic", "exports", "evaluate")),
     4: ("a run", ("run",)),
-    5: ("the Python API", ("api",)),
+    5: ("the Python API", ("api", "registries")),
     6: ("the front ends", ("batch", "cli", "__main__", "")),
 }
 """Floor -> (its name, the top-level modules and packages on it; "" is the package's ``__init__``, which
 re-exports). A private top-level module of numba kernels (``_kernels``, ``_mesh_kernels``, ``_numba``, ...) is
 on floor 0 too. An import may point down a floor or stay on its own, never up: see docs/architecture.md."""
 REGISTRY_CALLS = {"registered"}
-"""Functions whose call ``registered("<module>", "<REGISTRY>", ...)`` looks a registry up by name (config/fields.py)."""
+"""Functions whose call ``registered("<registry>", ...)`` looks a registry up by name (config/fields.py)."""
+REGISTRY_MODULE = f"{PACKAGE}.registries"
+"""The module those look-ups import by name (config/fields.py's ``REGISTRIES_MODULE``)."""
 
 
 def floor_of(module: str) -> int | None:

@@ -2,7 +2,8 @@
 
 ``method.depth.alignment.ALIGNMENT_METHODS``, ``method.fusion.FUSION_METHODS``, ``method.structure.PLANE_SOURCES``
 and ``run.backends.BACKENDS`` are such dicts, each with a ``register_*`` function; the config accepts the names
-registered when it is checked (it looks them up by module name: the one import that points up a floor).
+registered when it is checked (through :mod:`text2room.registries`, by name: the one import that
+points up a floor).
 """
 
 from __future__ import annotations

@@ -20,11 +20,16 @@ if typing.TYPE_CHECKING:
 _T = TypeVar("_T")
 
 
-def registered(module: str, name: str, *extra: str):
-    """Choices that a registry holds: the keys of the dict ``name`` of ``text2room.<module>`` (and ``extra``),
-    read when a value is checked, so that names registered later are valid too."""
+REGISTRIES_MODULE = "text2room.registries"
+"""The module whose ``REGISTRIES`` maps a registry's name to the registry (:mod:`text2room.registries`)."""
+
+
+def registered(name: str, *extra: str):
+    """Choices that a plug-in registry holds: the keys of ``REGISTRIES[name]`` of :data:`REGISTRIES_MODULE` (and
+    ``extra``), read when a value is checked, so that names registered later are valid too. (The module is
+    imported by name then: the config's one arrow up a floor.)"""
     def names() -> tuple:
-        return (*vars(importlib.import_module(f"text2room.{module}"))[name], *extra)
+        return (*importlib.import_module(REGISTRIES_MODULE).REGISTRIES[name], *extra)
 
     return names
 

@@ -64,7 +64,7 @@ class MaskConfig:
 class AlignmentConfig:
     """Depth alignment (§3.2 and supplement)."""
 
-    method: str = setting("harmonic", choices=registered("method.depth.alignment", "ALIGNMENT_METHODS"))
+    method: str = setting("harmonic", choices=registered("alignment method"))
     """'harmonic' (default: the paper's least-squares scale and shift in disparity plus a smooth correction
     field that carries the residual at the observed pixels into the new region; it beat the paper's on seam
     error and F-score in bench/ablation.py), 'least_squares' (the paper, §3.2), 'none' (ablation) or a method
@@ -92,7 +92,7 @@ class FusionConfig:
     """δ_sn: faces with n·v <= δ_sn are dropped (v: unit direction from the face to the camera)."""
     stretch_removal: bool = True
     """Apply the two filters at all (off only for the ablation 'w/o stretch removal')."""
-    method: str = setting("consensus", choices=registered("method.fusion", "FUSION_METHODS"))
+    method: str = setting("consensus", choices=registered("fusion method"))
     """'consensus' (default): new content is fused as in the paper, and every later frame that sees a vertex
     again moves it towards its own prediction, in a running mean weighted by how reliable that prediction is
     (``method.fusion.consensus``); 'mesh': the paper's fusion, where the first frame that sees a surface fixes it
@@ -312,7 +312,7 @@ class StructureConfig:
 
     enabled: bool = False
     """Run the stage (off: the pipeline is exactly as without it)."""
-    planes: str = setting("detected", choices=registered("method.structure", "PLANE_SOURCES"))
+    planes: str = setting("detected", choices=registered("plane source"))
     """Where the planes come from: 'detected' (RANSAC on the fused mesh) or a source registered with
     ``structure.register_plane_source`` (e.g. a benchmark's true planes)."""
     every_frames: int = setting(12, 1, 10_000)
@@ -381,7 +381,7 @@ class StructureConfig:
 @dataclass
 class Text2RoomConfig:
     seed: int = setting(0, 0, 2**32 - 1)
-    backend: str = setting("synthetic", choices=registered("run.backends", "BACKENDS", "custom"))
+    backend: str = setting("synthetic", choices=registered("backend", "custom"))
     """Where the two model ports come from: 'synthetic' (default, no weights), 'diffusers' (real models, the
     ``models`` section), a backend registered with ``api.register_backend``, or 'custom' (recorded for your own
     ports passed to :func:`text2room.generate`)."""
