@@ -74,3 +74,17 @@ def sample_texture(texture: np.ndarray, uv: np.ndarray) -> np.ndarray:
     top = texture[y0, x0] * (1 - fx) + texture[y0, x1] * fx
     bottom = texture[y1, x0] * (1 - fx) + texture[y1, x1] * fx
     return (top * (1 - fy) + bottom * fy).astype(np.float32)
+
+
+def jump_adjacent(values: np.ndarray, threshold: float) -> np.ndarray:
+    """(H, W) bool: the pixels of which a 4-neighbour differs from it by more than ``threshold`` in ``values``
+    (both sides of each jump are marked; a NaN on either side is no jump)."""
+    jump = np.zeros(values.shape, bool)
+    with np.errstate(invalid="ignore"):  # NaN - x: no jump (a comparison with NaN is False)
+        dx = np.abs(np.diff(values, axis=1)) > threshold
+        dy = np.abs(np.diff(values, axis=0)) > threshold
+    jump[:, 1:] |= dx
+    jump[:, :-1] |= dx
+    jump[1:, :] |= dy
+    jump[:-1, :] |= dy
+    return jump

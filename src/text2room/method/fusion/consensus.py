@@ -29,6 +29,7 @@ import cv2
 import numpy as np
 
 from ...camera import View, project, unproject, unproject_parts
+from ...geometry import jump_adjacent
 from ...mesh import Mesh
 from ..depth.alignment import MIN_DISPARITY
 from ..render import Render
@@ -49,15 +50,7 @@ def depth_edges(depth: np.ndarray, threshold: float = 0.05) -> np.ndarray:
 
 def _depth_edges_arrays(depth: np.ndarray, threshold: float = 0.05) -> np.ndarray:
     """:func:`depth_edges` in numpy (the reference)."""
-    logd = np.log(np.maximum(np.asarray(depth, np.float64), 1e-6))
-    edges = np.zeros(logd.shape, bool)
-    dx = np.abs(np.diff(logd, axis=1)) > threshold
-    dy = np.abs(np.diff(logd, axis=0)) > threshold
-    edges[:, 1:] |= dx
-    edges[:, :-1] |= dx
-    edges[1:, :] |= dy
-    edges[:-1, :] |= dy
-    return edges
+    return jump_adjacent(np.log(np.maximum(np.asarray(depth, np.float64), 1e-6)), threshold)
 
 
 def depth_edge_distance(depth: np.ndarray, threshold: float = 0.05) -> np.ndarray:

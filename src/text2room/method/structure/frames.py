@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...geometry import jump_adjacent
+
 
 def _interpolation_matrix(n_pixels: int, n_nodes: int) -> np.ndarray:
     """(n_pixels, n_nodes) linear interpolation weights of pixel centres between ``n_nodes`` nodes spread evenly
@@ -21,17 +23,9 @@ def _interpolation_matrix(n_pixels: int, n_nodes: int) -> np.ndarray:
 
 def _jump_free(dist: np.ndarray, max_jump: float) -> np.ndarray:
     """(H, W) bool: finite pixels none of whose finite 4-neighbours differs from it by more than ``max_jump`` in
-    ``dist`` (as :func:`~text2room.method.fusion.consensus.depth_edges` marks jumps, here of a signed distance
-    with NaN holes)."""
-    jump = np.zeros(dist.shape, bool)
-    with np.errstate(invalid="ignore"):  # NaN - x: no jump (a comparison with NaN is False)
-        dx = np.abs(np.diff(dist, axis=1)) > max_jump
-        dy = np.abs(np.diff(dist, axis=0)) > max_jump
-    jump[:, 1:] |= dx
-    jump[:, :-1] |= dx
-    jump[1:, :] |= dy
-    jump[:-1, :] |= dy
-    return np.isfinite(dist) & ~jump
+    ``dist`` (a signed distance with NaN holes; :func:`~text2room.geometry.jump_adjacent`, as
+    :func:`~text2room.method.fusion.consensus.depth_edges` marks jumps)."""
+    return np.isfinite(dist) & ~jump_adjacent(dist, max_jump)
 
 
 def plane_targets(depth: np.ndarray, rendered: np.ndarray, new_region: np.ndarray, view, planes: list,
