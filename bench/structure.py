@@ -8,11 +8,12 @@ wrapper that hands it the true planes, moved into the pipeline's world (the GT r
 frame's scale about the first camera): the pipeline does not know the synthetic backend. Prints, per profile and
 variant, the mean over scenes of the fused surface's F@5cm and F@10cm (after the best scale about the first
 camera, as bench/robustness.py), the final mesh's F@5cm, the median wall RMS (``evaluate.wall_straightness``,
-cm), the median per-frame non-model ms and the stage's own seconds per run. Asserts nothing.
+cm), the median per-frame non-model ms (of which the gravity pinning's own median ms), the mesh correction's
+seconds per run, and on how many scenes each variant beats the default pipeline (``off``). Asserts nothing.
 
     nice -n 5 python bench/structure.py                     # realistic profile, seed 0
     nice -n 5 python bench/structure.py --profiles realistic completion --seeds 0 1
-    nice -n 5 python bench/structure.py --seeds 0 1 --variants paper off on on_frames oracle oracle_frames
+    nice -n 5 python bench/structure.py --seeds 0 1 --variants paper off on_mesh gravity on oracle --jobs 2
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import json
 import sys
 import tempfile
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -32,19 +34,28 @@ from robustness import ROOMS, run_one  # noqa: E402
 VARIANTS = {# the paper's method: first-come mesh fusion, no structure stage
             "paper": {"structure": {"enabled": False}, "fusion": {"method": "mesh"}},
             "off": {"structure": {"enabled": False}},
-            # the mesh correction only (structure.enabled's default)
+            # the stage as it ships: each frame pinned to the floor and flat ceiling (gravity), and the mesh bent
+            # onto the detected planes after the trajectories
             "on": {"structure": {"enabled": True, "planes": "detected"}},
-            # and the per-frame correction: with every plane found every 4 frames; with the horizontal planes the
-            # mesh was last bent onto only
-            "on_frames": {"structure": {"enabled": True, "planes": "detected", "correct_frames": True}},
+            # its two halves alone: the gravity pinning; the mesh correction (the stage before gravity existed)
+            "gravity": {"structure": {"enabled": True, "correct_mesh": False}},
+            "on_mesh": {"structure": {"enabled": True, "planes": "detected", "gravity": False}},
+            # the per-frame plane correction (without gravity, as measured): with every plane found every 4
+            # frames; with the horizontal planes the mesh was last bent onto only
+            "on_frames": {"structure": {"enabled": True, "planes": "detected", "correct_frames": True,
+                                        "gravity": False}},
             "on_frames_h": {"structure": {"enabled": True, "planes": "detected", "correct_frames": True,
-                                          "frame_planes": "horizontal", "detect_every": 0}},
+                                          "frame_planes": "horizontal", "detect_every": 0, "gravity": False}},
+            # the same stage given the synthetic room's true planes (the floor and ceiling heights that gravity
+            # pins to are still estimated); without gravity; with the per-frame plane correction
             "oracle": {"structure": {"enabled": True, "planes": "oracle"}, "backend": "synthetic_oracle"},
-            "oracle_frames": {"structure": {"enabled": True, "planes": "oracle", "correct_frames": True},
-                              "backend": "synthetic_oracle"},
+            "oracle_mesh": {"structure": {"enabled": True, "planes": "oracle", "gravity": False},
+                            "backend": "synthetic_oracle"},
+            "oracle_frames": {"structure": {"enabled": True, "planes": "oracle", "correct_frames": True,
+                                            "gravity": False}, "backend": "synthetic_oracle"},
             # a diagnostic: the true normals, each offset estimated from the mesh (its vertices that agree with the
             # true normal within the capture window): what detection leaves when it finds the right planes
-            "oracle_normals": {"structure": {"enabled": True, "planes": "oracle_normals"},
+            "oracle_normals": {"structure": {"enabled": True, "planes": "oracle_normals", "gravity": False},
                                "backend": "synthetic_oracle"}}
 
 _TRUTH: dict = {}  # the current oracle run's true planes and its synthetic world frame
@@ -109,6 +120,23 @@ def walls(out: Path, seed: int) -> float:
     return float(w["median_rms"]) if w["median_rms"] is not None else float("nan")
 
 
+def one_scene(job: tuple) -> dict:
+    """One run of the bench: (profile, prompt, seed, variant, AbsRel level, tmp folder)."""
+    profile, prompt, seed, variant, level, tmp = job
+    extra = {**VARIANTS[variant], "synthetic": {"profile": profile}}
+    r = run_one((prompt, seed, level, "consensus", False, 20, tmp, extra))
+    key = (prompt, seed, level, "consensus", json.dumps(extra, sort_keys=True))
+    out = Path(tmp) / f"{abs(hash(key))}"  # (run_one's folder)
+    run = json.loads((out / "run.json").read_text())
+    g = run.get("structure", {}).get("gravity", {})
+    r.update(profile=profile, variant=variant, wall_rms=walls(out, seed),
+             structure_s=float(sum(run.get("structure", {}).get("seconds", []))),
+             non_model_ms=float(run["per_frame_ms"]["non_model"]),
+             gravity_ms=float(run["per_frame_ms"].get("structure_gravity", 0.0)),
+             pinned=g["pinned"] / g["of"] if g.get("of") else 0.0)
+    return r
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, nargs="+", default=[0])
@@ -119,42 +147,41 @@ def main():
     ap.add_argument("--variants", nargs="+", default=["off", "on", "oracle"], choices=list(VARIANTS))
     ap.add_argument("--level", type=float, default=0.045, help="AbsRel level (fraction; 0.045: the profile as is)")
     ap.add_argument("--json", default=None, help="also write the per-run figures here")
+    ap.add_argument("--jobs", type=int, default=1, help="worker processes (one run each at a time)")
     args = ap.parse_args()
     register_oracle()
     rooms = [ROOMS[i] for i in args.room_indices] if args.room_indices else ROOMS[: args.rooms]
     t_start = time.perf_counter()
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        for profile in args.profiles:
-            for prompt in rooms:
-                for seed in args.seeds:
-                    for variant in args.variants:
-                        extra = {**VARIANTS[variant], "synthetic": {"profile": profile}}
-                        job = (prompt, seed, args.level, "consensus", False, 20, tmp, extra)
-                        r = run_one(job)
-                        key = (prompt, seed, args.level, "consensus", json.dumps(extra, sort_keys=True))
-                        out = Path(tmp) / f"{abs(hash(key))}"  # (run_one's folder)
-                        run = json.loads((out / "run.json").read_text())
-                        r.update(profile=profile, variant=variant, wall_rms=walls(out, seed),
-                                 structure_s=float(sum(run.get("structure", {}).get("seconds", []))),
-                                 non_model_ms=float(run["per_frame_ms"]["non_model"]))
-                        rows.append(r)
-                        print(f"  {profile:<10} {prompt[:30]:<30} seed {seed} {variant:<7} F@5cm {r['F@5cm']:.3f} "
-                              f"F@10cm {r['F@10cm']:.3f} final {r['final_F@5cm']:.3f} walls "
-                              f"{100 * r['wall_rms']:.1f} cm structure {r['structure_s']:.1f} s", flush=True)
+        jobs = [(profile, prompt, seed, variant, args.level, tmp) for profile in args.profiles for prompt in rooms
+                for seed in args.seeds for variant in args.variants]
+        with ProcessPoolExecutor(args.jobs, initializer=register_oracle) as pool:
+            for r in pool.map(one_scene, jobs):
+                rows.append(r)
+                print(f"  {r['profile']:<10} {r['prompt'][:30]:<30} seed {r['seed']} {r['variant']:<9} F@5cm "
+                      f"{r['F@5cm']:.3f} F@10cm {r['F@10cm']:.3f} final {r['final_F@5cm']:.3f} walls "
+                      f"{100 * r['wall_rms']:.1f} cm structure {r['structure_s']:.1f} s pinned {r['pinned']:.2f}",
+                      flush=True)
     n = len(rooms) * len(args.seeds)
     print(f"\nStructure priors, --fast settings, {n} scenes per cell (mean over scenes; walls: median over scenes of "
           f"the median wall RMS), {time.perf_counter() - t_start:.0f} s")
     cols = ["F@5cm", "F@10cm", "final_F@5cm"]
-    print(f"{'profile':<11}{'variant':<8}" + "".join(f"{c:>12}" for c in cols)
-          + f"{'walls cm':>10}{'non-model ms':>14}{'stage s':>9}")
+    print(f"{'profile':<11}{'variant':<15}" + "".join(f"{c:>12}" for c in cols)
+          + f"{'walls cm':>10}{'non-model ms':>14}{'gravity ms':>12}{'stage s':>9}{'vs off':>12}")
     for profile in args.profiles:
+        base = {(r["prompt"], r["seed"]): r["F@5cm"] for r in rows if r["profile"] == profile and r["variant"] == "off"}
         for variant in args.variants:
             rs = [r for r in rows if r["profile"] == profile and r["variant"] == variant]
-            print(f"{profile:<11}{variant:<8}" + "".join(f"{np.mean([r[c] for r in rs]):>12.4f}" for c in cols)
+            d = [r["F@5cm"] - base[(r["prompt"], r["seed"])] for r in rs if (r["prompt"], r["seed"]) in base]
+            vs = f"+{sum(x > 0 for x in d)} ={sum(x == 0 for x in d)} -{sum(x < 0 for x in d)}" if base else ""
+            print(f"{profile:<11}{variant:<15}" + "".join(f"{np.mean([r[c] for r in rs]):>12.4f}" for c in cols)
                   + f"{100 * np.nanmedian([r['wall_rms'] for r in rs]):>10.1f}"
                   + f"{np.median([r['non_model_ms'] for r in rs]):>14.0f}"
-                  + f"{np.mean([r['structure_s'] for r in rs]):>9.1f}")
+                  + f"{np.median([r['gravity_ms'] for r in rs]):>12.1f}"
+                  + f"{np.mean([r['structure_s'] for r in rs]):>9.1f}{vs:>12}")
+    print("vs off: scenes where the variant's fused F@5cm is above (+), equal to (=) or below (-) the default "
+          "pipeline's (structure off)")
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=2))
 

@@ -306,9 +306,10 @@ class ModelsConfig:
 
 @dataclass
 class StructureConfig:
-    """World-frame structure priors (:mod:`text2room.method.structure`): after each trajectory, the large planes of the
-    fused mesh (floor, walls, ceilings at any orientation) are detected and a smooth displacement field bends the
-    whole mesh onto them. Off by default."""
+    """World-frame structure priors (:mod:`text2room.method.structure`): each new frame's depth is pinned to the
+    scene's floor and flat ceiling (``gravity``), and after each trajectory the large planes of the fused mesh
+    (floor, walls, ceilings at any orientation) are detected and a smooth displacement field bends the whole mesh
+    onto them (``correct_mesh``). Off by default."""
 
     enabled: bool = False
     """Run the stage (off: the pipeline is exactly as without it)."""
@@ -354,6 +355,29 @@ class StructureConfig:
     """m: node spacing of the displacement field."""
     smoothness: float = setting(0.1, 0.0, 1e6)
     """Weight of the field's membrane term (per grid edge, against about 1 per node of data)."""
+    correct_mesh: bool = True
+    """Bend the fused mesh onto the detected planes (after a trajectory, every ``every_frames``; the mesh
+    correction)."""
+    gravity: bool = True
+    """Pin each new frame's disparity scale and shift to the scene's floor and flat ceiling, one horizontal plane
+    each, their heights the median of many frames' views (:mod:`text2room.method.structure.gravity`). Sloped and
+    gabled ceilings are not level and are not used."""
+    gravity_normal_deg: float = setting(20.0, 1.0, 89.0)
+    """Degrees: a pixel's normal this close to up (down) may see the floor (ceiling)."""
+    gravity_window: float = setting(0.3, 0.01, 5.0)
+    """m: a new pixel sees the floor (ceiling) if its point lies this close to its height; frames' views of one
+    surface that lie more than half this apart are two surfaces (the floor and a bed's top)."""
+    gravity_bin: float = setting(0.05, 0.001, 1.0)
+    """m: bins of the heights a frame's level pixels vote for."""
+    gravity_min_fraction: float = setting(0.02, 0.0, 1.0)
+    """A frame sees a floor (ceiling) if this fraction of its pixels votes for one height (within a bin)."""
+    gravity_fit_fraction: float = setting(0.002, 0.0, 1.0)
+    """A frame is pinned if this fraction of its pixels are new and see the floor or the ceiling."""
+    gravity_min_frames: int = setting(3, 1, 10_000)
+    """Frames that must have seen a floor (ceiling) before frames are pinned to it."""
+    gravity_resolution: int = setting(128, 8, 100_000)
+    """Pixels per side the pinning looks at: every k-th pixel of a larger frame (k = side // this), for its two
+    numbers (the pinned scale and shift are applied to every pixel)."""
     correct_frames: bool = False
     """Correct each new frame's depth to the known planes before it is fused (:func:`text2room.method.structure.
     correct_frame`): a smooth log-depth field over the image that holds the observed pixels on the mesh and moves

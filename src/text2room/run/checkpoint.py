@@ -87,7 +87,8 @@ def checkpoint_arrays(state: PipelineState, fingerprint: str, copy: bool = False
                        "stats": {k: list(v) for k, v in state.stats.items()},
                        **({"structure_at": state.structure_at} if state.structure_at else {}),
                        **({"planes": planes_json(state.planes), "planes_at": state.planes_at}
-                          if state.planes is not None else {})})
+                          if state.planes is not None else {}),
+                       **({"gravity_views": state.gravity_views} if state.gravity_views else {})})
     fused = state.fused
     live = fused.view()
     faces = fused.live_faces(np.int32 if live.n_vertices < 2**31 else np.int64)
@@ -149,6 +150,11 @@ def load_checkpoint(staging: Path, fingerprint: str, n_frames: int | None = None
             state.planes, state.planes_at = planes_from_json(data["planes"]), int(data["planes_at"])
         except Exception as err:  # noqa: BLE001 - any damage: a missing key, a wrong type
             raise damaged(f"planes: {type(err).__name__}") from None
+    if "gravity_views" in data:  # the floor's and the ceiling's heights as each frame saw them
+        try:
+            state.gravity_views = {str(k): [float(y) for y in v] for k, v in dict(data["gravity_views"]).items()}
+        except Exception as err:  # noqa: BLE001 - any damage: a wrong type
+            raise damaged(f"gravity_views: {type(err).__name__}") from None
     for k, v in data["timings"].items():
         state.timings[k] = list(v)
     for k, v in data.get("stats", {}).items():

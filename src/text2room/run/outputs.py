@@ -77,16 +77,18 @@ def run_record(pipe: Text2RoomPipeline, *, prompt: str, fingerprint: str, faces:
         "seam_error_median": float(np.nanmedian(state.stats["seam_error"])) if state.stats["seam_error"] else None,
         "resolution": [config.camera.width, config.camera.height],
         "depth_model": depth_model_record(pipe),
-        **({"structure": structure_record(state)} if config.structure.enabled else {}),
+        **({"structure": structure_record(state, config.structure)} if config.structure.enabled else {}),
         **info,
     }
 
 
-def structure_record(state) -> dict:
-    """``run.json``'s ``structure`` (with ``structure.enabled``): per call of the stage (after each trajectory)
-    its seconds, planes, captured vertices and median vertex move (m); with ``structure.correct_frames`` also
-    ``frames``: how many frames the per-frame correction moved, of how many it saw, the median of their pixels
-    that saw a known plane, and how many plane detections it ran."""
+def structure_record(state, cfg) -> dict:
+    """``run.json``'s ``structure`` (with ``structure.enabled``; ``cfg``: the ``structure`` config): per call of
+    the mesh correction (after a trajectory) its seconds, planes, captured vertices and median vertex move (m);
+    with ``structure.correct_frames`` also ``frames``: how many frames the per-frame correction moved, of how many
+    it saw, the median of their pixels that saw a known plane, and how many plane detections it ran; with
+    ``structure.gravity`` also ``gravity``: how many frames were pinned to the floor and the ceiling (``pinned``)
+    of how many it saw, how many frames saw each (``views``) and the heights at the end (world y, m)."""
     keys = ("planes", "captured", "median_move_m")
     record = {"seconds": [float(x) for x in state.timings["structure"]],
               **{k: list(state.stats[f"structure_{k}"]) for k in keys}}
@@ -95,6 +97,14 @@ def structure_record(state) -> dict:
         record["frames"] = {"corrected": int(sum(p > 0 for p in pixels)), "of": len(pixels),
                             "median_pixels_on_planes": float(np.median(pixels)),
                             "detections": len(state.timings["structure_detect"])}
+    pinned = state.stats["structure_gravity_pixels"]
+    if pinned:  # structure.gravity: the frames pinned to the floor and ceiling, and the heights at the end
+        from ..method.structure import estimate_heights
+
+        record["gravity"] = {"pinned": int(sum(p > 0 for p in pinned)), "of": len(pinned),
+                             "views": {k: len(v) for k, v in state.gravity_views.items()},
+                             "heights": estimate_heights(state.gravity_views, cfg.gravity_window,
+                                                         cfg.gravity_min_frames)}
     return record
 
 

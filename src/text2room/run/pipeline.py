@@ -76,6 +76,8 @@ class PipelineState:
         """The planes the per-frame structure correction uses (``structure.correct_frames``), None: none found
         yet; ``planes_at``: fused frames when they were found."""
         self.planes_at = 0
+        self.gravity_views: dict[str, list[float]] = {}
+        """The floor's and the ceiling's heights (world y, m) as each frame saw them (``structure.gravity``)."""
         self.records: list[FrameRecord] = []
         self.timings: dict = defaultdict(list)
         self.stats: dict = defaultdict(list)
@@ -214,6 +216,13 @@ class Text2RoomPipeline:
         t0 = time.perf_counter()
         aligned = align_depth(predicted, rendered.depth, fusion_mask, a)
         t["align"].append(time.perf_counter() - t0)
+        if sc.enabled and sc.gravity:  # 5b. pinned to the scene's floor and flat ceiling (structure.gravity)
+            t0 = time.perf_counter()
+            aligned.depth, figures = StructureStage(sc, self.config.seed).pin_frame(
+                self.state, aligned.depth, fusion_mask, view, aligned.fitted)
+            self.state.stats["structure_gravity_pixels"].append(figures["pixels"])
+            structure_s += time.perf_counter() - t0
+            t["structure_gravity"].append(time.perf_counter() - t0)
         if aligned.fitted:
             self.state.stats["seam_error"].append(seam_error(aligned.depth, rendered.depth, fusion_mask))
         # 6. fuse
@@ -296,7 +305,7 @@ class Text2RoomPipeline:
             last_of_trajectory = k + 1 == len(frames) or frames[k + 1].trajectory_index != frame.trajectory_index
             sc = self.config.structure
             due = k + 1 == len(frames) or len(self.state.records) - self.state.structure_at >= sc.every_frames
-            if last_of_trajectory and sc.enabled and due:  # world-frame planes pin the bending
+            if last_of_trajectory and sc.enabled and sc.correct_mesh and due:  # world-frame planes pin the bending
                 self.state.structure_at = len(self.state.records)
                 figures = StructureStage(self.config.structure, self.config.seed).after_trajectory(self.state)
                 self.state.timings["structure"].append(figures.pop("seconds"))

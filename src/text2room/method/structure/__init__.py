@@ -18,6 +18,12 @@ called by :meth:`text2room.run.pipeline.Text2RoomPipeline.run_generation` when `
    (n · (x + u(x)) = d) under a membrane term (``smoothness``) and a weak pull to zero, then applied to every
    vertex of the fused mesh: furniture moves with its surroundings. Consensus weights are kept.
 
+Before that, with ``structure.gravity`` (:meth:`StructureStage.pin_frame`, called by
+:meth:`text2room.run.pipeline.Text2RoomPipeline.step` after a frame's alignment), each frame's disparity scale and
+shift are pinned to the scene's floor and flat ceiling (:mod:`.gravity`): one horizontal plane each, whose heights
+are the median of many frames' own views. A chain of per-frame fits drifts; a plane that every frame sees near its
+own camera does not. ``structure.correct_mesh = false`` keeps only this part.
+
 With ``structure.correct_frames`` (off by default) each new frame is also corrected before it is fused
 (:func:`correct_frame`): a smooth log-depth field over the image holds its observed pixels on the mesh and moves
 its new pixels that see a known plane (:func:`plane_targets`) onto it, and carries its furniture along.
@@ -27,9 +33,10 @@ Planes come from a plane source (``structure.planes``; :data:`PLANE_SOURCES`, :f
 has enough support nothing changes. Units: metres; planes as (unit normal n into the room, offset d) with
 n · x = d on the plane.
 
-The modules follow these parts: :mod:`.planes` (1, 2 and the plane sources), :mod:`.deform` (3), :mod:`.frames`
-(the per-frame correction); :class:`StructureStage`, here, composes them, and every public name is re-exported
-here (``from text2room.method.structure import ...``; ``PLANE_SOURCES`` is the registry itself).
+The modules follow these parts: :mod:`.planes` (1, 2 and the plane sources), :mod:`.deform` (3), :mod:`.gravity`
+(the floor and the ceiling), :mod:`.frames` (the per-frame correction); :class:`StructureStage`, here, composes
+them, and every public name is re-exported here (``from text2room.method.structure import ...``;
+``PLANE_SOURCES`` is the registry itself).
 """
 
 from __future__ import annotations
@@ -40,6 +47,7 @@ import numpy as np
 
 from .deform import Displacement, fit_displacement
 from .frames import correct_frame, plane_targets
+from .gravity import estimate_heights, gravity_fit, gravity_heights, gravity_stride, oriented_points
 from .planes import (
     PLANE_SOURCES,
     SCORE_POINTS,
@@ -65,8 +73,13 @@ __all__ = [
     "capture_sheet",
     "correct_frame",
     "detect_planes",
+    "estimate_heights",
     "fit_displacement",
+    "gravity_fit",
+    "gravity_heights",
+    "gravity_stride",
     "merge_layers",
+    "oriented_points",
     "plane_source",
     "plane_targets",
     "register_plane_source",
@@ -82,6 +95,23 @@ class StructureStage:
     def __init__(self, cfg, seed: int = 0):
         self.cfg = cfg
         self.seed = seed
+
+    def pin_frame(self, state, depth: np.ndarray, new_region: np.ndarray, view, fitted: bool) -> tuple[np.ndarray,
+                                                                                                     dict]:
+        """``(depth', figures)``: a frame's aligned ``depth`` ((H, W) z-depth in metres; ``new_region``: the pixels
+        the frame adds; ``fitted``: whether it was aligned to the mesh) with its new pixels pinned to the scene's
+        floor and flat ceiling (:func:`gravity_fit`). The frame's own views of them (:func:`gravity_heights`)
+        join ``state.gravity_views`` first, from which the heights are estimated (:func:`estimate_heights`); the
+        first frame, which is not aligned, only gives its views. ``figures``: ``{"pixels", "scale", "shift"}``."""
+        cfg = self.cfg
+        k = gravity_stride(depth.shape, cfg.gravity_resolution)  # every k-th pixel is enough for 2 numbers
+        points = oriented_points(depth, view, k)
+        for key, y in gravity_heights(points, depth[k // 2::k, k // 2::k] > 0, view, cfg).items():
+            state.gravity_views.setdefault(key, []).append(y)
+        heights = estimate_heights(state.gravity_views, cfg.gravity_window, cfg.gravity_min_frames)
+        if not fitted or not heights:
+            return depth, {"pixels": 0, "scale": 1.0, "shift": 0.0}
+        return gravity_fit(depth, points, new_region, view, heights, cfg, stride=k)
 
     def detect(self, state) -> list:
         """The planes of ``state.fused`` now (from ``cfg.planes``'s source), for the per-frame correction."""

@@ -1,0 +1,168 @@
+"""Gravity planes (``structure.gravity``): each new frame's depth scale and shift pinned to the floor and the flat
+ceiling, one horizontal plane each for the whole scene.
+
+Per-frame alignment fits a frame's disparity scale and shift to the mesh where the frame overlaps it; the new part
+of the frame then extrapolates with that fit, and the fits of a trajectory chain: a frame's error of scale
+becomes the mesh the next frame is fitted to. The floor is one horizontal plane (world +y is up and the
+trajectories are level), seen by almost every frame near its own camera: its height, fixed once, pins every
+frame's scale and shift independently of the chain. Likewise a flat ceiling. Nothing assumes walls, right angles
+or a box: a sloped or gabled ceiling is not horizontal and is not used (only the floor then), and a frame that
+sees neither keeps its fit.
+
+* :func:`gravity_heights`: the floor and the ceiling heights (world y, metres) seen by a frame: the lowest
+  up-facing and the highest down-facing horizontal surface with enough support (a bed or a table top is a higher
+  up-facing surface than the floor, so the lowest one is the floor).
+* :func:`gravity_fit`: the disparity scale and shift that move a frame's new pixels on the floor and the ceiling
+  onto those heights (robust least squares), applied to its whole new region: its walls and furniture move with
+  its floor.
+
+Units: metres; z-depth along the OpenCV camera's +z; world +y up.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+FLOOR, CEILING = "floor", "ceiling"
+
+
+def oriented_points(depth: np.ndarray, view, stride: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Of a z-depth map ((H, W), metres, OpenCV camera of ``view``) at every ``stride``-th pixel of each row and
+    column (from ``stride // 2``: the pixels ``depth[stride // 2::stride, stride // 2::stride]``): their world
+    points (h, w, 3), unit world normals towards the camera (of the 5x5-blurred depth; (h, w, 3)) and each
+    pixel's ray's world y per unit of z-depth (h, w)."""
+    import cv2
+
+    k, s0 = int(stride), int(stride) // 2
+    K = view.intrinsics
+    z = np.asarray(depth, np.float64)[s0::k, s0::k]
+    u, v = np.meshgrid(np.arange(s0, depth.shape[1], k) + 0.5, np.arange(s0, depth.shape[0], k) + 0.5)
+    rays = np.stack([(u - K.cx) / K.fx, (v - K.cy) / K.fy, np.ones_like(u)], -1)  # (as camera_rays)
+    c2w = view.camera_to_world
+    R, C = c2w[:3, :3], c2w[:3, 3]
+    Pc = rays * cv2.blur(z, (5, 5))[..., None]
+    nc = -np.cross(np.gradient(Pc, axis=1), np.gradient(Pc, axis=0))  # towards the camera (OpenCV: y down)
+    nc /= np.maximum(np.linalg.norm(nc, axis=-1, keepdims=True), 1e-12)
+    rays_w = rays @ R.T
+    return rays_w * z[..., None] + C, nc @ R.T, rays_w[..., 1]
+
+
+def gravity_stride(shape: tuple, pixels: int) -> int:
+    """The stride of :func:`oriented_points` that keeps at least ``pixels`` pixels along the shorter side of an
+    image of ``shape`` (1 up to twice that)."""
+    return max(1, min(shape[:2]) // max(1, int(pixels)))
+
+
+def gravity_heights(points: tuple, region: np.ndarray, view, cfg) -> dict[str, float]:
+    """The heights (world y, metres) of the floor and of a flat ceiling that a frame shows within ``region``
+    ((H, W) bool), as ``{"floor": y, "ceiling": y}`` with the ones it shows. ``points``: the frame's
+    :func:`oriented_points`.
+
+    Pixels whose normal lies within ``cfg.gravity_normal_deg`` of up (below the camera) or down (above it) vote for
+    their height in bins of ``cfg.gravity_bin`` m; a surface is a peak of the votes of at least
+    ``cfg.gravity_min_fraction`` of the frame's pixels. The floor is the lowest such peak, the ceiling the highest;
+    its height is the median of the votes within one bin of the peak. It must be level: the least-squares plane
+    through the surface's pixels within ``cfg.gravity_window`` of that height lies within ``cfg.gravity_snap_deg``
+    of horizontal (a sloped ceiling that the normals' tolerance lets in is not)."""
+    P, N, _ = points
+    cy = float(view.center[1])
+    c = np.cos(np.radians(cfg.gravity_normal_deg))
+    need = max(cfg.gravity_min_fraction * region.size, 3)
+    out: dict[str, float] = {}
+    for key, sign in ((FLOOR, 1.0), (CEILING, -1.0)):
+        sel = region & (sign * N[..., 1] > c) & (sign * (cy - P[..., 1]) > 0)
+        y = P[..., 1][sel]
+        if len(y) < need:
+            continue
+        b = cfg.gravity_bin
+        idx = np.floor(y / b).astype(np.int64)
+        lo = idx.min()
+        counts = np.bincount(idx - lo)
+        support = counts + np.concatenate([[0], counts[:-1]]) + np.concatenate([counts[1:], [0]])  # 3 bins
+        peaks = np.flatnonzero((support >= need) & (support >= np.maximum(
+            np.concatenate([[0], support[:-1]]), np.concatenate([support[1:], [0]]))))
+        if len(peaks) == 0:
+            continue
+        k = peaks[0] if sign > 0 else peaks[-1]  # the floor: the lowest; the ceiling: the highest
+        h = float(np.median(y[np.abs(idx - lo - k) <= 1]))
+        # level, not a slope that the normals' tolerance let in (a 16-degree attic ceiling spans 0.6 m of height
+        # over 2 m of the window)
+        band = np.abs(y - h) < cfg.gravity_window
+        Pb = P[sel][band]
+        if len(Pb) < 3:
+            continue
+        A = np.stack([Pb[:, 0], Pb[:, 2], np.ones(len(Pb))], 1)
+        (a, b, _), *_ = np.linalg.lstsq(A, Pb[:, 1], rcond=None)
+        if np.degrees(np.arctan(np.hypot(a, b))) <= cfg.gravity_snap_deg:
+            out[key] = h
+    return out
+
+
+def estimate_heights(observations: dict, window: float, min_frames: int) -> dict[str, float]:
+    """The scene's floor and ceiling heights from every frame's :func:`gravity_heights` so far
+    (``observations``: ``{"floor": [y, ...], "ceiling": [...]}``, world y in metres, one per frame that saw it).
+
+    Each frame's depth errs smoothly and on its own, so a frame's view of the floor is off by its own error; the
+    median of many frames' views is not. The views are split into clusters where two sorted neighbours lie more
+    than ``window / 2`` apart; the floor is the median of the lowest cluster of at least ``min_frames`` views
+    (a bed's or a table's top, seen by a frame that saw no floor, is a higher cluster), the ceiling of the
+    highest. Surfaces with no such cluster are left out."""
+    out: dict[str, float] = {}
+    for key, sign in ((FLOOR, 1.0), (CEILING, -1.0)):
+        ys = np.sort(np.asarray(observations.get(key, ()), np.float64))
+        if len(ys) < min_frames:
+            continue
+        cuts = np.flatnonzero(np.diff(ys) > window / 2) + 1
+        clusters = [c for c in np.split(ys, cuts) if len(c) >= min_frames]
+        if clusters:
+            out[key] = float(np.median(clusters[0] if sign > 0 else clusters[-1]))
+    return out
+
+
+def gravity_fit(depth: np.ndarray, points: tuple, new_region: np.ndarray, view, heights: dict, cfg, *,
+                stride: int = 1) -> tuple[np.ndarray, dict]:
+    """``(depth', figures)``: ``depth`` ((H, W) z-depth in metres, the frame as aligned) with its ``new_region``
+    moved by the disparity scale and shift ``1/z' = s/z + t`` that puts its new floor and ceiling pixels onto
+    ``heights`` (:func:`estimate_heights`, world y); outside the new region it is unchanged. ``points``:
+    ``depth``'s :func:`oriented_points` at ``stride``, the pixels the fit looks at.
+
+    A new pixel is on the floor (ceiling) if its normal lies within ``cfg.gravity_normal_deg`` of up (down), its ray
+    goes down (up) and its point lies within ``cfg.gravity_window`` m of the height; its target is where its ray
+    meets that height. ``(s, t)`` is the least-squares fit in disparity over them, refitted once without the
+    pixels whose residual is over three median absolute residuals (a rug, a bed's top caught in the window). Too
+    few pixels (``cfg.gravity_fit_fraction`` of those looked at) or a fit with ``s`` outside [0.5, 2]: the depth
+    is returned unchanged. ``figures``: ``{"pixels": used, "scale": s, "shift": t}``."""
+    P, N, ry = points
+    k, s0 = int(stride), int(stride) // 2
+    new_seen = np.asarray(new_region, bool)[s0::k, s0::k]
+    cy = float(view.center[1])
+    c = np.cos(np.radians(cfg.gravity_normal_deg))
+    target = np.zeros(ry.shape)
+    for key, sign in ((FLOOR, 1.0), (CEILING, -1.0)):
+        if key not in heights:
+            continue
+        h = heights[key]
+        sel = new_seen & (sign * N[..., 1] > c) & (sign * ry < -1e-6) & (np.abs(P[..., 1] - h) < cfg.gravity_window)
+        target[sel] = (h - cy) / ry[sel]
+    use = target > 0
+    none = {"pixels": 0, "scale": 1.0, "shift": 0.0}
+    need = max(cfg.gravity_fit_fraction * ry.size, 3)
+    if use.sum() < need:
+        return depth, none
+    z_seen = np.asarray(depth, np.float64)[s0::k, s0::k]
+    x, y = 1.0 / z_seen[use], 1.0 / target[use]
+    keep = np.ones(len(x), bool)
+    s = t = 0.0
+    for _ in range(2):
+        if keep.sum() < need:
+            break
+        A = np.stack([x[keep], np.ones(int(keep.sum()))], 1)
+        (s, t), *_ = np.linalg.lstsq(A, y[keep], rcond=None)
+        r = np.abs(s * x + t - y)
+        keep = r <= 3.0 * max(float(np.median(r[keep])), 1e-9)
+    if not (0.5 <= s <= 2.0) or keep.sum() < need:
+        return depth, none
+    z = np.asarray(depth, np.float64)
+    moved = 1.0 / np.maximum(s / z + t, 1e-3)
+    out = np.where(new_region, moved, z).astype(np.asarray(depth).dtype)
+    return out, {"pixels": int(keep.sum()), "scale": float(s), "shift": float(t)}
