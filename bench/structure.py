@@ -44,6 +44,8 @@ VARIANTS = {# the paper's method: first-come mesh fusion, no structure stage
             # frames; with the horizontal planes the mesh was last bent onto only
             "on_frames": {"structure": {"enabled": True, "planes": "detected", "correct_frames": True,
                                         "gravity": False}},
+            # the stage as it ships and the per-frame plane correction
+            "on_frames_g": {"structure": {"enabled": True, "planes": "detected", "correct_frames": True}},
             "on_frames_h": {"structure": {"enabled": True, "planes": "detected", "correct_frames": True,
                                           "frame_planes": "horizontal", "detect_every": 0, "gravity": False}},
             # the same stage given the synthetic room's true planes (the floor and ceiling heights that gravity
