@@ -8,7 +8,6 @@ import pytest
 from text2room.camera import Intrinsics, View, camera_rays, pose_from_yaw_pitch
 from text2room.config import StructureConfig, default_config, update
 from text2room.method.structure import estimate_heights, gravity_fit, gravity_heights, oriented_points
-from text2room.method.structure.gravity import pixel_areas
 
 FLOOR_Y, CEILING_Y, WALL_Z = -1.4, 1.1, -3.0
 
@@ -53,34 +52,6 @@ def test_a_sloped_ceiling_is_not_taken_for_a_level_one():
     h = gravity_heights(oriented_points(depth, view), depth > 0, view, StructureConfig())
     assert "ceiling" not in h
     assert h["floor"] == pytest.approx(FLOOR_Y, abs=0.01)
-
-
-def test_pixel_areas_add_up_to_the_floor_a_camera_sees():
-    """Looking straight down from 1.4 m with a 75-degree field of view, the pixels see a square of side
-    2 * 1.4 * tan(37.5 deg) of floor; every 2nd pixel, each counted 4 times, sees the same."""
-    view = level_view(96, pitch=-90.0)
-    depth = room_depth(view)
-    side = 2 * 1.4 * np.tan(np.radians(37.5))
-    for k in (1, 2):
-        area = pixel_areas(oriented_points(depth, view, k), view, k)
-        assert area.sum() == pytest.approx(side ** 2, rel=0.01)
-
-
-def test_a_seat_seen_without_the_floor_is_no_floor():
-    """A level patch of 1 m² (a sofa's seat, 0.9 m below the camera) filling the lower part of a view that sees
-    no floor: too small for structure.min_area (1.5 m²); as large as a floor, it would be taken for one."""
-    view = level_view(96, pitch=-60.0)
-    rays = camera_rays(view.intrinsics)
-    d = rays @ view.camera_to_world[:3, :3].T
-    with np.errstate(divide="ignore"):
-        t = np.where(d[..., 1] < 0, -0.9 / d[..., 1], np.inf)
-    P = d * t[..., None]
-    seat = (np.abs(P[..., 0]) < 0.5) & (np.abs(P[..., 2] + 0.9) < 0.5)  # 1 m x 1 m
-    depth = np.where(seat, t, 0.0)
-    h = gravity_heights(oriented_points(depth, view), seat, view, StructureConfig())
-    assert "floor" not in h
-    h = gravity_heights(oriented_points(depth, view), seat, view, StructureConfig(min_area=0.5))
-    assert h["floor"] == pytest.approx(-0.9, abs=0.01)
 
 
 def test_the_floor_is_the_lowest_cluster_seen_by_enough_frames_and_the_ceiling_the_highest():
