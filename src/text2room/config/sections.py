@@ -322,8 +322,7 @@ class StructureConfig:
     max_planes: int = setting(16, 1, 256)
     """At most this many planes are detected."""
     min_area: float = setting(1.5, 0.01, 1000.0)
-    """m²: a plane whose sheet covers less is no structure (nor is a floor or ceiling a frame sees over less:
-    a seat's or a table's top)."""
+    """m²: a plane whose sheet covers less is no structure."""
     inlier_distance: float = setting(0.05, 0.001, 1.0)
     """m: RANSAC inliers lie this close to the plane (and its seed cells' median offsets)."""
     normal_deg: float = setting(25.0, 1.0, 89.0)

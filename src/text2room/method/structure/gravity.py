@@ -53,20 +53,7 @@ def gravity_stride(shape: tuple, pixels: int) -> int:
     return max(1, min(shape[:2]) // max(1, int(pixels)))
 
 
-def pixel_areas(points: tuple, view, stride: int = 1) -> np.ndarray:
-    """(h, w) world area (m²) of the surface each pixel of :func:`oriented_points` (at ``stride``) sees: its
-    footprint ``k² z² cos(a) / (fx fy cos(t))``, ``a`` the ray's angle to the optical axis, ``t`` its angle to the
-    surface's normal."""
-    P, N, _ = points
-    K, c2w = view.intrinsics, view.camera_to_world
-    d = P - c2w[:3, 3]
-    r = np.maximum(np.linalg.norm(d, axis=-1), 1e-12)
-    z = d @ c2w[:3, 2]
-    cos_t = np.maximum(np.abs((d * N).sum(-1)) / r, 0.05)  # (grazing views capped at 87 degrees)
-    return stride ** 2 * z ** 2 * (z / r) / (K.fx * K.fy * cos_t)
-
-
-def gravity_heights(points: tuple, region: np.ndarray, view, cfg, *, stride: int = 1) -> dict[str, float]:
+def gravity_heights(points: tuple, region: np.ndarray, view, cfg) -> dict[str, float]:
     """The heights (world y, metres) of the floor and of a flat ceiling that a frame shows within ``region``
     ((H, W) bool), as ``{"floor": y, "ceiling": y}`` with the ones it shows. ``points``: the frame's
     :func:`oriented_points`.
@@ -74,9 +61,7 @@ def gravity_heights(points: tuple, region: np.ndarray, view, cfg, *, stride: int
     Pixels whose normal lies within ``cfg.gravity_normal_deg`` of up (below the camera) or down (above it) vote for
     their height in bins of ``cfg.gravity_bin`` m; a surface is a peak of the votes of at least
     ``cfg.gravity_min_fraction`` of the frame's pixels. The floor is the lowest such peak, the ceiling the highest;
-    its height is the median of the votes within one bin of the peak. Its pixels there must cover ``cfg.min_area``
-    m² (:func:`pixel_areas`; a seat's or a table's top does not, and it is furniture, which a monocular model
-    misplaces against the room on its own in each frame). It must be level: the least-squares plane
+    its height is the median of the votes within one bin of the peak. It must be level: the least-squares plane
     through the surface's pixels within ``cfg.gravity_window`` of that height lies within ``cfg.gravity_snap_deg``
     of horizontal (a sloped ceiling that the normals' tolerance lets in is not)."""
     P, N, _ = points
@@ -99,10 +84,7 @@ def gravity_heights(points: tuple, region: np.ndarray, view, cfg, *, stride: int
         if len(peaks) == 0:
             continue
         k = peaks[0] if sign > 0 else peaks[-1]  # the floor: the lowest; the ceiling: the highest
-        near = np.abs(idx - lo - k) <= 1
-        h = float(np.median(y[near]))
-        if pixel_areas(points, view, stride)[sel][near].sum() < cfg.min_area:
-            continue  # too small to be a floor or a ceiling: a seat's, a table's top
+        h = float(np.median(y[np.abs(idx - lo - k) <= 1]))
         # level, not a slope that the normals' tolerance let in (a 16-degree attic ceiling spans 0.6 m of height
         # over 2 m of the window)
         band = np.abs(y - h) < cfg.gravity_window
