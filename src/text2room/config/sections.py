@@ -346,7 +346,8 @@ class StructureConfig:
     min_cell_points: int = setting(8, 1, 10**6)
     """Sampled vertices a sheet cell needs."""
     gravity_snap_deg: float = setting(10.0, 0.0, 45.0)
-    """Degrees: a normal this close to vertical or horizontal (world +y up) is snapped to it."""
+    """Degrees: a normal this close to vertical or horizontal (world +y up) is snapped to it; a floor or ceiling
+    that ``gravity`` pins to must be this close to level."""
     ransac_iterations: int = setting(256, 1, 100_000)
     """Hypotheses per detected plane."""
     max_samples: int = setting(60_000, 100, 10**8)

@@ -55,8 +55,8 @@ def gravity_stride(shape: tuple, pixels: int) -> int:
 
 def gravity_heights(points: tuple, region: np.ndarray, view, cfg) -> dict[str, float]:
     """The heights (world y, metres) of the floor and of a flat ceiling that a frame shows within ``region``
-    ((H, W) bool), as ``{"floor": y, "ceiling": y}`` with the ones it shows. ``points``: the frame's
-    :func:`oriented_points`.
+    ((h, w) bool over the same pixels as ``points``, the frame's :func:`oriented_points`), as
+    ``{"floor": y, "ceiling": y}`` with the ones it shows.
 
     Pixels whose normal lies within ``cfg.gravity_normal_deg`` of up (below the camera) or down (above it) vote for
     their height in bins of ``cfg.gravity_bin`` m; a surface is a peak of the votes of at least
