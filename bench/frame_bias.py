@@ -14,7 +14,6 @@ shape, which no per-frame scale and shift can undo), then the medians over the f
 from __future__ import annotations
 
 import argparse
-import json
 import tempfile
 
 import numpy as np
@@ -25,11 +24,13 @@ def main():
     ap.add_argument("--prompt", default="a bedroom with a bed and a wardrobe")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--full", action="store_true", help="default settings instead of --fast")
-    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a config setting (JSON value)")
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                    help="a config setting, as text2room generate's --set")
     args = ap.parse_args()
 
     import text2room
-    from text2room.config import default_config, update
+    from text2room.config import apply_overrides, default_config, update
+    from text2room.errors import ConfigError
     from text2room.run import run as run_module
     from text2room.run.backends import register_backend, synthetic_backend
 
@@ -66,19 +67,10 @@ def main():
 
     run_module.Run.pipeline = pipeline
     settings = {"output": {"save_frames": False, "transforms_views": 1}, "backend": "synthetic_frame_bias"}
-    cfg = update(default_config(), settings)
-    for item in args.set:
-        key, value = item.split("=", 1)
-        node: dict = {}
-        cur = node
-        *path, last = key.split(".")
-        for p in path:
-            cur = cur.setdefault(p, {})
-        try:
-            cur[last] = json.loads(value)
-        except json.JSONDecodeError:
-            cur[last] = value
-        cfg = update(cfg, node)
+    try:
+        cfg = apply_overrides(update(default_config(), settings), args.set)
+    except ConfigError as err:
+        raise SystemExit(f"frame_bias: {err}") from None
     with tempfile.TemporaryDirectory() as tmp:
         text2room.generate(args.prompt, f"{tmp}/run", config=cfg, seed=args.seed, fast=not args.full, progress=False)
     for r in rows[:: max(1, len(rows) // 20)]:

@@ -154,19 +154,22 @@ def yaw_pitch_of(world_to_camera: np.ndarray) -> tuple[float, float]:
     return yaw, pitch
 
 
-def pixel_grid(intrinsics: Intrinsics) -> tuple[np.ndarray, np.ndarray]:
-    """(H, W) float64 arrays ``u, v`` of pixel-centre image coordinates."""
-    j = np.arange(intrinsics.width) + 0.5
-    i = np.arange(intrinsics.height) + 0.5
+def pixel_grid(intrinsics: Intrinsics, stride: int = 1) -> tuple[np.ndarray, np.ndarray]:
+    """(H, W) float64 arrays ``u, v`` of pixel-centre image coordinates; with ``stride`` k, of every k-th pixel
+    of each row and column from ``k // 2`` (the pixels ``image[k // 2::k, k // 2::k]``)."""
+    k = int(stride)
+    j = np.arange(k // 2, intrinsics.width, k) + 0.5
+    i = np.arange(k // 2, intrinsics.height, k) + 0.5
     return np.meshgrid(j, i)
 
 
-def camera_rays(intrinsics: Intrinsics) -> np.ndarray:
-    """(H, W, 3) float64 camera-frame ray directions ``K^-1 (u, v, 1)`` with z = 1.
+def camera_rays(intrinsics: Intrinsics, stride: int = 1) -> np.ndarray:
+    """(H, W, 3) float64 camera-frame ray directions ``K^-1 (u, v, 1)`` with z = 1 (``stride``: of the pixels
+    :func:`pixel_grid` takes).
 
     Scaling a ray by the z-depth gives the camera-frame point.
     """
-    u, v = pixel_grid(intrinsics)
+    u, v = pixel_grid(intrinsics, stride)
     return np.stack([(u - intrinsics.cx) / intrinsics.fx, (v - intrinsics.cy) / intrinsics.fy, np.ones_like(u)], -1)
 
 

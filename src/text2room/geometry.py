@@ -88,3 +88,11 @@ def jump_adjacent(values: np.ndarray, threshold: float) -> np.ndarray:
     jump[1:, :] |= dy
     jump[:-1, :] |= dy
     return jump
+
+
+def camera_normals(points: np.ndarray) -> np.ndarray:
+    """(H, W, 3) unit normals of an image's camera-frame points (H, W, 3) (OpenCV camera: x right, y down, z
+    forward), by central differences between neighbouring pixels, pointing towards the camera."""
+    n = -np.cross(np.gradient(points, axis=1), np.gradient(points, axis=0))
+    n /= np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-12)
+    return n

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...geometry import jump_adjacent
+from ...geometry import camera_normals, jump_adjacent
 
 
 def _interpolation_matrix(n_pixels: int, n_nodes: int) -> np.ndarray:
@@ -53,9 +53,7 @@ def plane_targets(depth: np.ndarray, rendered: np.ndarray, new_region: np.ndarra
     z = np.where(observed, rendered, depth).astype(np.float64)  # the frame as fused: the mesh where observed
     zb = cv2.blur(z, (5, 5))
     Pc = rays * zb[..., None]
-    nc = -np.cross(np.gradient(Pc, axis=1), np.gradient(Pc, axis=0))  # towards the camera (OpenCV: y down)
-    nc /= np.maximum(np.linalg.norm(nc, axis=-1, keepdims=True), 1e-12)
-    Nw = nc @ R.T
+    Nw = camera_normals(Pc) @ R.T
     Xw = (rays * z[..., None]) @ R.T + C
     Xb = Pc @ R.T + C
     cos_n = np.cos(np.radians(cfg.normal_deg))

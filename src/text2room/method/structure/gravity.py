@@ -23,6 +23,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...camera import camera_rays
+from ...geometry import camera_normals
+
 FLOOR, CEILING = "floor", "ceiling"
 
 
@@ -33,16 +36,12 @@ def oriented_points(depth: np.ndarray, view, stride: int = 1) -> tuple[np.ndarra
     pixel's ray's world y per unit of z-depth (h, w)."""
     import cv2
 
-    k, s0 = int(stride), int(stride) // 2
-    K = view.intrinsics
-    z = np.asarray(depth, np.float64)[s0::k, s0::k]
-    u, v = np.meshgrid(np.arange(s0, depth.shape[1], k) + 0.5, np.arange(s0, depth.shape[0], k) + 0.5)
-    rays = np.stack([(u - K.cx) / K.fx, (v - K.cy) / K.fy, np.ones_like(u)], -1)  # (as camera_rays)
+    k = int(stride)
+    z = np.asarray(depth, np.float64)[k // 2::k, k // 2::k]
+    rays = camera_rays(view.intrinsics, k)
     c2w = view.camera_to_world
     R, C = c2w[:3, :3], c2w[:3, 3]
-    Pc = rays * cv2.blur(z, (5, 5))[..., None]
-    nc = -np.cross(np.gradient(Pc, axis=1), np.gradient(Pc, axis=0))  # towards the camera (OpenCV: y down)
-    nc /= np.maximum(np.linalg.norm(nc, axis=-1, keepdims=True), 1e-12)
+    nc = camera_normals(rays * cv2.blur(z, (5, 5))[..., None])
     rays_w = rays @ R.T
     return rays_w * z[..., None] + C, nc @ R.T, rays_w[..., 1]
 
