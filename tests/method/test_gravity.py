@@ -8,6 +8,7 @@ import pytest
 from text2room.camera import Intrinsics, View, camera_rays, pose_from_yaw_pitch
 from text2room.config import StructureConfig, default_config, update
 from text2room.method.structure import estimate_heights, gravity_fit, gravity_heights, oriented_points
+from text2room.method.structure.gravity import level_areas
 
 FLOOR_Y, CEILING_Y, WALL_Z = -1.4, 1.1, -3.0
 
@@ -52,6 +53,64 @@ def test_a_sloped_ceiling_is_not_taken_for_a_level_one():
     h = gravity_heights(oriented_points(depth, view), depth > 0, view, StructureConfig())
     assert "ceiling" not in h
     assert h["floor"] == pytest.approx(FLOOR_Y, abs=0.01)
+
+
+def box_depth(view, faces):
+    """Exact z-depth of a view of axis-aligned rectangles: ``faces`` are (axis, value, {axis: (lo, hi)}), each
+    the plane x[axis] = value within those bounds; along each ray, the nearest."""
+    rays = camera_rays(view.intrinsics)
+    c2w = view.camera_to_world
+    d = rays @ c2w[:3, :3].T
+    c = c2w[:3, 3]
+    hits = []
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for axis, value, bounds in faces:
+            t = (value - c[axis]) / d[..., axis]
+            p = c + t[..., None] * d
+            inside = np.ones(t.shape, bool)
+            for a, (lo, hi) in bounds.items():
+                inside &= (p[..., a] > lo) & (p[..., a] < hi)
+            hits.append(np.where((t > 0) & inside, t, np.inf))
+    return np.min(hits, axis=0)
+
+
+SOFA = [(1, -0.9, {0: (-2.5, 2.5), 2: (-1.1, -0.5)}),   # the seat, 0.5 m above the floor
+        (2, -0.5, {0: (-2.5, 2.5), 1: (FLOOR_Y, -0.9)}),  # its front, down to the floor
+        (2, -1.1, {0: (-2.5, 2.5), 1: (-0.9, -0.4)}),     # the back
+        (1, -0.4, {0: (-2.5, 2.5), 2: (-1.3, -1.1)}),     # the back's top
+        (1, FLOOR_Y, {2: (WALL_Z, 10.0)}),
+        (2, WALL_Z, {1: (FLOOR_Y, 5.0)})]
+
+
+def test_a_seat_whose_front_goes_on_down_is_not_the_floor():
+    """A frame pitched down over a sofa sees its level seat (1.1 m² of it) and its front, and hardly any
+    floor: the seat is its lowest level surface, but the front goes on down 0.5 m below it, so the frame shows no
+    floor. From 1.5 m back the same sofa stands on a floor the frame sees, which it takes."""
+    size = 96
+    down = View(Intrinsics.from_fov(75.0, size, size), pose_from_yaw_pitch([0.0, 0.0, 0.0], 0.0, -30.0))
+    depth = box_depth(down, SOFA)
+    assert np.isfinite(depth).all()
+    points = oriented_points(depth, down)
+    y = points[0][..., 1]
+    assert (y < -0.9 - 0.15).mean() > 0.02 and (y < FLOOR_Y + 0.05).mean() < 0.01
+    seat = np.abs(y + 0.9) < 0.01
+    assert 0.3 < level_areas(points, down)[seat].sum() < StructureConfig().min_area
+    assert "floor" not in gravity_heights(points, depth > 0, down, StructureConfig())
+    back = View(down.intrinsics, pose_from_yaw_pitch([0.0, 0.0, 1.5], 0.0, -30.0))
+    depth = box_depth(back, SOFA)
+    h = gravity_heights(oriented_points(depth, back), depth > 0, back, StructureConfig())
+    assert h["floor"] == pytest.approx(FLOOR_Y, abs=0.01)
+
+
+def test_level_areas_add_up_to_the_area_a_frame_sees():
+    """A camera 1.4 m above the floor looking straight down sees 2 * 1.4 * tan(37.5 deg) m a side of it; at
+    every 3rd pixel, each stands for 9."""
+    view = View(Intrinsics.from_fov(75.0, 96, 96), pose_from_yaw_pitch([0.0, 0.0, 0.0], 0.0, -90.0))
+    depth = box_depth(view, [(1, FLOOR_Y, {})])
+    side = 2 * 1.4 * np.tan(np.radians(37.5))
+    for k in (1, 3):
+        points = oriented_points(depth, view, k)
+        assert level_areas(points, view, k).sum() == pytest.approx(side ** 2, rel=0.02)
 
 
 def test_the_floor_is_the_lowest_cluster_seen_by_enough_frames_and_the_ceiling_the_highest():

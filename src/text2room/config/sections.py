@@ -322,7 +322,8 @@ class StructureConfig:
     max_planes: int = setting(16, 1, 256)
     """At most this many planes are detected."""
     min_area: float = setting(1.5, 0.01, 1000.0)
-    """m²: a plane whose sheet covers less is no structure."""
+    """m²: a plane whose sheet covers less is no structure; and a frame's lowest level surface that covers less,
+    with something seen below it, is furniture (a seat), not the floor that ``gravity`` pins to."""
     inlier_distance: float = setting(0.05, 0.001, 1.0)
     """m: RANSAC inliers lie this close to the plane (and its seed cells' median offsets)."""
     normal_deg: float = setting(25.0, 1.0, 89.0)

@@ -106,7 +106,7 @@ class StructureStage:
         cfg = self.cfg
         k = gravity_stride(depth.shape, cfg.gravity_resolution)  # every k-th pixel is enough for 2 numbers
         points = oriented_points(depth, view, k)
-        for key, y in gravity_heights(points, depth[k // 2::k, k // 2::k] > 0, view, cfg).items():
+        for key, y in gravity_heights(points, depth[k // 2::k, k // 2::k] > 0, view, cfg, stride=k).items():
             state.gravity_views.setdefault(key, []).append(y)
         heights = estimate_heights(state.gravity_views, cfg.gravity_window, cfg.gravity_min_frames)
         if not fitted or not heights:

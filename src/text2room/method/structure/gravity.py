@@ -11,7 +11,8 @@ sees neither keeps its fit.
 
 * :func:`gravity_heights`: the floor and the ceiling heights (world y, metres) seen by a frame: the lowest
   up-facing and the highest down-facing horizontal surface with enough support (a bed or a table top is a higher
-  up-facing surface than the floor, so the lowest one is the floor).
+  up-facing surface than the floor, so the lowest one is the floor; a small one with something seen below it is
+  furniture, not the floor).
 * :func:`gravity_fit`: the disparity scale and shift that move a frame's new pixels on the floor and the ceiling
   onto those heights (robust least squares), applied to its whole new region: its walls and furniture move with
   its floor.
@@ -52,7 +53,21 @@ def gravity_stride(shape: tuple, pixels: int) -> int:
     return max(1, min(shape[:2]) // max(1, int(pixels)))
 
 
-def gravity_heights(points: tuple, region: np.ndarray, view, cfg) -> dict[str, float]:
+def level_areas(points: tuple, view, stride: int = 1) -> np.ndarray:
+    """(h, w) world area (m²) that each pixel of :func:`oriented_points` (at ``stride``) covers on a level surface
+    through its point: its footprint ``k² z² cos(a) / (fx fy cos(t))``, ``a`` the ray's angle to the optical axis,
+    ``t`` its angle to the vertical (grazing rays capped at 87 degrees). The vertical, not the pixel's normal: at
+    an edge the normals of the blurred depth tilt, and a tilted normal would count a sliver as a large area."""
+    P = points[0]
+    K, c2w = view.intrinsics, view.camera_to_world
+    d = P - c2w[:3, 3]
+    r = np.maximum(np.linalg.norm(d, axis=-1), 1e-12)
+    z = d @ c2w[:3, 2]
+    cos_t = np.maximum(np.abs(d[..., 1]) / r, 0.05)
+    return stride ** 2 * z ** 2 * (z / r) / (K.fx * K.fy * cos_t)
+
+
+def gravity_heights(points: tuple, region: np.ndarray, view, cfg, *, stride: int = 1) -> dict[str, float]:
     """The heights (world y, metres) of the floor and of a flat ceiling that a frame shows within ``region``
     ((h, w) bool over the same pixels as ``points``, the frame's :func:`oriented_points`), as
     ``{"floor": y, "ceiling": y}`` with the ones it shows.
@@ -60,9 +75,17 @@ def gravity_heights(points: tuple, region: np.ndarray, view, cfg) -> dict[str, f
     Pixels whose normal lies within ``cfg.gravity_normal_deg`` of up (below the camera) or down (above it) vote for
     their height in bins of ``cfg.gravity_bin`` m; a surface is a peak of the votes of at least
     ``cfg.gravity_min_fraction`` of the frame's pixels. The floor is the lowest such peak, the ceiling the highest;
-    its height is the median of the votes within one bin of the peak. It must be level: the least-squares plane
-    through the surface's pixels within ``cfg.gravity_window`` of that height lies within ``cfg.gravity_snap_deg``
+    its height is the median of the votes within one bin of the peak. Nothing is seen below a floor: if half that
+    many of the frame's pixels (any normal) lie more than ``cfg.gravity_window / 2`` below the lowest peak and its
+    pixels cover less than ``cfg.min_area`` m² (:func:`level_areas`, its mask eroded by two pixels), it is
+    furniture and the frame shows no floor (a frame that sees a sofa and no floor: the seat is its lowest level
+    surface, and the seat's front goes on down). A large one, a bed's top, is kept: until enough frames have seen
+    the floor, frames pin to it, a level plane as well (:func:`estimate_heights`). The ceiling has no such test.
+    ``stride``: that of ``points``. It must be level: the least-squares plane through the surface's pixels within
+    ``cfg.gravity_window`` of that height lies within ``cfg.gravity_snap_deg``
     of horizontal (a sloped ceiling that the normals' tolerance lets in is not)."""
+    import cv2
+
     P, N, _ = points
     cy = float(view.center[1])
     c = np.cos(np.radians(cfg.gravity_normal_deg))
@@ -84,6 +107,15 @@ def gravity_heights(points: tuple, region: np.ndarray, view, cfg) -> dict[str, f
             continue
         k = peaks[0] if sign > 0 else peaks[-1]  # the floor: the lowest; the ceiling: the highest
         h = float(np.median(y[np.abs(idx - lo - k) <= 1]))
+        # nothing is seen below the floor: a sofa's seat in a frame that sees no floor is the lowest level surface,
+        # but its front goes on down below it
+        if sign > 0 and np.count_nonzero(P[..., 1][region] < h - cfg.gravity_window / 2) > need / 2:
+            surface = sel.copy()
+            surface[sel] = np.abs(idx - lo - k) <= 1
+            # eroded by the normals' 5x5 blur: the slivers at depth edges, whose blurred normals tilt, are no area
+            surface = cv2.erode(surface.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+            if level_areas(points, view, stride)[surface].sum() < cfg.min_area:
+                continue
         # level, not a slope that the normals' tolerance let in (a 16-degree attic ceiling spans 0.6 m of height
         # over 2 m of the window)
         band = np.abs(y - h) < cfg.gravity_window
