@@ -100,6 +100,13 @@ def test_a_seat_whose_front_goes_on_down_is_not_the_floor():
     depth = box_depth(back, SOFA)
     h = gravity_heights(oriented_points(depth, back), depth > 0, back, StructureConfig())
     assert h["floor"] == pytest.approx(FLOOR_Y, abs=0.01)
+    # a bed's top, as deep as the room, with its front going down as the seat's: large enough to be kept (a level
+    # plane that frames which see no floor yet pin to)
+    bed = [(1, -0.9, {0: (-2.5, 2.5), 2: (WALL_Z, -0.5)})] + SOFA[1:2] + SOFA[4:]
+    depth = box_depth(down, bed)
+    points = oriented_points(depth, down)
+    assert (points[0][..., 1] < -0.9 - 0.15).mean() > 0.02
+    assert gravity_heights(points, depth > 0, down, StructureConfig())["floor"] == pytest.approx(-0.9, abs=0.01)
 
 
 def test_level_areas_add_up_to_the_area_a_frame_sees():
