@@ -19,6 +19,28 @@ import tempfile
 import numpy as np
 
 
+def synthetic_truth(name: str):
+    """Register the synthetic backend as ``name``, keeping hold of its depth estimator, and return
+    ``true_depth(view, shape) -> (H, W)``: the synthetic room's true z-depth at ``view`` in the pipeline's world
+    (the GT room scaled by the first frame's scale about the first camera; 0 where the room shows nothing), for the
+    run that backend serves."""
+    from text2room.run.backends import register_backend, synthetic_backend
+
+    ports = {}
+
+    def backend(prompt, config, first_camera_center=None):
+        be = synthetic_backend(prompt, config, first_camera_center)
+        ports["depth"] = be.depth_estimator
+        return be
+
+    def true_depth(view, shape) -> np.ndarray:
+        de = ports["depth"]
+        return de.gt.render(de.frame.gt_view(view), *shape[:2]).depth.astype(np.float64) * de.frame.scale
+
+    register_backend(name, backend)
+    return true_depth
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--prompt", default="a bedroom with a bed and a wardrobe")
@@ -32,16 +54,8 @@ def main():
     from text2room.config import apply_overrides, default_config, update
     from text2room.errors import ConfigError
     from text2room.run import run as run_module
-    from text2room.run.backends import register_backend, synthetic_backend
 
-    ports = {}
-
-    def backend(prompt, config, first_camera_center=None):
-        be = synthetic_backend(prompt, config, first_camera_center)
-        ports["depth"] = be.depth_estimator
-        return be
-
-    register_backend("synthetic_frame_bias", backend)
+    true_depth = synthetic_truth("synthetic_frame_bias")
     rows = []
     make_pipeline = run_module.Run.pipeline
 
@@ -49,9 +63,7 @@ def main():
         pipe = make_pipeline(self, be)
 
         def measure(record, image, mask, depth):
-            de = ports["depth"]
-            gt = de.gt.render(de.frame.gt_view(record.view), *depth.shape)
-            true = gt.depth.astype(np.float64) * de.frame.scale
+            true = true_depth(record.view, depth.shape)
             ok = (true > 0) & (depth > 0) & (mask if record.index > 0 else True)
             if ok.sum() < 50:
                 return

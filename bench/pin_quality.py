@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from frame_bias import synthetic_truth  # noqa: E402
 from robustness import ROOMS  # noqa: E402
 
 
@@ -36,23 +37,15 @@ def one_scene(job: tuple) -> dict:
     import text2room
     from text2room.config import apply_overrides, default_config, update
     from text2room.method.structure import StructureStage
-    from text2room.run.backends import register_backend, synthetic_backend
 
-    ports, pins = {}, []
-
-    def backend(prompt, config, first_camera_center=None):
-        be = synthetic_backend(prompt, config, first_camera_center)
-        ports["depth"] = be.depth_estimator
-        return be
-
-    register_backend("synthetic_pin_quality", backend)
+    pins = []
+    true_depth = synthetic_truth("synthetic_pin_quality")
     pin_frame = StructureStage.pin_frame
 
     def measured(self, state, depth, new_region, view, fitted):
         out, fig = pin_frame(self, state, depth, new_region, view, fitted)
         if fig["pixels"] > 0:
-            de = ports["depth"]
-            true = de.gt.render(de.frame.gt_view(view), *depth.shape).depth.astype(np.float64) * de.frame.scale
+            true = true_depth(view, depth.shape)
             ok = np.asarray(new_region, bool) & (true > 0) & (depth > 0)
             if ok.any():
                 pins.append((int(ok.sum()), float(np.median(np.abs(np.log(depth[ok] / true[ok])))),

@@ -106,12 +106,13 @@ def gravity_heights(points: tuple, region: np.ndarray, view, cfg, *, stride: int
         if len(peaks) == 0:
             continue
         k = peaks[0] if sign > 0 else peaks[-1]  # the floor: the lowest; the ceiling: the highest
-        h = float(np.median(y[np.abs(idx - lo - k) <= 1]))
+        near = np.abs(idx - lo - k) <= 1  # the surface's votes (of the pixels ``sel``)
+        h = float(np.median(y[near]))
         # nothing is seen below the floor: a sofa's seat in a frame that sees no floor is the lowest level surface,
         # but its front goes on down below it
         if sign > 0 and np.count_nonzero(P[..., 1][region] < h - cfg.gravity_window / 2) > need / 2:
             surface = sel.copy()
-            surface[sel] = np.abs(idx - lo - k) <= 1
+            surface[sel] = near
             # eroded by the normals' 5x5 blur: the slivers at depth edges, whose blurred normals tilt, are no area
             surface = cv2.erode(surface.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
             if level_areas(points, view, stride)[surface].sum() < cfg.min_area:
