@@ -14,6 +14,7 @@ seconds per run, and on how many scenes each variant beats the default pipeline 
     nice -n 5 python bench/structure.py                     # realistic profile, seed 0
     nice -n 5 python bench/structure.py --profiles realistic completion --seeds 0 1
     nice -n 5 python bench/structure.py --seeds 0 1 --variants paper off on_mesh gravity on oracle --jobs 2
+    nice -n 5 python bench/structure.py --seeds 0 1 --variants on --set structure.denoise=7
 """
 
 from __future__ import annotations
@@ -37,6 +38,8 @@ VARIANTS = {# the paper's method: first-come mesh fusion, no structure stage
             # the stage as it ships: each frame pinned to the floor and flat ceiling (gravity), and the mesh bent
             # onto the detected planes after the trajectories
             "on": {"structure": {"enabled": True, "planes": "detected"}},
+            # the stage without its depth filter (structure.denoise = 1: the stage of session 16)
+            "on_raw": {"structure": {"enabled": True, "planes": "detected", "denoise": 1}},
             # its two halves alone: the gravity pinning; the mesh correction (the stage before gravity existed)
             "gravity": {"structure": {"enabled": True, "correct_mesh": False}},
             "on_mesh": {"structure": {"enabled": True, "planes": "detected", "gravity": False}},
@@ -122,10 +125,18 @@ def walls(out: Path, seed: int) -> float:
     return float(w["median_rms"]) if w["median_rms"] is not None else float("nan")
 
 
+def merged(base: dict, changes: dict) -> dict:
+    """``base`` with the nested ``changes`` laid over it (dicts merged key by key, anything else replaced)."""
+    out = dict(base)
+    for key, value in changes.items():
+        out[key] = merged(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) else value
+    return out
+
+
 def one_scene(job: tuple) -> dict:
-    """One run of the bench: (profile, prompt, seed, variant, AbsRel level, tmp folder)."""
-    profile, prompt, seed, variant, level, tmp = job
-    extra = {**VARIANTS[variant], "synthetic": {"profile": profile}}
+    """One run of the bench: (profile, prompt, seed, variant, AbsRel level, tmp folder, --set changes)."""
+    profile, prompt, seed, variant, level, tmp, changes = job
+    extra = merged({**VARIANTS[variant], "synthetic": {"profile": profile}}, changes)
     r = run_one((prompt, seed, level, "consensus", False, 20, tmp, extra))
     key = (prompt, seed, level, "consensus", json.dumps(extra, sort_keys=True))
     out = Path(tmp) / f"{abs(hash(key))}"  # (run_one's folder)
@@ -150,14 +161,27 @@ def main():
     ap.add_argument("--level", type=float, default=0.045, help="AbsRel level (fraction; 0.045: the profile as is)")
     ap.add_argument("--json", default=None, help="also write the per-run figures here")
     ap.add_argument("--jobs", type=int, default=1, help="worker processes (one run each at a time)")
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                    help="a config setting over every variant's, as text2room generate's --set")
     args = ap.parse_args()
+    from text2room.config import apply_overrides, default_config
+    from text2room.config.tree import nested, parse_assignment
+    from text2room.errors import ConfigError
+
+    try:
+        apply_overrides(default_config(), args.set)
+    except ConfigError as err:
+        raise SystemExit(f"error: {err}") from None
+    changes: dict = {}
+    for item in args.set:
+        changes = merged(changes, nested(*parse_assignment(item)))
     register_oracle()
     rooms = [ROOMS[i] for i in args.room_indices] if args.room_indices else ROOMS[: args.rooms]
     t_start = time.perf_counter()
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        jobs = [(profile, prompt, seed, variant, args.level, tmp) for profile in args.profiles for prompt in rooms
-                for seed in args.seeds for variant in args.variants]
+        jobs = [(profile, prompt, seed, variant, args.level, tmp, changes) for profile in args.profiles
+                for prompt in rooms for seed in args.seeds for variant in args.variants]
         with ProcessPoolExecutor(args.jobs, initializer=register_oracle) as pool:
             for r in pool.map(one_scene, jobs):
                 rows.append(r)

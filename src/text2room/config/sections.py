@@ -357,6 +357,13 @@ class StructureConfig:
     """m: node spacing of the displacement field."""
     smoothness: float = setting(0.1, 0.0, 1e6)
     """Weight of the field's membrane term (per grid edge, against about 1 per node of data)."""
+    denoise: int = setting(5, 1, 63, odd=True)
+    """Pixels: each frame's predicted depth goes through a ``denoise`` x ``denoise`` bilateral filter of its
+    log-depth before it is aligned (:func:`text2room.method.structure.denoise_depth`): per-pixel noise would
+    otherwise be triangulated into a surface crumpled at the scale of a pixel (and its normals into noise). 1: off."""
+    denoise_range: float = setting(0.03, 0.0, 1.0)
+    """The filter's range sigma in log-depth (0.03: pixels 3 % apart in depth are barely averaged; a depth edge of
+    10 % is kept)."""
     correct_mesh: bool = True
     """Bend the fused mesh onto the detected planes (after a trajectory, every ``every_frames``; the mesh
     correction)."""

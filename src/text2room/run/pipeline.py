@@ -32,7 +32,7 @@ from ..method.depth.alignment import MIN_DISPARITY, align_depth, fit_observed, s
 from ..method.fusion import FrameToFuse, FusedMesh, fusion_method
 from ..method.masks import clean_mask
 from ..method.render import MeshRenderer, RasterRenderer, Render, frustum_faces
-from ..method.structure import StructureStage, correct_frame
+from ..method.structure import StructureStage, correct_frame, denoise_depth
 from ..method.surface import finalize_mesh
 from ..models.ports import (
     DepthEstimator,
@@ -191,6 +191,13 @@ class Text2RoomPipeline:
         known = np.where(fusion_mask, 0.0, rendered.depth).astype(np.float32)
         predicted = check_depth(self.depth_estimator.predict(image, view, known), rendered.mask.shape)
         t["depth"].append(time.perf_counter() - t0)
+        sc = cfg.structure
+        structure_s = 0.0
+        if sc.enabled and sc.denoise > 1:  # 4a. one sheet, not a surface crumpled by per-pixel noise (structure)
+            t0 = time.perf_counter()
+            predicted = denoise_depth(predicted, sc.denoise, sc.denoise_range)
+            structure_s = time.perf_counter() - t0
+            t["structure_denoise"].append(structure_s)
         votes: np.ndarray | None = predicted  # what consensus moves the observed vertices towards
         if self.depth_conditioned and fusion.uses_votes and f.votes != "conditioned":
             votes = None  # a conditioned prediction of the observed pixels repeats the mesh: no new evidence
@@ -199,9 +206,11 @@ class Text2RoomPipeline:
                 votes = check_depth(self.depth_estimator.predict(image, view, np.zeros_like(known)),
                                     rendered.mask.shape)
                 t["depth_votes"].append(time.perf_counter() - t0)
+                if sc.enabled and sc.denoise > 1:  # the same filter as the prediction's (4a)
+                    t0 = time.perf_counter()
+                    votes = denoise_depth(votes, sc.denoise, sc.denoise_range)
+                    structure_s += time.perf_counter() - t0
         a = cfg.alignment
-        sc = cfg.structure
-        structure_s = 0.0
         if sc.enabled and sc.correct_frames and self.state.planes:  # 4b. onto the known structure (structure)
             t0 = time.perf_counter()
             gamma, beta, fitted = fit_observed(predicted, rendered.depth, fusion_mask, a)
@@ -210,8 +219,8 @@ class Text2RoomPipeline:
                 corrected, figures = correct_frame(pre, rendered.depth, fusion_mask, view, self.state.planes, sc)
                 predicted = corrected  # (consensus's votes stay the model's own: independent evidence)
                 self.state.stats["structure_frame_pixels"].append(figures["pixels"])
-            structure_s = time.perf_counter() - t0
-            t["structure_frame"].append(structure_s)
+            structure_s += time.perf_counter() - t0
+            t["structure_frame"].append(time.perf_counter() - t0)
         # 5. align: the least-squares fit and the smoothing at the mask edges (on top of stage 1, if any)
         t0 = time.perf_counter()
         aligned = align_depth(predicted, rendered.depth, fusion_mask, a)

@@ -24,6 +24,10 @@ shift are pinned to the scene's floor and flat ceiling (:mod:`.gravity`): one ho
 are the median of many frames' own views. A chain of per-frame fits drifts; a plane that every frame sees near its
 own camera does not. ``structure.correct_mesh = false`` keeps only this part.
 
+First of all, with ``structure.denoise`` (:func:`denoise_depth`, called by the pipeline right after a frame's
+depth is predicted), the prediction goes through an edge-preserving filter of its log-depth: triangulated at pixel
+resolution, per-pixel noise would crumple each surface into several times its area and its normals into noise.
+
 With ``structure.correct_frames`` (off by default) each new frame is also corrected before it is fused
 (:func:`correct_frame`): a smooth log-depth field over the image holds its observed pixels on the mesh and moves
 its new pixels that see a known plane (:func:`plane_targets`) onto it, and carries its furniture along.
@@ -34,9 +38,9 @@ has enough support nothing changes. Units: metres; planes as (unit normal n into
 n · x = d on the plane.
 
 The modules follow these parts: :mod:`.planes` (1, 2 and the plane sources), :mod:`.deform` (3), :mod:`.gravity`
-(the floor and the ceiling), :mod:`.frames` (the per-frame correction); :class:`StructureStage`, here, composes
-them, and every public name is re-exported here (``from text2room.method.structure import ...``;
-``PLANE_SOURCES`` is the registry itself).
+(the floor and the ceiling), :mod:`.frames` (the per-frame correction), :mod:`.sheet` (the depth filter);
+:class:`StructureStage`, here, composes them, and every public name is re-exported here
+(``from text2room.method.structure import ...``; ``PLANE_SOURCES`` is the registry itself).
 """
 
 from __future__ import annotations
@@ -62,6 +66,7 @@ from .planes import (
     snap_to_gravity,
     vertex_normals,
 )
+from .sheet import denoise_depth
 
 __all__ = [
     "PLANE_SOURCES",
@@ -72,6 +77,7 @@ __all__ = [
     "StructureStage",
     "capture_sheet",
     "correct_frame",
+    "denoise_depth",
     "detect_planes",
     "estimate_heights",
     "fit_displacement",

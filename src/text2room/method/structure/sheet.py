@@ -1,0 +1,40 @@
+"""One sheet per surface (``structure.denoise``): a frame's predicted depth filtered, edge-preserving, before it
+is aligned and fused.
+
+A depth map is triangulated at pixel resolution, so per-pixel noise becomes a surface crumpled at the scale of a
+pixel: at 512² a relative noise of 0.74 % (a 2 cm jitter at 3 m between pixels 6 mm apart) makes a wall's surface
+about 4.7 times its area, and its vertex normals point anywhere, which is what the plane detection and the
+pinning read. A bilateral filter in log-depth (its range is relative, like the noise and like the edges it must
+keep) flattens the jitter and leaves the depth edges between furniture and wall (10 % and more) where they are.
+A model whose output is already smooth is barely changed.
+
+Units: z-depth in metres; ``range_`` in log-depth (0.03: 3 %).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def denoise_depth(depth: np.ndarray, kernel: int, range_: float) -> np.ndarray:
+    """``depth`` ((H, W) z-depth in metres, > 0 where valid) through a ``kernel`` x ``kernel`` bilateral filter of
+    its log (range sigma ``range_``, space sigma ``kernel / 4`` pixels), in the input's dtype; pixels <= 0 stay
+    as they are (and do not take part: they are filled from their valid neighbours first). ``kernel`` < 3 or
+    ``range_`` <= 0: ``depth`` unchanged."""
+    depth = np.asarray(depth)
+    if kernel < 3 or range_ <= 0:
+        return depth
+    import cv2
+
+    valid = depth > 0
+    if not valid.any():
+        return depth
+    log = np.log(np.where(valid, depth, 1.0)).astype(np.float32)
+    if not valid.all():  # invalid pixels take their nearest valid neighbour's value, so they pull nothing
+        idx = cv2.distanceTransformWithLabels((~valid).astype(np.uint8), cv2.DIST_L2, 5,
+                                              labelType=cv2.DIST_LABEL_PIXEL)[1]
+        src = np.zeros(int(idx.max()) + 1, np.float32)
+        src[idx[valid]] = log[valid]
+        log = src[idx]
+    out = np.exp(cv2.bilateralFilter(log, int(kernel), float(range_), kernel / 4.0).astype(np.float64))
+    return np.where(valid, out, depth).astype(depth.dtype)
