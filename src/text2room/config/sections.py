@@ -357,7 +357,7 @@ class StructureConfig:
     """m: node spacing of the displacement field."""
     smoothness: float = setting(0.1, 0.0, 1e6)
     """Weight of the field's membrane term (per grid edge, against about 1 per node of data)."""
-    denoise: int = setting(5, 1, 63, odd=True)
+    denoise: int = setting(7, 1, 63, odd=True)
     """Pixels: each frame's predicted depth goes through a ``denoise`` x ``denoise`` bilateral filter of its
     log-depth before it is aligned (:func:`text2room.method.structure.denoise_depth`): per-pixel noise would
     otherwise be triangulated into a surface crumpled at the scale of a pixel (and its normals into noise). 1: off."""

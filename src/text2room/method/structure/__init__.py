@@ -162,7 +162,9 @@ class StructureStage:
         pn = np.stack([planes[j].normal for j in owner[sel]])
         po = np.array([planes[j].offset for j in owner[sel]])
         resid = po - (P[sel] * pn).sum(1)
-        live = np.unique(faces)
+        used = np.zeros(len(V), bool)
+        used[faces.ravel()] = True
+        live = np.flatnonzero(used)  # (np.unique of the faces, in one pass)
         bounds = np.stack([V[live].min(0), V[live].max(0)]).astype(np.float64)
         field = fit_displacement(P[sel], pn, resid, bounds, step=cfg.grid, smoothness=cfg.smoothness)
         moves = field(V.astype(np.float64))

@@ -9,6 +9,9 @@ import numpy as np
 from scipy import sparse
 from scipy.sparse.linalg import spsolve
 
+CHUNK = 1 << 16
+"""Points per chunk of :meth:`Displacement.__call__`."""
+
 
 def _trilinear(points: np.ndarray, origin: np.ndarray, step: float, shape: np.ndarray):
     """(M, 8) node indices and weights of ``points`` in a grid of ``shape`` nodes, ``step`` m apart."""
@@ -35,8 +38,12 @@ class Displacement:
 
     def __call__(self, points: np.ndarray) -> np.ndarray:
         """(M, 3) displacement at ``points`` (trilinear; clamped at the grid's border)."""
-        idx, w = _trilinear(np.asarray(points, np.float64), self.origin, self.step, self.shape)
-        return (self.nodes[idx] * w[..., None]).sum(1)
+        points = np.asarray(points, np.float64)
+        out = np.empty((len(points), 3))
+        for a in range(0, len(points), CHUNK):  # in chunks: a mesh of millions of vertices, 8 corners each
+            idx, w = _trilinear(points[a:a + CHUNK], self.origin, self.step, self.shape)
+            out[a:a + CHUNK] = (self.nodes[idx] * w[..., None]).sum(1)
+        return out
 
 
 def fit_displacement(points: np.ndarray, normals: np.ndarray, residual: np.ndarray, bounds: np.ndarray,

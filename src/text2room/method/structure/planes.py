@@ -63,11 +63,15 @@ def plane_source(name: str) -> PlaneSource:
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """(N, 3) unit area-weighted vertex normals by the right-hand rule (fused faces face their camera, so
     they point into the room); zero for vertices of no face."""
-    tri = vertices[faces].astype(np.float64)
-    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    acc = np.zeros((len(vertices), 3))
-    for k in range(3):
-        np.add.at(acc, faces[:, k], cross)
+    V = np.asarray(vertices, np.float64)
+    v0 = V[faces[:, 0]]
+    a, b = V[faces[:, 1]] - v0, V[faces[:, 2]] - v0
+    # a x b, component by component (np.cross's own arithmetic, without its temporaries)
+    cross = np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+                      a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], 1)
+    # the corners' sums in one pass each (the order of ``np.add.at`` over the three corners: the same floats)
+    at = np.concatenate([faces[:, 0], faces[:, 1], faces[:, 2]])
+    acc = np.stack([np.bincount(at, weights=np.tile(cross[:, c], 3), minlength=len(vertices)) for c in range(3)], 1)
     norm = np.linalg.norm(acc, axis=1, keepdims=True)
     return np.divide(acc, norm, out=np.zeros_like(acc), where=norm > 0)
 
