@@ -1,7 +1,8 @@
 """Make the pictures of the README and docs/: a trajectory preview, frames of a synthetic run, and viewer screenshots.
 
     python scripts/make_figures.py                 # a fresh --fast bedroom run in a temp folder
-    python scripts/make_figures.py --run RUN_DIR   # pictures of an existing run (needs mesh.glb, frames/)
+    python scripts/make_figures.py --run RUN_DIR   # pictures of an existing run (needs mesh.glb; frames/ for
+                                                   # frames.png, which a run with --no-frames lacks: skipped)
 
 Writes docs/trajectory_bedroom.png, docs/frames.png and docs/viewer.png. The viewer screenshots need
 playwright and Debian's chromium (WebGL through SwiftShader).
@@ -23,7 +24,7 @@ PROMPT = "a bedroom with a bed and a wardrobe"
 
 
 def frames_montage(run: Path, out: Path, n: int = 4) -> None:
-    from text2room.export import read_depth
+    from text2room.exports.formats import read_depth
 
     rgbs = sorted((run / "frames").glob("*_rgb.png"))
     if not rgbs:
@@ -47,7 +48,7 @@ def frames_montage(run: Path, out: Path, n: int = 4) -> None:
 def viewer_shots(run: Path, out: Path) -> None:
     from playwright.sync_api import sync_playwright
 
-    from text2room.viewer import write_viewer
+    from text2room.exports.viewer import write_viewer
 
     page_path = write_viewer(run)
     exe = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -78,7 +79,7 @@ def main():
     ap.add_argument("--run", default=None, help="an existing run folder (default: a fresh --fast run)")
     args = ap.parse_args()
     import text2room
-    from text2room.preview import preview
+    from text2room.exports.preview import preview
 
     DOCS.mkdir(exist_ok=True)
     preview("bedroom", PROMPT, DOCS / "trajectory_bedroom.png")
@@ -89,9 +90,14 @@ def main():
         tmp = tempfile.TemporaryDirectory()
         run = Path(tmp.name) / "bedroom"
         text2room.generate(PROMPT, run, fast=True, progress=False)
-    frames_montage(run, DOCS / "frames.png")
+    written = ["trajectory_bedroom.png", "viewer.png"]
+    if any((run / "frames").glob("*_rgb.png")):
+        frames_montage(run, DOCS / "frames.png")
+        written.insert(1, "frames.png")
+    else:
+        print(f"{run} has no frames/ (a run with --no-frames): docs/frames.png left as it is")
     viewer_shots(run, DOCS / "viewer.png")
-    for name in ("trajectory_bedroom.png", "frames.png", "viewer.png"):
+    for name in written:
         print(f"wrote {DOCS / name}")
 
 

@@ -47,7 +47,8 @@ def test_a_depth_edge_stays_where_it_is():
     truth, noisy = wall_with_box()
     out = denoise_depth(noisy, 5, 0.03)
     # the pixels beside the box's edge keep their own side's depth (a blur would mix 2.4 and 3.0 there)
-    for rows, cols in ((slice(40, 90), slice(49, 51)), (slice(40, 90), slice(99, 101)), (slice(39, 41), slice(50, 100))):
+    edges = ((slice(40, 90), slice(49, 51)), (slice(40, 90), slice(99, 101)), (slice(39, 41), slice(50, 100)))
+    for rows, cols in edges:
         assert np.max(np.abs(np.log(out[rows, cols] / truth[rows, cols]))) < 0.03
     assert np.median(np.abs(np.log(out / truth))) < np.median(np.abs(np.log(noisy / truth))) / 2
 
