@@ -31,8 +31,8 @@ def denoise_depth(depth: np.ndarray, kernel: int, range_: float) -> np.ndarray:
         return depth
     log = np.log(np.where(valid, depth, 1.0)).astype(np.float32)
     if not valid.all():  # invalid pixels take their nearest valid neighbour's value, so they pull nothing
-        idx = cv2.distanceTransformWithLabels((~valid).astype(np.uint8), cv2.DIST_L2, 5,
-                                              labelType=cv2.DIST_LABEL_PIXEL)[1]
+        idx = np.asarray(cv2.distanceTransformWithLabels((~valid).astype(np.uint8), cv2.DIST_L2, 5,
+                                                         labelType=cv2.DIST_LABEL_PIXEL)[1], np.int64)
         src = np.zeros(int(idx.max()) + 1, np.float32)
         src[idx[valid]] = log[valid]
         log = src[idx]
