@@ -219,8 +219,8 @@ class Text2RoomPipeline:
                 corrected, figures = correct_frame(pre, rendered.depth, fusion_mask, view, self.state.planes, sc)
                 predicted = corrected  # (consensus's votes stay the model's own: independent evidence)
                 self.state.stats["structure_frame_pixels"].append(figures["pixels"])
-            structure_s += time.perf_counter() - t0
             t["structure_frame"].append(time.perf_counter() - t0)
+            structure_s += t["structure_frame"][-1]
         # 5. align: the least-squares fit and the smoothing at the mask edges (on top of stage 1, if any)
         t0 = time.perf_counter()
         aligned = align_depth(predicted, rendered.depth, fusion_mask, a)
