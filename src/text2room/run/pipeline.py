@@ -193,7 +193,8 @@ class Text2RoomPipeline:
         t["depth"].append(time.perf_counter() - t0)
         sc = cfg.structure
         structure_s = 0.0
-        if sc.enabled and sc.denoise > 1:  # 4a. one sheet, not a surface crumpled by per-pixel noise (structure)
+        denoise = sc.enabled and sc.denoise > 1
+        if denoise:  # 4a. one sheet, not a surface crumpled by per-pixel noise (structure)
             t0 = time.perf_counter()
             predicted = denoise_depth(predicted, sc.denoise, sc.denoise_range)
             structure_s = time.perf_counter() - t0
@@ -206,7 +207,7 @@ class Text2RoomPipeline:
                 votes = check_depth(self.depth_estimator.predict(image, view, np.zeros_like(known)),
                                     rendered.mask.shape)
                 t["depth_votes"].append(time.perf_counter() - t0)
-                if sc.enabled and sc.denoise > 1:  # the same filter as the prediction's (4a)
+                if denoise:  # the same filter as the prediction's (4a)
                     t0 = time.perf_counter()
                     votes = denoise_depth(votes, sc.denoise, sc.denoise_range)
                     structure_s += time.perf_counter() - t0

@@ -81,9 +81,9 @@ def gravity_heights(points: tuple, region: np.ndarray, view, cfg, *, stride: int
     furniture and the frame shows no floor (a frame that sees a sofa and no floor: the seat is its lowest level
     surface, and the seat's front goes on down). A large one, a bed's top, is kept: until enough frames have seen
     the floor, frames pin to it, a level plane as well (:func:`estimate_heights`). The ceiling has no such test.
-    ``stride``: that of ``points``. It must be level: the least-squares plane through the surface's pixels within
-    ``cfg.gravity_window`` of that height lies within ``cfg.gravity_snap_deg``
-    of horizontal (a sloped ceiling that the normals' tolerance lets in is not)."""
+    Either surface must be level: the least-squares plane through its pixels within ``cfg.gravity_window`` of its
+    height lies within ``cfg.gravity_snap_deg`` of horizontal (a sloped ceiling that the normals' tolerance lets
+    in is not). ``stride``: that of ``points``."""
     import cv2
 
     P, N, _ = points
