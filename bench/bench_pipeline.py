@@ -6,6 +6,7 @@ run). Prints figures; asserts nothing.
     python bench/bench_pipeline.py                      # default run (512x512, bedroom preset)
     python bench/bench_pipeline.py --fast               # quick look
     python bench/bench_pipeline.py --max-trajectories 6 # a shorter default-resolution run
+    python bench/bench_pipeline.py --structure          # with the structure stage: its cost on its own line
 """
 
 from __future__ import annotations
@@ -47,8 +48,11 @@ def main():
     ap.add_argument("--fast", action="store_true")
     ap.add_argument("--max-trajectories", type=int, default=None)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--structure", action="store_true", help="with the structure stage (structure.enabled)")
     args = ap.parse_args()
     cfg = default_config()
+    if args.structure:
+        cfg = dataclasses.replace(cfg, structure=dataclasses.replace(cfg.structure, enabled=True))
     cfg = dataclasses.replace(cfg, output=dataclasses.replace(cfg.output, save_frames=False, transforms_views=4),
                               trajectory=dataclasses.replace(cfg.trajectory, max_trajectories=args.max_trajectories))
     with tempfile.TemporaryDirectory() as out:
@@ -70,6 +74,14 @@ def main():
     print(f"{'stage':<22}{'median ms/frame':>16}")
     for k, v in run["per_frame_ms"].items():
         print(f"{k:<22}{v:>16.1f}")
+    if "structure" in run:  # the stage's cost: its work on each frame, and the mesh correction spread over them
+        pf = run["per_frame_ms"]
+        each, spread = pf.get("structure_per_frame", 0.0), run["structure"]["mesh_correction_ms_per_frame"]
+        base = pf["non_model"] - each  # (the median frame's non-model time without the stage's own work)
+        print(f"structure stage       {each:.1f} ms per frame (median; filter, pinning) + mesh correction "
+              f"{sum(run['structure']['seconds']):.1f} s in {len(run['structure']['seconds'])} calls = "
+              f"{spread:.1f} ms per frame: {100 * (each + spread) / base:+.0f} % of the rest of the non-model "
+              f"time ({base:.0f} ms)")
     t = run["timings_s"]
     print(f"completion stage      {t['stage2_completion']:.1f} s ({run['completion_frames']} poses)")
     print(f"stage 1 (trajectories) {t['stage1_generation']:.1f} s, postprocess {t['postprocess']:.1f} s, "

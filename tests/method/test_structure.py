@@ -74,6 +74,39 @@ def test_the_patches_face_into_the_room():
     assert ((n * (center - m.vertices)).sum(1) > 0).mean() > 0.99
 
 
+def test_the_kernels_give_the_floats_of_the_plain_array_versions():
+    # vertex normals: np.add.at of the cross products over corner 0, 1, then 2; the field: the trilinear sum over
+    # _trilinear's corners. Equal, not close: a mesh correction made faster must bend the mesh by the same floats.
+    from text2room.method.structure import Displacement
+    from text2room.method.structure.deform import _trilinear
+
+    rng = np.random.default_rng(3)
+    V = rng.normal(size=(400, 3)).astype(np.float32)
+    F = rng.integers(0, 380, size=(900, 3))  # vertices 380..399 belong to no face
+    W = V.astype(np.float64)
+    cross = np.cross(W[F[:, 1]] - W[F[:, 0]], W[F[:, 2]] - W[F[:, 0]])
+    acc = np.zeros((len(V), 3))
+    for c in range(3):
+        np.add.at(acc, F[:, c], cross)
+    norm = np.linalg.norm(acc, axis=1, keepdims=True)
+    want = np.divide(acc, norm, out=np.zeros_like(acc), where=norm > 0)
+    got = vertex_normals(V, F)
+    assert np.array_equal(got, want) and not got[380:].any()
+    shape = np.array([4, 3, 5])
+    field = Displacement(np.array([-1.0, -0.5, -2.0]), 0.7, shape, rng.normal(size=(60, 3)))
+    P = rng.uniform(-3, 3, size=(5000, 3))  # many beyond the grid: clamped at its border
+    idx, w = _trilinear(P, field.origin, field.step, shape)
+    assert np.array_equal(field(P), (field.nodes[idx] * w[..., None]).sum(1))
+    # at a node, the node's own displacement; an affine field is reproduced exactly inside the grid
+    node = field.origin + field.step * np.array([2, 1, 3])
+    np.testing.assert_allclose(field(node[None])[0], field.nodes[(2 * 3 + 1) * 5 + 3], atol=1e-12)
+    g = np.stack(np.meshgrid(*[np.arange(k) for k in shape], indexing="ij"), -1).reshape(-1, 3)
+    A = rng.normal(size=(3, 3))
+    affine = Displacement(field.origin, field.step, shape, (field.origin + field.step * g) @ A.T)
+    inside = rng.uniform(field.origin, field.origin + field.step * (shape - 1), size=(200, 3))
+    np.testing.assert_allclose(affine(inside), inside @ A.T, atol=1e-9)
+
+
 def test_planes_of_a_room_with_a_slanted_wall_and_an_attic_ceiling_are_recovered():
     m = join(room_parts())
     rng = np.random.default_rng(1)

@@ -84,14 +84,18 @@ def run_record(pipe: Text2RoomPipeline, *, prompt: str, fingerprint: str, faces:
 
 def structure_record(state, cfg) -> dict:
     """``run.json``'s ``structure`` (with ``structure.enabled``; ``cfg``: the ``structure`` config): per call of
-    the mesh correction (after a trajectory) its seconds, planes, captured vertices and median vertex move (m);
+    the mesh correction (after a trajectory) its seconds, planes, captured vertices and median vertex move (m), and
+    its total seconds per fused frame in ms (``mesh_correction_ms_per_frame``; the stage's work on each frame is
+    ``per_frame_ms.structure_per_frame``);
     with ``structure.correct_frames`` also ``frames``: how many frames the per-frame correction moved, of how many
     it saw, the median of their pixels that saw a known plane, and how many plane detections it ran; with
     ``structure.gravity`` also ``gravity``: how many frames were pinned to the floor and the ceiling (``pinned``)
     of how many it saw, how many frames saw each (``views``) and the heights at the end (world y, m)."""
     keys = ("planes", "captured", "median_move_m")
-    record = {"seconds": [float(x) for x in state.timings["structure"]],
-              **{k: list(state.stats[f"structure_{k}"]) for k in keys}}
+    seconds = [float(x) for x in state.timings["structure"]]
+    record = {"seconds": seconds, **{k: list(state.stats[f"structure_{k}"]) for k in keys},
+              # the mesh correction's seconds spread over the frames (it runs every few trajectories, not per frame)
+              "mesh_correction_ms_per_frame": 1000 * sum(seconds) / max(len(state.records), 1)}
     pixels = state.stats["structure_frame_pixels"]
     if pixels:  # structure.correct_frames: the frames corrected to the known planes, and the detections
         record["frames"] = {"corrected": int(sum(p > 0 for p in pixels)), "of": len(pixels),

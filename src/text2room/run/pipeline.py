@@ -254,6 +254,8 @@ class Text2RoomPipeline:
         fused.compact_slots()
         t["fuse"].append(time.perf_counter() - t0)
         t["non_model"].append(upkeep + sum(t[k][-1] for k in ("render", "masks", "align", "fuse")) + structure_s)
+        if sc.enabled:  # the structure stage's own work on this frame (4a, 4b, 5b), within non_model
+            t["structure_per_frame"].append(structure_s)
         record = FrameRecord(len(self.state.records), stage, view, prompt, result.n_new_faces, result.n_removed_faces,
                              n_holes)
         self.state.records.append(record)

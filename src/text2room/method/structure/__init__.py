@@ -145,7 +145,7 @@ class StructureStage:
         V, faces, Nv, planes = self._planes_of(fused)  # V: a view into the buffer, written in place below
         state.planes, state.planes_at = planes, len(state.records)
         rng = np.random.default_rng(self.seed + 7919 * len(state.records))
-        has_face = np.flatnonzero(np.linalg.norm(Nv, axis=1) > 0.5)
+        has_face = np.flatnonzero(Nv.any(axis=1))  # (unit normals: a vertex of no face has the zero vector)
         sample = has_face if len(has_face) <= cfg.max_samples else \
             np.sort(rng.choice(has_face, cfg.max_samples, replace=False))
         P, N = V[sample].astype(np.float64), Nv[sample]
@@ -165,7 +165,8 @@ class StructureStage:
         used = np.zeros(len(V), bool)
         used[faces.ravel()] = True
         live = np.flatnonzero(used)  # (np.unique of the faces, in one pass)
-        bounds = np.stack([V[live].min(0), V[live].max(0)]).astype(np.float64)
+        V_live = V[live]
+        bounds = np.stack([V_live.min(0), V_live.max(0)]).astype(np.float64)
         field = fit_displacement(P[sel], pn, resid, bounds, step=cfg.grid, smoothness=cfg.smoothness)
         moves = field(V.astype(np.float64))
         V += moves.astype(V.dtype)

@@ -9,10 +9,6 @@ import numpy as np
 from scipy import sparse
 from scipy.sparse.linalg import spsolve
 
-CHUNK = 1 << 16
-"""Points per chunk of :meth:`Displacement.__call__`."""
-
-
 def _trilinear(points: np.ndarray, origin: np.ndarray, step: float, shape: np.ndarray):
     """(M, 8) node indices and weights of ``points`` in a grid of ``shape`` nodes, ``step`` m apart."""
     g = (points - origin) / step
@@ -37,12 +33,15 @@ class Displacement:
     nodes: np.ndarray
 
     def __call__(self, points: np.ndarray) -> np.ndarray:
-        """(M, 3) displacement at ``points`` (trilinear; clamped at the grid's border)."""
-        points = np.asarray(points, np.float64)
+        """(M, 3) displacement at ``points`` (trilinear; clamped at the grid's border), float64. One pass of a
+        numba kernel (a 512² run's mesh has millions of vertices), with the floats of
+        ``(nodes[idx] * w[..., None]).sum(1)`` over :func:`_trilinear`'s corners."""
+        from ._kernels import kernels
+
+        points = np.ascontiguousarray(points, np.float64)
         out = np.empty((len(points), 3))
-        for a in range(0, len(points), CHUNK):  # in chunks: a mesh of millions of vertices, 8 corners each
-            idx, w = _trilinear(points[a:a + CHUNK], self.origin, self.step, self.shape)
-            out[a:a + CHUNK] = (self.nodes[idx] * w[..., None]).sum(1)
+        kernels().trilinear(points, np.asarray(self.origin, np.float64), float(self.step),
+                            np.asarray(self.shape, np.int64), np.ascontiguousarray(self.nodes, np.float64), out)
         return out
 
 

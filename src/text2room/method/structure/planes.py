@@ -62,16 +62,12 @@ def plane_source(name: str) -> PlaneSource:
 # ---------------------------------------------------------------------------------------------- normals
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """(N, 3) unit area-weighted vertex normals by the right-hand rule (fused faces face their camera, so
-    they point into the room); zero for vertices of no face."""
-    V = np.asarray(vertices, np.float64)
-    v0 = V[faces[:, 0]]
-    a, b = V[faces[:, 1]] - v0, V[faces[:, 2]] - v0
-    # a x b, component by component (np.cross's own arithmetic, without its temporaries)
-    cross = np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1], a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
-                      a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], 1)
-    # the corners' sums in one pass each (the order of ``np.add.at`` over the three corners: the same floats)
-    at = np.concatenate([faces[:, 0], faces[:, 1], faces[:, 2]])
-    acc = np.stack([np.bincount(at, weights=np.tile(cross[:, c], 3), minlength=len(vertices)) for c in range(3)], 1)
+    they point into the room); zero for vertices of no face. The corners' sums of the faces' cross products in a
+    numba kernel, in the order of ``np.add.at`` over corner 0, 1, then 2 of every face (the same floats)."""
+    from ._kernels import kernels
+
+    acc = np.zeros((len(vertices), 3))
+    kernels().corner_sums(np.ascontiguousarray(vertices, np.float64), np.ascontiguousarray(faces, np.int64), acc)
     norm = np.linalg.norm(acc, axis=1, keepdims=True)
     return np.divide(acc, norm, out=np.zeros_like(acc), where=norm > 0)
 
@@ -147,7 +143,7 @@ def detect_planes(vertices: np.ndarray, normals: np.ndarray, cfg, seed: int = 0)
     ``cfg.normal_deg``; the best refined by a least-squares fit of its inliers, snapped to gravity, and kept
     if its sheet (:func:`capture_sheet`) covers ``cfg.min_area``; its sheet then leaves the pool."""
     rng = np.random.default_rng(seed)
-    good = np.flatnonzero(np.linalg.norm(normals, axis=1) > 0.5)
+    good = np.flatnonzero(np.einsum("ij,ij->i", normals, normals) > 0.25)  # (|n| > 0.5: a vertex of a face)
     idx = good if len(good) <= cfg.max_samples else np.sort(rng.choice(good, cfg.max_samples, replace=False))
     P, N = vertices[idx].astype(np.float64), normals[idx].astype(np.float64)
     if len(P) < 100:

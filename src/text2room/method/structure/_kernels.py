@@ -1,0 +1,62 @@
+"""numba kernels of the structure stage's passes over every vertex and face of the fused mesh, which would
+otherwise cost seconds per call on a 512² run's millions of faces: the area-weighted vertex normals
+(:func:`text2room.method.structure.vertex_normals`) and the displacement field's trilinear evaluation
+(:class:`text2room.method.structure.Displacement`). Each does numpy's arithmetic in numpy's order, so the floats
+are those of the plain-array versions they replace. Shared machinery in :mod:`text2room._numba`.
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+
+from ..._numba import compile_once
+
+
+def _compile(numba) -> SimpleNamespace:
+    @numba.njit(cache=True)
+    def corner_sums(V, faces, out):
+        # out[v] += (b - a) x (c - a) of each face at each of its corners, corner 0 of every face first, then
+        # corner 1, then corner 2 (np.bincount's order over the concatenated corners); V float64
+        for corner in range(3):
+            for f in range(faces.shape[0]):
+                i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
+                a0, a1, a2 = V[i1, 0] - V[i0, 0], V[i1, 1] - V[i0, 1], V[i1, 2] - V[i0, 2]
+                b0, b1, b2 = V[i2, 0] - V[i0, 0], V[i2, 1] - V[i0, 1], V[i2, 2] - V[i0, 2]
+                q = faces[f, corner]
+                out[q, 0] += a1 * b2 - a2 * b1
+                out[q, 1] += a2 * b0 - a0 * b2
+                out[q, 2] += a0 * b1 - a1 * b0
+
+    @numba.njit(cache=True)
+    def trilinear(points, origin, step, shape, nodes, out):
+        # out[m] = the trilinear interpolation of nodes ((G, 3), a grid of shape's nodes step apart from origin,
+        # node (i, j, k) at row (i * shape[1] + j) * shape[2] + k) at points[m], clamped at the grid's border
+        for m in range(points.shape[0]):
+            i0 = np.empty(3, np.int64)
+            f = np.empty(3)
+            for a in range(3):
+                g = (points[m, a] - origin[a]) / step
+                i = min(max(np.int64(np.floor(g)), 0), shape[a] - 2)
+                i0[a] = i
+                f[a] = min(max(g - i, 0.0), 1.0)
+            s0 = 0.0
+            s1 = 0.0
+            s2 = 0.0
+            for c in range(8):
+                o0, o1, o2 = (c >> 2) & 1, (c >> 1) & 1, c & 1
+                w = (f[0] if o0 else 1.0 - f[0]) * (f[1] if o1 else 1.0 - f[1])
+                w = w * (f[2] if o2 else 1.0 - f[2])
+                row = ((i0[0] + o0) * shape[1] + (i0[1] + o1)) * shape[2] + (i0[2] + o2)
+                s0 += nodes[row, 0] * w
+                s1 += nodes[row, 1] * w
+                s2 += nodes[row, 2] * w
+            out[m, 0] = s0
+            out[m, 1] = s1
+            out[m, 2] = s2
+
+    return SimpleNamespace(corner_sums=corner_sums, trilinear=trilinear)
+
+
+kernels = compile_once(_compile)
