@@ -150,6 +150,32 @@ def test_a_frame_off_by_a_disparity_scale_and_shift_is_pinned_back_walls_include
     assert np.array_equal(out[~new], wrong[~new])
 
 
+def test_with_a_ramp_the_pin_comes_in_from_the_seam():
+    """gravity_ramp 0.25 of the width: the new pixels next to the observed half keep their aligned depth (the seam
+    stays where the alignment put it), those a quarter of the width away or more are pinned as without a ramp,
+    and in between the disparity is the linear blend of the two by the distance from the seam."""
+    view = level_view()
+    truth = room_depth(view)
+    H, W = truth.shape
+    new = np.zeros(truth.shape, bool)
+    new[:, W // 2:] = True
+    wrong = np.where(new, 1.0 / (0.85 / truth + 0.03), truth)
+    heights = {"floor": FLOOR_Y, "ceiling": CEILING_Y}
+    full, fig0 = gravity_fit(wrong, oriented_points(wrong, view), new, view, heights, StructureConfig())
+    out, fig = gravity_fit(wrong, oriented_points(wrong, view), new, view, heights, StructureConfig(gravity_ramp=0.25))
+    assert fig == fig0  # the same fit, applied differently
+    ramp = 0.25 * W
+    col = np.arange(W) - (W // 2 - 1)  # the distance of a column of the new half from the observed half
+    w = np.clip(col / ramp, 0.0, 1.0)[None, :].repeat(H, 0)
+    want = 1.0 / ((1 - w) / wrong + w / full)
+    np.testing.assert_allclose(out[new], want[new], rtol=1e-6)
+    at_seam = new & (col == 1)[None, :]
+    np.testing.assert_allclose(out[at_seam], wrong[at_seam], rtol=1 / ramp + 1e-6)
+    far = new & (col >= ramp)[None, :]
+    np.testing.assert_allclose(out[far], truth[far], rtol=2e-3)
+    assert np.array_equal(out[~new], wrong[~new])
+
+
 def test_a_large_frame_is_pinned_from_every_kth_pixel_and_moved_at_every_pixel():
     """At 384 px the stage looks at every 3rd pixel (gravity_resolution 128) for the scale and shift, and moves
     every new pixel; the frame's own views of the floor and ceiling join the state's first."""

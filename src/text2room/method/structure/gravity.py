@@ -161,7 +161,9 @@ def gravity_fit(depth: np.ndarray, points: tuple, new_region: np.ndarray, view, 
     A new pixel is on the floor (ceiling) if its normal lies within ``cfg.gravity_normal_deg`` of up (down), its ray
     goes down (up) and its point lies within ``cfg.gravity_window`` m of the height; its target is where its ray
     meets that height. ``(s, t)`` is the least-squares fit in disparity over them, refitted once without the
-    pixels whose residual is over three median absolute residuals (a rug, a bed's top caught in the window). Too
+    pixels whose residual is over three median absolute residuals (a rug, a bed's top caught in the window); with
+    ``cfg.gravity_ramp`` it is blended in from the seam with the observed pixels (:attr:`~text2room.config.
+    StructureConfig.gravity_ramp`). Too
     few pixels (``cfg.gravity_fit_fraction`` of those looked at) or a fit with ``s`` outside [0.5, 2]: the depth
     is returned unchanged. ``figures``: ``{"pixels": used, "scale": s, "shift": t}``."""
     P, N, ry = points
@@ -195,6 +197,14 @@ def gravity_fit(depth: np.ndarray, points: tuple, new_region: np.ndarray, view, 
     if not (0.5 <= s <= 2.0) or keep.sum() < need:
         return depth, none
     z = np.asarray(depth, np.float64)
-    moved = 1.0 / np.maximum(s / z + t, 1e-3)
+    disparity = s / z + t
+    ramp = cfg.gravity_ramp * z.shape[1]
+    if ramp > 0:  # from the seam (weight 0) to the full pin ``ramp`` pixels into the new region
+        import cv2
+
+        away = cv2.distanceTransform(np.asarray(new_region, np.uint8), cv2.DIST_L2, 5)
+        w = np.minimum(away.astype(np.float64) / ramp, 1.0)
+        disparity = (1.0 - w) / z + w * disparity
+    moved = 1.0 / np.maximum(disparity, 1e-3)
     out = np.where(new_region, moved, z).astype(np.asarray(depth).dtype)
     return out, {"pixels": int(keep.sum()), "scale": float(s), "shift": float(t)}
