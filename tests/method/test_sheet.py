@@ -3,10 +3,11 @@ into one sheet, depth edges and invalid pixels are kept, and the pipeline uses i
 import json
 
 import numpy as np
+import pytest
 
 from text2room.camera import Intrinsics, View, unproject
 from text2room.config import update
-from text2room.method.structure import denoise_depth
+from text2room.method.structure import denoise_depth, noise_level
 
 
 def wall_with_box(size=128, noise=0.0074, seed=0):
@@ -64,6 +65,25 @@ def test_invalid_pixels_stay_and_pull_nothing_and_kernel_one_is_off():
     np.testing.assert_array_equal(denoise_depth(noisy, 5, 0.0), noisy)
 
 
+def test_the_noise_level_is_estimated_and_sets_the_range():
+    """Immerkær's estimate recovers a map's per-pixel noise through a box's depth edges and the curvature of a
+    tilted plane's log-depth, and is 0 for an exact one; with ``sigmas`` a noiseless map is left as it is, and a
+    noisy one is filtered with ``sigmas`` times its noise (capped by the range)."""
+    for sd in (0.0074, 0.003):
+        _, noisy = wall_with_box(256, noise=sd, seed=4)
+        assert noise_level(noisy) == pytest.approx(sd, rel=0.06)
+    u = np.linspace(0, 1, 256)
+    tilted = 2.0 + 1.5 * u[None, :] + 0.5 * u[:, None] ** 2  # a curved slope, no noise
+    assert noise_level(tilted) < 1e-4 and noise_level(wall_with_box(noise=0.0)[1]) == 0.0
+    clean = wall_with_box(noise=0.0)[1].astype(np.float32)
+    assert denoise_depth(clean, 7, 0.03, sigmas=4.0) is clean
+    truth, noisy = wall_with_box(256, noise=0.003, seed=5)
+    adaptive = denoise_depth(noisy, 7, 0.03, sigmas=4.0)
+    np.testing.assert_array_equal(adaptive, denoise_depth(noisy, 7, 4.0 * noise_level(noisy)))
+    assert np.std(np.log(adaptive / truth)) < np.std(np.log(noisy / truth)) / 2  # still flattened
+    np.testing.assert_array_equal(denoise_depth(noisy, 7, 0.005, sigmas=4.0), denoise_depth(noisy, 7, 0.005))
+
+
 def test_the_pipeline_filters_only_with_the_stage_on(tmp_path):
     """The round room of the pipeline tests, with noise: the stage on filters the prediction (run.json times it,
     and the mesh differs from the stage with ``denoise = 1``); off, there is no such step."""
@@ -103,7 +123,7 @@ def test_a_depth_inpainting_models_independent_votes_are_filtered_as_well(tmp_pa
 
     calls = []
     real = pipeline.denoise_depth
-    monkeypatch.setattr(pipeline, "denoise_depth", lambda d, k, r: calls.append(d.shape) or real(d, k, r))
+    monkeypatch.setattr(pipeline, "denoise_depth", lambda d, k, r, s: calls.append(d.shape) or real(d, k, r, s))
     cfg = update(small_config(), {"structure": {"enabled": True, "correct_mesh": False}})
     text2room.generate("a round room", tmp_path / "run", config=cfg, trajectory="living_room",
                        inpainter=ConstantInpainter(), depth_estimator=ConditionedSphere(), progress=False)

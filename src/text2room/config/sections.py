@@ -362,8 +362,12 @@ class StructureConfig:
     log-depth before it is aligned (:func:`text2room.method.structure.denoise_depth`): per-pixel noise would
     otherwise be triangulated into a surface crumpled at the scale of a pixel (and its normals into noise). 1: off."""
     denoise_range: float = setting(0.03, 0.0, 1.0)
-    """The filter's range sigma in log-depth (0.03: pixels 3 % apart in depth are barely averaged; a depth edge of
-    10 % is kept)."""
+    """The filter's range sigma in log-depth, at most (0.03: pixels 3 % apart in depth are barely averaged; a depth
+    edge of 10 % is kept)."""
+    denoise_sigmas: float = setting(4.0, 0.0, 100.0)
+    """The range sigma is this many times the frame's own per-pixel noise (:func:`text2room.method.structure.
+    noise_level`), at most ``denoise_range``: a prediction with no per-pixel noise is not filtered, one with less
+    is filtered less (4: the realistic profile's 0.74 % gives about 0.03). 0: always ``denoise_range``."""
     correct_mesh: bool = True
     """Bend the fused mesh onto the detected planes (after a trajectory, every ``every_frames``; the mesh
     correction)."""

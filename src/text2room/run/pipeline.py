@@ -196,7 +196,7 @@ class Text2RoomPipeline:
         denoise = sc.enabled and sc.denoise > 1
         if denoise:  # 4a. one sheet, not a surface crumpled by per-pixel noise (structure)
             t0 = time.perf_counter()
-            predicted = denoise_depth(predicted, sc.denoise, sc.denoise_range)
+            predicted = denoise_depth(predicted, sc.denoise, sc.denoise_range, sc.denoise_sigmas)
             structure_s = time.perf_counter() - t0
             t["structure_denoise"].append(structure_s)
         votes: np.ndarray | None = predicted  # what consensus moves the observed vertices towards
@@ -209,7 +209,7 @@ class Text2RoomPipeline:
                 t["depth_votes"].append(time.perf_counter() - t0)
                 if denoise:  # the same filter as the prediction's (4a)
                     t0 = time.perf_counter()
-                    votes = denoise_depth(votes, sc.denoise, sc.denoise_range)
+                    votes = denoise_depth(votes, sc.denoise, sc.denoise_range, sc.denoise_sigmas)
                     structure_s += time.perf_counter() - t0
         a = cfg.alignment
         if sc.enabled and sc.correct_frames and self.state.planes:  # 4b. onto the known structure (structure)

@@ -66,7 +66,7 @@ from .planes import (
     snap_to_gravity,
     vertex_normals,
 )
-from .sheet import denoise_depth
+from .sheet import denoise_depth, noise_level
 
 __all__ = [
     "PLANE_SOURCES",
@@ -85,6 +85,7 @@ __all__ = [
     "gravity_heights",
     "gravity_stride",
     "merge_layers",
+    "noise_level",
     "oriented_points",
     "plane_source",
     "plane_targets",

@@ -6,7 +6,8 @@ pixel: at 512² a relative noise of 0.74 % (a 2 cm jitter at 3 m between pixels 
 about 4.7 times its area, and its vertex normals point anywhere, which is what the plane detection and the
 pinning read. A bilateral filter in log-depth (its range is relative, like the noise and like the edges it must
 keep) flattens the jitter and leaves the depth edges between furniture and wall (10 % and more) where they are.
-A model whose output is already smooth is barely changed.
+A model whose output is already smooth is barely changed: with ``sigmas`` the range is set from the frame's own
+noise (:func:`noise_level`), so that a noiseless prediction is not filtered at all and a less noisy one less.
 
 Units: z-depth in metres; ``range_`` in log-depth (0.03: 3 %).
 """
@@ -16,11 +17,34 @@ from __future__ import annotations
 import numpy as np
 
 
-def denoise_depth(depth: np.ndarray, kernel: int, range_: float) -> np.ndarray:
+LAPLACIAN = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
+"""Immerkær's noise mask: the difference of two Laplacians, blind to a linear ramp; its L2 norm is 6."""
+
+
+def noise_level(depth: np.ndarray) -> float:
+    """The per-pixel noise of ``depth`` ((H, W) z-depth, > 0 where valid) as a standard deviation of its log (0.0074:
+    0.74 %): the median absolute response to :data:`LAPLACIAN` over the valid pixels whose 3x3 neighbourhood is
+    valid, times 1.4826 (a Gaussian's MAD) / 6 (Immerkær 1996, made robust: depth edges and the curvature of a
+    plane's log-depth are a minority of pixels). 0 for a smooth map."""
+    import cv2
+
+    depth = np.asarray(depth)
+    valid = depth > 0
+    inner = cv2.erode(valid.astype(np.uint8), np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT,
+                      borderValue=0).astype(bool)
+    if not inner.any():
+        return 0.0
+    log = np.log(np.where(valid, depth, 1.0)).astype(np.float32)
+    response = cv2.filter2D(log, -1, LAPLACIAN, borderType=cv2.BORDER_REFLECT)
+    return float(1.4826 * np.median(np.abs(response[inner])) / 6.0)
+
+
+def denoise_depth(depth: np.ndarray, kernel: int, range_: float, sigmas: float = 0.0) -> np.ndarray:
     """``depth`` ((H, W) z-depth in metres, > 0 where valid) through a ``kernel`` x ``kernel`` bilateral filter of
-    its log (range sigma ``range_``, space sigma ``kernel / 4`` pixels), in the input's dtype; pixels <= 0 stay
-    as they are (and do not take part: they are filled from their valid neighbours first). ``kernel`` < 3 or
-    ``range_`` <= 0: ``depth`` unchanged."""
+    its log (range sigma ``range_``, or with ``sigmas`` > 0 the smaller of ``range_`` and ``sigmas`` times the
+    map's :func:`noise_level`; space sigma ``kernel / 4`` pixels), in the input's dtype; pixels <= 0 stay as they
+    are (and do not take part: they are filled from their valid neighbours first). ``kernel`` < 3 or a range <= 0
+    (a noiseless map with ``sigmas``): ``depth`` unchanged."""
     depth = np.asarray(depth)
     if kernel < 3 or range_ <= 0:
         return depth
@@ -29,6 +53,10 @@ def denoise_depth(depth: np.ndarray, kernel: int, range_: float) -> np.ndarray:
     valid = depth > 0
     if not valid.any():
         return depth
+    if sigmas > 0:
+        range_ = min(range_, sigmas * noise_level(depth))
+        if range_ <= 0:
+            return depth
     log = np.log(np.where(valid, depth, 1.0)).astype(np.float32)
     if not valid.all():  # invalid pixels take their nearest valid neighbour's value, so they pull nothing
         idx = np.asarray(cv2.distanceTransformWithLabels((~valid).astype(np.uint8), cv2.DIST_L2, 5,
