@@ -136,14 +136,14 @@ def test_the_floor_is_the_lowest_cluster_seen_by_enough_frames_and_the_ceiling_t
 def test_a_frame_off_by_a_disparity_scale_and_shift_is_pinned_back_walls_included():
     """The new half of a frame is off by 1/z' = 0.85/z + 0.03 (a monocular model's error after a fit to a
     drifted mesh); pinned to the true floor and ceiling heights, all of its new pixels, the wall's too, come
-    back to the truth; the observed half is left exactly as it was."""
+    back to the truth (no ramp); the observed half is left exactly as it was."""
     view = level_view()
     truth = room_depth(view)
     new = np.zeros(truth.shape, bool)
     new[:, truth.shape[1] // 2:] = True
     wrong = np.where(new, 1.0 / (0.85 / truth + 0.03), truth)
     out, fig = gravity_fit(wrong, oriented_points(wrong, view), new, view,
-                           {"floor": FLOOR_Y, "ceiling": CEILING_Y}, StructureConfig())
+                           {"floor": FLOOR_Y, "ceiling": CEILING_Y}, StructureConfig(gravity_ramp=0.0))
     assert fig["pixels"] > 0.2 * new.sum()
     assert fig["scale"] == pytest.approx(1 / 0.85, rel=1e-3)
     np.testing.assert_allclose(out[new], truth[new], rtol=2e-3)
@@ -161,7 +161,7 @@ def test_with_a_ramp_the_pin_comes_in_from_the_seam():
     new[:, W // 2:] = True
     wrong = np.where(new, 1.0 / (0.85 / truth + 0.03), truth)
     heights = {"floor": FLOOR_Y, "ceiling": CEILING_Y}
-    full, fig0 = gravity_fit(wrong, oriented_points(wrong, view), new, view, heights, StructureConfig())
+    full, fig0 = gravity_fit(wrong, oriented_points(wrong, view), new, view, heights, StructureConfig(gravity_ramp=0))
     out, fig = gravity_fit(wrong, oriented_points(wrong, view), new, view, heights, StructureConfig(gravity_ramp=0.25))
     assert fig == fig0  # the same fit, applied differently
     ramp = 0.25 * W
@@ -190,7 +190,7 @@ def test_a_large_frame_is_pinned_from_every_kth_pixel_and_moved_at_every_pixel()
     wrong = np.where(new, 1.0 / (1.1 / truth - 0.02), truth).astype(np.float32)
     state = PipelineState()
     state.gravity_views = {"floor": [FLOOR_Y] * 3, "ceiling": [CEILING_Y] * 3}
-    out, fig = StructureStage(StructureConfig(enabled=True)).pin_frame(state, wrong, new, view, True)
+    out, fig = StructureStage(StructureConfig(enabled=True, gravity_ramp=0.0)).pin_frame(state, wrong, new, view, True)
     assert out.dtype == np.float32 and fig["pixels"] > 0
     np.testing.assert_allclose(out[new], truth[new], rtol=3e-3)
     assert np.array_equal(out[~new], wrong[~new])

@@ -391,10 +391,11 @@ class StructureConfig:
     gravity_resolution: int = setting(128, 8, 100_000)
     """Pixels per side the pinning looks at: every k-th pixel of a larger frame (k = side // this), for its two
     numbers (the pinned scale and shift are applied to every pixel)."""
-    gravity_ramp: float = setting(0.0, 0.0, 10.0)
+    gravity_ramp: float = setting(0.1, 0.0, 10.0)
     """The pin comes in over this fraction of the image width from the frame's observed pixels: a new pixel that
     far from them, or farther, takes the pinned disparity, one at the seam keeps the aligned one, in between it is
-    blended linearly (the seam that the alignment made continuous stays so). 0: the whole new region takes it."""
+    blended linearly (the seam that the alignment made continuous stays so; a depth-inpainting model is right
+    there). 0: the whole new region takes it."""
     correct_frames: bool = False
     """Correct each new frame's depth to the known planes before it is fused (:func:`text2room.method.structure.
     correct_frame`): a smooth log-depth field over the image that holds the observed pixels on the mesh and moves
