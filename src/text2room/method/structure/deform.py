@@ -9,6 +9,7 @@ import numpy as np
 from scipy import sparse
 from scipy.sparse.linalg import spsolve
 
+
 def _trilinear(points: np.ndarray, origin: np.ndarray, step: float, shape: np.ndarray):
     """(M, 8) node indices and weights of ``points`` in a grid of ``shape`` nodes, ``step`` m apart."""
     g = (points - origin) / step

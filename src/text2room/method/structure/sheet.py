@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import numpy as np
 
-
 LAPLACIAN = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
 """Immerkær's noise mask: the difference of two Laplacians, blind to a linear ramp; its L2 norm is 6."""
 
