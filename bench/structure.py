@@ -38,6 +38,8 @@ VARIANTS = {# the paper's method: first-come mesh fusion, no structure stage
             # the stage as it ships: each frame pinned to the floor and flat ceiling (gravity), and the mesh bent
             # onto the detected planes after the trajectories
             "on": {"structure": {"enabled": True, "planes": "detected"}},
+            # the stage with each wall moved to the median of the frames' own views of it (structure.wall_views)
+            "on_walls": {"structure": {"enabled": True, "planes": "detected", "wall_views": True}},
             # the stage without its depth filter (structure.denoise = 1: the stage of session 16)
             "on_raw": {"structure": {"enabled": True, "planes": "detected", "denoise": 1}},
             # its two halves alone: the gravity pinning; the mesh correction (the stage before gravity existed)
@@ -53,14 +55,17 @@ VARIANTS = {# the paper's method: first-come mesh fusion, no structure stage
                                           "frame_planes": "horizontal", "detect_every": 0, "gravity": False}},
             # the same stage given the synthetic room's true planes (the floor and ceiling heights that gravity
             # pins to are still estimated); without gravity; with the per-frame plane correction
-            "oracle": {"structure": {"enabled": True, "planes": "oracle"}, "backend": "synthetic_oracle"},
-            "oracle_mesh": {"structure": {"enabled": True, "planes": "oracle", "gravity": False},
-                            "backend": "synthetic_oracle"},
+            # (the true planes are where the planes go: not moved to the frames' views of them)
+            "oracle": {"structure": {"enabled": True, "planes": "oracle", "wall_views": False},
+                       "backend": "synthetic_oracle"},
+            "oracle_mesh": {"structure": {"enabled": True, "planes": "oracle", "gravity": False,
+                                          "wall_views": False}, "backend": "synthetic_oracle"},
             "oracle_frames": {"structure": {"enabled": True, "planes": "oracle", "correct_frames": True,
-                                            "gravity": False}, "backend": "synthetic_oracle"},
+                                            "gravity": False, "wall_views": False}, "backend": "synthetic_oracle"},
             # a diagnostic: the true normals, each offset estimated from the mesh (its vertices that agree with the
             # true normal within the capture window): what detection leaves when it finds the right planes
-            "oracle_normals": {"structure": {"enabled": True, "planes": "oracle_normals", "gravity": False},
+            "oracle_normals": {"structure": {"enabled": True, "planes": "oracle_normals", "gravity": False,
+                                           "wall_views": False},
                                "backend": "synthetic_oracle"}}
 
 _TRUTH: dict = {}  # the current oracle run's true planes and its synthetic world frame

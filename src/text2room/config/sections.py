@@ -396,6 +396,29 @@ class StructureConfig:
     far from them, or farther, takes the pinned disparity, one at the seam keeps the aligned one, in between it is
     blended linearly (the seam that the alignment made continuous stays so; a depth-inpainting model is right
     there). 0: the whole new region takes it."""
+    wall_views: bool = False
+    """Each frame's own view of the known walls and sloped ceilings (its raw prediction scaled about the camera by
+    one number, so that its proportions stay its own; :func:`text2room.method.structure.wall_views`) is kept, and
+    the mesh correction moves each plane to the median of the frames' views
+    (:func:`text2room.method.structure.wall_offsets`) instead of the mean of its sheet: the mesh's walls are where
+    the first frames that saw them put them, the frames' median is not. Part of ``gravity`` (each frame's views are
+    taken where it is pinned), of the mesh correction's planes. Off by default: on the bench rooms it gains at the
+    realistic profile and loses at the mild one, where the mesh's walls are already right and the views' scatter
+    moves them (docs/structure.md, "Walls where the frames see them")."""
+    wall_gauge: str = setting("observed", choices=("observed", "floor"))
+    """The one number that scales a frame's raw prediction for its views of the walls: 'observed', the median ratio
+    of the mesh's depth to the prediction's at its observed pixels; 'floor', the ratio that puts its floor pixels on
+    the floor's height (the camera's height as the scale; measured worse, docs/structure.md)."""
+    wall_min_frames: int = setting(5, 1, 10_000)
+    """Frames whose views a plane needs before it is moved to their median."""
+    wall_min_fraction: float = setting(0.01, 0.0, 1.0)
+    """A frame views a plane if this fraction of its pixels (of those looked at) shows the plane on the mesh."""
+    wall_sigmas: float = setting(0.0, 0.0, 100.0)
+    """A plane is moved to its views' median only if that lies more than this many standard errors of the median
+    from where the mesh has it (0, the default: always; 3 blocks most moves on the bench rooms)."""
+    wall_match: float = setting(0.3, 0.0, 5.0)
+    """m: a view belongs to a plane if the plane's offset then lay within this of the plane's offset now (and its
+    normal within ``merge_deg``)."""
     correct_frames: bool = False
     """Correct each new frame's depth to the known planes before it is fused (:func:`text2room.method.structure.
     correct_frame`): a smooth log-depth field over the image that holds the observed pixels on the mesh and moves

@@ -90,12 +90,16 @@ def structure_record(state, cfg) -> dict:
     with ``structure.correct_frames`` also ``frames``: how many frames the per-frame correction moved, of how many
     it saw, the median of their pixels that saw a known plane, and how many plane detections it ran; with
     ``structure.gravity`` also ``gravity``: how many frames were pinned to the floor and the ceiling (``pinned``)
-    of how many it saw, how many frames saw each (``views``) and the heights at the end (world y, m)."""
+    of how many it saw, how many frames saw each (``views``) and the heights at the end (world y, m); with
+    ``structure.wall_views`` also ``walls``: how many views of the walls the frames gave and, per call, how many
+    planes were moved to their views' median."""
     keys = ("planes", "captured", "median_move_m")
     seconds = [float(x) for x in state.timings["structure"]]
     record = {"seconds": seconds, **{k: list(state.stats[f"structure_{k}"]) for k in keys},
               # the mesh correction's seconds spread over the frames (it runs every few trajectories, not per frame)
               "mesh_correction_ms_per_frame": 1000 * sum(seconds) / max(len(state.records), 1)}
+    if state.wall_views:  # structure.wall_views: the frames' views of the walls, and the walls moved to them per call
+        record["walls"] = {"views": len(state.wall_views), "moved": list(state.stats["structure_walls_moved"])}
     pixels = state.stats["structure_frame_pixels"]
     if pixels:  # structure.correct_frames: the frames corrected to the known planes, and the detections
         record["frames"] = {"corrected": int(sum(p > 0 for p in pixels)), "of": len(pixels),

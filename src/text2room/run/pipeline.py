@@ -78,6 +78,9 @@ class PipelineState:
         self.planes_at = 0
         self.gravity_views: dict[str, list[float]] = {}
         """The floor's and the ceiling's heights (world y, m) as each frame saw them (``structure.gravity``)."""
+        self.wall_views: list[list[float]] = []
+        """Each frame's own views of the mesh's walls, ``[nx, ny, nz, d_mesh, d_frame]`` (``structure.wall_views``;
+        :func:`~text2room.method.structure.wall_views`)."""
         self.records: list[FrameRecord] = []
         self.timings: dict = defaultdict(list)
         self.stats: dict = defaultdict(list)
@@ -229,7 +232,7 @@ class Text2RoomPipeline:
         if sc.enabled and sc.gravity:  # 5b. pinned to the scene's floor and flat ceiling (structure.gravity)
             t0 = time.perf_counter()
             aligned.depth, figures = StructureStage(sc, self.config.seed).pin_frame(
-                self.state, aligned.depth, fusion_mask, view, aligned.fitted)
+                self.state, aligned.depth, fusion_mask, view, aligned.fitted, predicted)
             self.state.stats["structure_gravity_pixels"].append(figures["pixels"])
             structure_s += time.perf_counter() - t0
             t["structure_gravity"].append(time.perf_counter() - t0)

@@ -18,6 +18,11 @@ called by :meth:`text2room.run.pipeline.Text2RoomPipeline.run_generation` when `
    (n · (x + u(x)) = d) under a membrane term (``smoothness``) and a weak pull to zero, then applied to every
    vertex of the fused mesh: furniture moves with its surroundings. Consensus weights are kept.
 
+With ``structure.wall_views`` a plane that is not level (a wall at any angle, a sloped ceiling) goes not to
+its sheet's mean but to the median of the frames' own views of it (:func:`wall_views`, taken as each frame is
+pinned): a frame's raw prediction, scaled about its camera by one number, keeps its own proportions, and the frames'
+errors are their own, where the mesh's wall is where the first frames that saw it put it.
+
 Before that, with ``structure.gravity`` (:meth:`StructureStage.pin_frame`, called by
 :meth:`text2room.run.pipeline.Text2RoomPipeline.step` after a frame's alignment), each frame's disparity scale and
 shift are pinned to the scene's floor and flat ceiling (:mod:`.gravity`): one horizontal plane each, whose heights
@@ -51,7 +56,15 @@ import numpy as np
 
 from .deform import Displacement, fit_displacement
 from .frames import correct_frame, plane_targets
-from .gravity import estimate_heights, gravity_fit, gravity_heights, gravity_stride, oriented_points
+from .gravity import (
+    estimate_heights,
+    gravity_fit,
+    gravity_heights,
+    gravity_stride,
+    oriented_points,
+    wall_offsets,
+    wall_views,
+)
 from .planes import (
     PLANE_SOURCES,
     SCORE_POINTS,
@@ -93,6 +106,8 @@ __all__ = [
     "sheet_curvature",
     "snap_to_gravity",
     "vertex_normals",
+    "wall_offsets",
+    "wall_views",
 ]
 
 
@@ -103,19 +118,25 @@ class StructureStage:
         self.cfg = cfg
         self.seed = seed
 
-    def pin_frame(self, state, depth: np.ndarray, new_region: np.ndarray, view, fitted: bool) -> tuple[np.ndarray,
-                                                                                                     dict]:
+    def pin_frame(self, state, depth: np.ndarray, new_region: np.ndarray, view, fitted: bool,
+                  raw: np.ndarray | None = None) -> tuple[np.ndarray, dict]:
         """``(depth', figures)``: a frame's aligned ``depth`` ((H, W) z-depth in metres; ``new_region``: the pixels
         the frame adds; ``fitted``: whether it was aligned to the mesh) with its new pixels pinned to the scene's
         floor and flat ceiling (:func:`gravity_fit`). The frame's own views of them (:func:`gravity_heights`)
         join ``state.gravity_views`` first, from which the heights are estimated (:func:`estimate_heights`); the
-        first frame, which is not aligned, only gives its views. ``figures``: ``{"pixels", "scale", "shift"}``."""
+        first frame, which is not aligned, only gives its views. With ``cfg.wall_views`` and ``raw`` (the frame's
+        prediction before its alignment), its views of the mesh's walls (:func:`wall_views`, of ``state.planes``)
+        join ``state.wall_views``. ``figures``: ``{"pixels", "scale", "shift"}``."""
         cfg = self.cfg
         k = gravity_stride(depth.shape, cfg.gravity_resolution)  # every k-th pixel is enough for 2 numbers
         points = oriented_points(depth, view, k)
         for key, y in gravity_heights(points, depth[k // 2::k, k // 2::k] > 0, view, cfg, stride=k).items():
             state.gravity_views.setdefault(key, []).append(y)
         heights = estimate_heights(state.gravity_views, cfg.gravity_window, cfg.gravity_min_frames)
+        if cfg.wall_views and raw is not None and fitted and state.planes:
+            observed = (depth > 0)[k // 2::k, k // 2::k] & ~np.asarray(new_region, bool)[k // 2::k, k // 2::k]
+            state.wall_views.extend(wall_views(raw, points, observed, view, state.planes, cfg,
+                                               floor_y=heights.get("floor"), stride=k))
         if not fitted or not heights:
             return depth, {"pixels": 0, "scale": 1.0, "shift": 0.0}
         return gravity_fit(depth, points, new_region, view, heights, cfg, stride=k)
@@ -137,10 +158,13 @@ class StructureStage:
 
     def after_trajectory(self, state) -> dict:
         """Detect the planes of ``state.fused`` and bend its vertices onto them (in place; weights and faces
-        kept). Returns figures for the run's stats: planes, captured vertices, median |move| (m), seconds."""
+        kept). With ``cfg.wall_views`` a plane that enough frames viewed (:func:`wall_offsets` of
+        ``state.wall_views``) is moved to their views' median, not kept at its sheet's mean. Returns figures for the
+        run's stats: planes, captured vertices, median |move| (m), seconds, and with ``cfg.wall_views`` the planes
+        moved to their views (``walls_moved``)."""
         t0 = time.perf_counter()
         cfg, fused = self.cfg, state.fused
-        out = {"planes": 0, "captured": 0, "median_move_m": 0.0}
+        out = {"planes": 0, "captured": 0, "median_move_m": 0.0, **({"walls_moved": 0} if cfg.wall_views else {})}
         if fused.n_faces == 0:
             return {**out, "seconds": time.perf_counter() - t0}
         V, faces, Nv, planes = self._planes_of(fused)  # V: a view into the buffer, written in place below
@@ -160,8 +184,15 @@ class StructureStage:
         sel = np.flatnonzero(owner >= 0)
         if len(sel) < 100:
             return {**out, "planes": len(planes), "seconds": time.perf_counter() - t0}
+        offsets = np.array([pl.offset for pl in planes])
+        if cfg.wall_views:  # where the frames' own views put a wall, not where its first frames did
+            seen = wall_offsets(planes, state.wall_views, cfg)
+            moved = [j for j, d in enumerate(seen) if d is not None]
+            for j in moved:
+                offsets[j] = seen[j]
+            out["walls_moved"] = len(moved)
         pn = np.stack([planes[j].normal for j in owner[sel]])
-        po = np.array([planes[j].offset for j in owner[sel]])
+        po = offsets[owner[sel]]
         resid = po - (P[sel] * pn).sum(1)
         used = np.zeros(len(V), bool)
         used[faces.ravel()] = True

@@ -208,3 +208,84 @@ def gravity_fit(depth: np.ndarray, points: tuple, new_region: np.ndarray, view, 
     moved = 1.0 / np.maximum(disparity, 1e-3)
     out = np.where(new_region, moved, z).astype(np.asarray(depth).dtype)
     return out, {"pixels": int(keep.sum()), "scale": float(s), "shift": float(t)}
+
+
+def wall_views(raw: np.ndarray, points: tuple, observed: np.ndarray, view, planes: list, cfg, *,
+               floor_y: float | None = None, stride: int = 1) -> list[list[float]]:
+    """A frame's own views of the known planes that are not level (walls at any angle, sloped ceilings), each as
+    ``[nx, ny, nz, d_mesh, d_frame]``: the plane (unit normal n into the room, its offset ``d_mesh`` as the mesh has
+    it now) and the offset n · x that the frame's own prediction gives it (metres).
+
+    The frame's aligned depth is fitted to the mesh with a scale and a shift in disparity, and the shift bends its
+    walls towards the mesh's. Its raw prediction (``raw``, (H, W) z-depth before its alignment) is scaled about the
+    camera by one number only, so its proportions stay its own: ``cfg.wall_gauge`` 'observed' (the default), the
+    median ratio of the mesh's depth to the raw one at the frame's observed pixels; 'floor', the ratio that puts its
+    floor pixels at ``floor_y`` (the camera's height above the floor: pixels of the aligned depth within
+    ``cfg.gravity_window`` of it, normal within ``cfg.gravity_normal_deg`` of up, at least
+    ``cfg.gravity_fit_fraction`` of them). A plane is seen at the ``observed`` pixels ((h, w) bool over ``points``,
+    the aligned depth's :func:`oriented_points` at ``stride``: there, the mesh) within ``cfg.inlier_distance`` of it
+    with a normal within ``cfg.normal_deg`` of its own, at least ``cfg.wall_min_fraction`` of the pixels looked at.
+    A scale outside [0.5, 2] gives no views."""
+    P, N, _ = points
+    k, s0 = int(stride), int(stride) // 2
+    c2w = np.asarray(view.camera_to_world, np.float64)
+    R, C = c2w[:3, :3], c2w[:3, 3]
+    z_raw = np.asarray(raw, np.float64)[s0::k, s0::k]
+    rays_w = camera_rays(view.intrinsics, k) @ R.T  # world ray per unit of z-depth
+    if cfg.wall_gauge == "floor":
+        if floor_y is None:
+            return []
+        on_floor = (N[..., 1] > np.cos(np.radians(cfg.gravity_normal_deg))) & (P[..., 1] < C[1]) & \
+            (np.abs(P[..., 1] - floor_y) < cfg.gravity_window)
+        y_raw = rays_w[..., 1] * z_raw  # the raw point's height over the camera
+        ok = on_floor & (y_raw < -1e-6)
+        if ok.sum() < max(cfg.gravity_fit_fraction * ok.size, 3):
+            return []
+        s = float(np.median((floor_y - C[1]) / y_raw[ok]))
+    else:
+        z_mesh = (P - C) @ R[:, 2]
+        ok = observed & (z_raw > 0) & (z_mesh > 0)
+        if ok.sum() < 3:
+            return []
+        s = float(np.median(z_mesh[ok] / z_raw[ok]))
+    if not 0.5 <= s <= 2.0:
+        return []
+    X = C + rays_w * (s * z_raw)[..., None]
+    need = max(cfg.wall_min_fraction * observed.size, 3)
+    c_normal = np.cos(np.radians(cfg.normal_deg))
+    c_level = np.cos(np.radians(cfg.gravity_snap_deg))
+    out = []
+    for pl in planes:
+        n = np.asarray(pl.normal, np.float64)
+        if abs(n[1]) >= c_level:  # the floor and flat ceilings: gravity's
+            continue
+        on = observed & (np.abs(P @ n - pl.offset) < cfg.inlier_distance) & (N @ n > c_normal)
+        if on.sum() >= need:
+            out.append([float(n[0]), float(n[1]), float(n[2]), float(pl.offset), float(np.median(X[on] @ n))])
+    return out
+
+
+def wall_offsets(planes: list, views: list, cfg) -> list[float | None]:
+    """For each of ``planes``, the offset that the frames' own views give it (:func:`wall_views`; ``views``: all of
+    them so far): the median of the views of a plane within ``cfg.merge_deg`` of its normal whose mesh offset lay
+    within ``cfg.wall_match`` of its offset, if at least ``cfg.wall_min_frames`` frames saw it and the median lies
+    more than ``cfg.wall_sigmas`` standard errors from the plane's offset (the standard error of a median,
+    1.253 x 1.483 x MAD / sqrt(n)); else None, and the plane keeps its sheet's mean. A view is one frame's own error,
+    and the frames' errors are their own: their median is not the chain's. Where the mesh already agrees with the
+    frames within their scatter, it is not moved by that scatter."""
+    if not views:
+        return [None] * len(planes)
+    V = np.asarray(views, np.float64)
+    c = np.cos(np.radians(cfg.merge_deg))
+    out: list[float | None] = []
+    for pl in planes:
+        n = np.asarray(pl.normal, np.float64)
+        match = (V[:, :3] @ n >= c) & (np.abs(V[:, 3] - pl.offset) <= cfg.wall_match)
+        if match.sum() < cfg.wall_min_frames:
+            out.append(None)
+            continue
+        d = V[match, 4]
+        med = float(np.median(d))
+        se = 1.2533 * 1.4826 * float(np.median(np.abs(d - med))) / np.sqrt(len(d))
+        out.append(med if abs(med - pl.offset) > cfg.wall_sigmas * se else None)
+    return out

@@ -1,0 +1,150 @@
+"""The frames' own views of the walls (structure.wall_views): a frame's raw prediction, scaled by one number,
+places a wall by its own proportions; the median of many frames' views is where the mesh correction puts it."""
+import json
+
+import numpy as np
+import pytest
+
+from text2room.camera import Intrinsics, View, camera_rays, pose_from_yaw_pitch
+from text2room.config import StructureConfig
+from text2room.method.structure import Plane, StructureStage, oriented_points, wall_offsets, wall_views
+from text2room.run.pipeline import PipelineState
+
+from .test_structure import join, patch
+
+FLOOR_Y, CEILING_Y = -1.4, 1.1
+
+
+def depth_of(view, wall_z):
+    """Exact z-depth of a camera in a room of the floor y = -1.4, the ceiling y = 1.1 and a wall z = ``wall_z``
+    (normal +z, in front of the camera at yaw 0): along each ray, the nearest of the three."""
+    d = camera_rays(view.intrinsics) @ view.camera_to_world[:3, :3].T
+    c = view.camera_to_world[:3, 3]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.minimum.reduce([np.where(d[..., 1] < 0, (FLOOR_Y - c[1]) / d[..., 1], np.inf),
+                               np.where(d[..., 1] > 0, (CEILING_Y - c[1]) / d[..., 1], np.inf),
+                               np.where(d[..., 2] < 0, (wall_z - c[2]) / d[..., 2], np.inf)])
+    return t
+
+
+WALL = Plane(np.array([0.0, 0.0, 1.0]), -4.8)  # where the mesh has the wall: 20 cm in front of the true z = -5
+FLOOR = Plane(np.array([0.0, 1.0, 0.0]), FLOOR_Y)
+
+
+def frame(size=64):
+    view = View(Intrinsics.from_fov(75.0, size, size), pose_from_yaw_pitch([0.0, 0.0, 0.0], 0.0, 0.0))
+    mesh = depth_of(view, WALL.offset)  # what the frame observes: the mesh, its wall 20 cm off
+    raw = 1.3 * depth_of(view, -5.0)  # the frame's own prediction: the true room, in its own units
+    return view, mesh, raw
+
+
+@pytest.mark.parametrize("gauge", ["observed", "floor"])
+def test_a_frame_places_a_wall_by_its_own_proportions_not_the_meshs(gauge):
+    """The wall covers a third of the frame, the floor and the ceiling (right on the mesh) the rest: one scale
+    about the camera, from the observed pixels' median ratio or from the floor, puts the raw prediction back in
+    the mesh's units, and the wall where the frame sees it (z = -5), not where the mesh has it (-4.8)."""
+    view, mesh, raw = frame()
+    observed = np.ones(mesh.shape, bool)
+    cfg = StructureConfig(enabled=True, wall_views=True, wall_gauge=gauge)
+    views = wall_views(raw, oriented_points(mesh, view), observed, view, [FLOOR, WALL], cfg, floor_y=FLOOR_Y)
+    assert len(views) == 1  # the floor is gravity's, not a wall view
+    n, d_mesh, d_frame = views[0][:3], views[0][3], views[0][4]
+    assert n == [0.0, 0.0, 1.0] and d_mesh == -4.8
+    assert d_frame == pytest.approx(-5.0, abs=1e-6)
+
+
+def test_a_wall_seen_by_too_few_pixels_or_a_scale_out_of_range_gives_no_view():
+    view, mesh, raw = frame()
+    observed = np.ones(mesh.shape, bool)
+    points = oriented_points(mesh, view)
+    assert wall_views(raw, points, observed, view, [WALL], StructureConfig(enabled=True, wall_min_fraction=0.9)) == []
+    assert wall_views(3.0 * raw, points, observed, view, [WALL], StructureConfig(enabled=True)) == []  # scale 0.26
+    assert wall_views(raw, points, ~observed, view, [WALL], StructureConfig(enabled=True)) == []  # nothing observed
+    # the floor gauge without a floor height: nothing to scale by
+    assert wall_views(raw, points, observed, view, [WALL], StructureConfig(enabled=True, wall_gauge="floor")) == []
+
+
+def test_a_plane_takes_the_median_of_its_own_views_only():
+    cfg = StructureConfig(enabled=True, wall_views=True)  # merge_deg 15, wall_match 0.3 m, wall_min_frames 5
+    side = Plane(np.array([1.0, 0.0, 0.0]), -2.0)
+    views = [[0.0, 0.0, 1.0, -4.8, d] for d in (-5.0, -5.1, -4.9, -5.02, -4.98)]
+    views += [[0.0, 0.0, 1.0, -3.8, -3.9]] * 3  # a wardrobe's front, 1 m before the wall: another plane
+    views += [[0.0, 0.0, -1.0, 4.8, 5.0]] * 3  # the opposite wall (its normal faces the other way)
+    views += [[np.sin(0.5), 0.0, np.cos(0.5), -4.8, -7.0]] * 3  # 29 degrees off: another plane
+    views += [[1.0, 0.0, 0.0, -2.0, -2.2]] * 4  # four frames saw the side wall: too few
+    assert wall_offsets([WALL, side], views, cfg) == [pytest.approx(-5.0), None]
+    assert wall_offsets([WALL], [], cfg) == [None]
+
+
+def test_with_wall_sigmas_a_plane_where_the_frames_see_it_within_their_scatter_stays():
+    """Five views scattered by 10 cm about a median 2 cm from the mesh's wall: within three standard errors of the
+    median (1.253 x 1.483 x 5 cm / sqrt 5 = 4 cm each), so with wall_sigmas = 3 the wall keeps its sheet's mean;
+    with the default 0 it moves."""
+    views = [[0.0, 0.0, 1.0, -4.8, d] for d in (-4.7, -4.9, -4.75, -4.85, -4.82)]
+    assert wall_offsets([WALL], views, StructureConfig(enabled=True, wall_sigmas=3.0)) == [None]
+    assert wall_offsets([WALL], views, StructureConfig(enabled=True)) == [pytest.approx(-4.82)]
+
+
+def room_mesh():
+    """A floor y = 0 (4 x 6 m) and a wall z = 0.2 (4 x 2.5 m, normal +z), the wall 20 cm in front of the true z = 0
+    that five frames saw."""
+    return join([patch([0, 0, 0], [0, 0, 6], [4, 0, 0]), patch([0, 0, 0.2], [4, 0, 0], [0, 2.5, 0])])
+
+
+@pytest.mark.parametrize("on", [True, False])
+def test_the_mesh_correction_moves_a_wall_to_its_views_median(on):
+    m = room_mesh()
+    n_floor = len(patch([0, 0, 0], [0, 0, 6], [4, 0, 0])[0])
+    state = PipelineState(m)
+    state.wall_views = [[0.0, 0.0, 1.0, 0.2, d] for d in (0.0, -0.03, 0.02, 0.01, -0.01)]
+    figures = StructureStage(StructureConfig(enabled=True, wall_views=on)).after_trajectory(state)  # (off: default)
+    wall = state.fused.view().vertices[n_floor:].astype(np.float64)
+    floor = state.fused.view().vertices[:n_floor].astype(np.float64)
+    assert figures["planes"] == 2
+    if on:
+        assert figures["walls_moved"] == 1
+        assert np.median(wall[:, 2]) == pytest.approx(0.0, abs=0.01)
+    else:
+        assert "walls_moved" not in figures
+        np.testing.assert_allclose(wall[:, 2], 0.2, atol=0.005)
+    # the floor stays where it is, near the wall too (the field is smooth, and the floor is held on its plane)
+    assert np.abs(floor[:, 1]).max() < 0.02
+
+
+def test_a_checkpoint_keeps_the_wall_views_and_refuses_damaged_ones_in_one_line(tmp_path):
+    from text2room.errors import Text2RoomError
+    from text2room.mesh import Mesh
+    from text2room.run.checkpoint import load_checkpoint, save_checkpoint
+    from text2room.run.folder import CHECKPOINT
+
+    state = PipelineState(Mesh(np.eye(3, dtype=np.float32), np.zeros((3, 3), np.float32), np.array([[0, 1, 2]])),
+                          next_frame=1)
+    state.wall_views = [[0.0, 0.0, 1.0, -4.8, -5.000000000000001], [1.0, 0.0, 0.0, -2.0, -2.1]]
+    save_checkpoint(tmp_path, state, "fp")
+    back = load_checkpoint(tmp_path, "fp")
+    assert back is not None and back.wall_views == state.wall_views
+    with np.load(tmp_path / CHECKPOINT) as z:
+        arrays = {k: z[k] for k in z.files}
+    meta = json.loads(arrays["state"].tobytes().decode())
+    meta["wall_views"] = [[0.0, 0.0, 1.0, -4.8]]
+    arrays["state"] = np.frombuffer(json.dumps(meta).encode(), np.uint8)
+    np.savez(tmp_path / CHECKPOINT, **arrays)
+    with pytest.raises(Text2RoomError, match="is damaged") as err:
+        load_checkpoint(tmp_path, "fp")
+    assert "\n" not in str(err.value)
+
+
+def test_a_synthetic_run_takes_wall_views_and_run_json_says_so(tmp_path):
+    import text2room
+    from text2room.config import default_config, update
+
+    cfg = update(default_config(), {
+        "camera": {"width": 64, "height": 64}, "trajectory": {"n_images": 4, "max_trajectories": 4},
+        "completion": {"enabled": False}, "postprocess": {"poisson_depth": 6}, "output": {"save_frames": False},
+        "structure": {"enabled": True, "every_frames": 4, "wall_views": True}})
+    text2room.generate("a bedroom with a bed and a wardrobe", tmp_path / "run", config=cfg, trajectory="bedroom",
+                       progress=False)
+    rec = json.loads((tmp_path / "run" / "run.json").read_text())["structure"]
+    assert StructureConfig().wall_views is False  # (an opt-in)
+    assert rec["walls"]["views"] > 0
+    assert len(rec["walls"]["moved"]) == len(rec["seconds"])
