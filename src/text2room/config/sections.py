@@ -401,10 +401,11 @@ class StructureConfig:
     one number, so that its proportions stay its own; :func:`text2room.method.structure.wall_views`) is kept, and
     the mesh correction moves each plane to the median of the frames' views
     (:func:`text2room.method.structure.wall_offsets`) instead of the mean of its sheet: the mesh's walls are where
-    the first frames that saw them put them, the frames' median is not. Part of ``gravity`` (each frame's views are
-    taken where it is pinned), of the mesh correction's planes. Off by default: on the bench rooms it gains at the
-    realistic profile and loses at the mild one, where the mesh's walls are already right and the views' scatter
-    moves them (docs/structure.md, "Walls where the frames see them")."""
+    the first frames that saw them put them, the frames' median is not. Needs ``gravity`` (each frame's views are
+    taken where it is pinned) and the mesh correction (its planes are the ones viewed and moved). Off by default:
+    on the bench rooms it gains at the realistic profile and loses at the mild one, where the model repeats the
+    mesh and the views' scatter moves walls that were right (docs/structure.md, "Walls where the frames see
+    them")."""
     wall_gauge: str = setting("observed", choices=("observed", "floor"))
     """The one number that scales a frame's raw prediction for its views of the walls: 'observed', the median ratio
     of the mesh's depth to the prediction's at its observed pixels; 'floor', the ratio that puts its floor pixels on
