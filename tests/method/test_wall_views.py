@@ -148,3 +148,21 @@ def test_a_synthetic_run_takes_wall_views_and_run_json_says_so(tmp_path):
     assert StructureConfig().wall_views is False  # (an opt-in)
     assert rec["walls"]["views"] > 0
     assert len(rec["walls"]["moved"]) == len(rec["seconds"])
+
+
+def test_wall_views_without_gravity_or_the_mesh_correction_is_a_one_line_config_error(tmp_path):
+    """The views are taken as frames are pinned, of the mesh correction's planes: without either the setting would
+    do nothing, so it is refused before anything is written."""
+    import text2room
+    from text2room.config import check_config, default_config, update
+    from text2room.errors import ConfigError
+
+    for off in ({"gravity": False}, {"correct_mesh": False}):
+        cfg = update(default_config(), {"structure": {"enabled": True, "wall_views": True, **off}})
+        with pytest.raises(ConfigError, match="structure.wall_views = true needs structure.gravity") as err:
+            check_config(cfg)
+        assert "\n" not in str(err.value)
+        with pytest.raises(ConfigError):
+            text2room.generate("a bedroom", tmp_path / "run", config=cfg, progress=False)
+        assert not (tmp_path / "run").exists()
+    check_config(update(default_config(), {"structure": {"enabled": False, "wall_views": True, "gravity": False}}))

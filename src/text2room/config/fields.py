@@ -44,7 +44,8 @@ def setting(default: _T, lo=None, hi=None, *, choices=None, odd: bool = False) -
 
 def check_config(cfg: DataclassInstance) -> None:
     """Check every setting of the tree (a :class:`~text2room.config.Text2RoomConfig`, or any section) against
-    its type and declared range (:func:`setting`) before any work starts; raise
+    its type and declared range (:func:`setting`), then each section's ``check_settings()`` if it has one (checks
+    across its settings), before any work starts; raise
     :class:`~text2room.errors.ConfigError` with one line naming the first bad one::
 
         config: postprocess.poisson_depth = 40, must be an integer in 5..12
@@ -62,6 +63,8 @@ def _check_tree(cfg, path: str) -> None:
             _check_tree(value, where + ".")
         else:
             check_value(where, value, hints[f.name], f)
+    if callable(getattr(cfg, "check_settings", None)):  # a section's checks across its settings
+        cfg.check_settings()
 
 
 def _members(hint) -> tuple:

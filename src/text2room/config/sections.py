@@ -443,6 +443,13 @@ class StructureConfig:
     """A plane's connected piece in a frame counts only with this fraction of the image's pixels, new and on
     the mesh's plane each."""
 
+    def check_settings(self) -> None:
+        """Raise ConfigError for settings that cannot work together (:func:`~text2room.config.check_config`)."""
+        if self.enabled and self.wall_views and not (self.gravity and self.correct_mesh):
+            raise ConfigError("config: structure.wall_views = true needs structure.gravity and "
+                              "structure.correct_mesh = true (the views are taken as frames are pinned, of the "
+                              "mesh correction's planes)")
+
 
 @dataclass
 class Text2RoomConfig:
