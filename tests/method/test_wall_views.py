@@ -139,9 +139,9 @@ def test_a_synthetic_run_takes_wall_views_and_run_json_says_so(tmp_path):
     from text2room.config import default_config, update
 
     cfg = update(default_config(), {
-        "camera": {"width": 64, "height": 64}, "trajectory": {"n_images": 4, "max_trajectories": 4},
+        "camera": {"width": 48, "height": 48}, "trajectory": {"n_images": 3, "max_trajectories": 2},
         "completion": {"enabled": False}, "postprocess": {"poisson_depth": 6}, "output": {"save_frames": False},
-        "structure": {"enabled": True, "every_frames": 4, "wall_views": True}})
+        "structure": {"enabled": True, "every_frames": 2, "wall_views": True}})
     text2room.generate("a bedroom with a bed and a wardrobe", tmp_path / "run", config=cfg, trajectory="bedroom",
                        progress=False)
     rec = json.loads((tmp_path / "run" / "run.json").read_text())["structure"]
