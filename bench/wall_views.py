@@ -53,7 +53,7 @@ def main():
     from text2room.run import run as run_module
 
     bench_structure.register_oracle()
-    rows: dict[str, list[tuple[float, float, float]]] = {}
+    rows: dict[str, list[tuple[float, ...]]] = {}
     last = {}
     align = pipeline_module.align_depth
 
@@ -96,8 +96,8 @@ def main():
                 X_floor = oriented_points(pred * s1, record.view)[0]
                 t = pred * (h_true / np.where(np.abs(h_pred) > 1e-6, h_pred, 1e-6))  # each floor pixel's true depth
                 A = np.stack([1 / pred[on_floor], np.ones(on_floor.sum())], 1)
-                (ga, be), *_ = np.linalg.lstsq(A, 1 / t[on_floor], rcond=None)
-                X_aff = oriented_points(1 / np.maximum(ga / pred + be, 1e-3), record.view)[0]
+                (ga, gb), *_ = np.linalg.lstsq(A, 1 / t[on_floor], rcond=None)
+                X_aff = oriented_points(1 / np.maximum(ga / pred + gb, 1e-3), record.view)[0]
                 h_fit = (X_frame - C) @ floor.normal
                 X_ff = C + np.median(h_true / h_fit[on_floor]) * (X_frame - C)
             z_mesh, seen = last["rendered"], observed & (last["rendered"] > 0) & (pred > 0)
