@@ -294,10 +294,8 @@ def test_a_run_that_dies_resumes_to_the_same_mesh_with_the_frames_views_kept(tmp
 
 
 def test_a_checkpoint_keeps_the_views_and_refuses_damaged_ones_in_one_line(tmp_path):
-    from text2room.errors import Text2RoomError
     from text2room.mesh import Mesh
     from text2room.run.checkpoint import load_checkpoint, save_checkpoint
-    from text2room.run.folder import CHECKPOINT
     from text2room.run.pipeline import PipelineState
 
     state = PipelineState(Mesh(np.eye(3, dtype=np.float32), np.zeros((3, 3), np.float32), np.array([[0, 1, 2]])),
@@ -306,12 +304,22 @@ def test_a_checkpoint_keeps_the_views_and_refuses_damaged_ones_in_one_line(tmp_p
     save_checkpoint(tmp_path, state, "fp")
     back = load_checkpoint(tmp_path, "fp")
     assert back is not None and back.gravity_views == state.gravity_views
-    with np.load(tmp_path / CHECKPOINT) as z:
+    assert_damaged_entry_refused(tmp_path, "gravity_views", {"floor": ["low"]})
+
+
+def assert_damaged_entry_refused(staging, key, value, fingerprint="fp"):
+    """Rewrite the checkpoint in ``staging`` with its state's ``key`` set to ``value``; loading it must then fail
+    with a one-line 'is damaged' error."""
+    from text2room.errors import Text2RoomError
+    from text2room.run.checkpoint import load_checkpoint
+    from text2room.run.folder import CHECKPOINT
+
+    with np.load(staging / CHECKPOINT) as z:
         arrays = {k: z[k] for k in z.files}
     meta = json.loads(arrays["state"].tobytes().decode())
-    meta["gravity_views"] = {"floor": ["low"]}
+    meta[key] = value
     arrays["state"] = np.frombuffer(json.dumps(meta).encode(), np.uint8)
-    np.savez(tmp_path / CHECKPOINT, **arrays)
+    np.savez(staging / CHECKPOINT, **arrays)
     with pytest.raises(Text2RoomError, match="is damaged") as err:
-        load_checkpoint(tmp_path, "fp")
+        load_checkpoint(staging, fingerprint)
     assert "\n" not in str(err.value)

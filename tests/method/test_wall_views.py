@@ -10,6 +10,7 @@ from text2room.config import StructureConfig
 from text2room.method.structure import Plane, StructureStage, oriented_points, wall_offsets, wall_views
 from text2room.run.pipeline import PipelineState
 
+from .test_gravity import assert_damaged_entry_refused
 from .test_structure import join, patch
 
 FLOOR_Y, CEILING_Y = -1.4, 1.1
@@ -112,10 +113,8 @@ def test_the_mesh_correction_moves_a_wall_to_its_views_median(on):
 
 
 def test_a_checkpoint_keeps_the_wall_views_and_refuses_damaged_ones_in_one_line(tmp_path):
-    from text2room.errors import Text2RoomError
     from text2room.mesh import Mesh
     from text2room.run.checkpoint import load_checkpoint, save_checkpoint
-    from text2room.run.folder import CHECKPOINT
 
     state = PipelineState(Mesh(np.eye(3, dtype=np.float32), np.zeros((3, 3), np.float32), np.array([[0, 1, 2]])),
                           next_frame=1)
@@ -123,16 +122,7 @@ def test_a_checkpoint_keeps_the_wall_views_and_refuses_damaged_ones_in_one_line(
     save_checkpoint(tmp_path, state, "fp")
     back = load_checkpoint(tmp_path, "fp")
     assert back is not None and back.wall_views == state.wall_views
-    with np.load(tmp_path / CHECKPOINT) as z:
-        arrays = {k: z[k] for k in z.files}
-    meta = json.loads(arrays["state"].tobytes().decode())
-    meta["wall_views"] = [[0.0, 0.0, 1.0, -4.8]]
-    arrays["state"] = np.frombuffer(json.dumps(meta).encode(), np.uint8)
-    np.savez(tmp_path / CHECKPOINT, **arrays)
-    with pytest.raises(Text2RoomError, match="is damaged") as err:
-        load_checkpoint(tmp_path, "fp")
-    assert "\n" not in str(err.value)
-
+    assert_damaged_entry_refused(tmp_path, "wall_views", [[0.0, 0.0, 1.0, -4.8]])  # one number short
 
 def test_a_synthetic_run_takes_wall_views_and_run_json_says_so(tmp_path):
     import text2room
