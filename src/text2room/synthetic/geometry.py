@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from functools import lru_cache
-from typing import Literal, cast, overload
+from typing import Literal, overload
 
 import numpy as np
 
@@ -200,13 +200,18 @@ def _cull_hidden_faces(mesh: Mesh, face_pid: np.ndarray, boxes: list, box_pids: 
     normals = mesh.face_normals()
     normal_axis = np.abs(normals).argmax(1)
     tol = np.where(face_pid <= 3, HIDDEN_TOLERANCE, 0.0)[:, None] * np.eye(3)[normal_axis]  # (M, 3)
-    for start in range(0, len(tri), 10000):
-        t = tri[start:start + 10000, :, None, :]  # (n, 3, 1, 3)
-        e = tol[start:start + 10000, None, None, :]
-        inside = cast(np.ndarray, ((t > B[None, None, :, 0] - e - 1e-6) & (t < B[None, None, :, 1] + e + 1e-6)).all(-1))
-        inside = inside.all(1)
-        inside &= face_pid[start:start + 10000, None] != pids[None, :]
-        hidden[start:start + 10000] = inside.any(1)
+    # a face lies in an axis-aligned box iff its corners' per-axis minimum and maximum do: one box at a time
+    # over all faces (the same comparisons, in the same floats, as corner by corner)
+    # over the faces whose minimum x can pass (sorted by it), the same comparisons in the same floats
+    lo, hi = tri.min(1), tri.max(1)  # (M, 3)
+    order = np.argsort(lo[:, 0], kind="stable")
+    x_sorted = lo[order, 0]
+    reach = float(tol.max(initial=0.0)) + 1e-5  # wider than any face's own bound, so no candidate is missed
+    for b in range(len(B)):
+        i0, i1 = np.searchsorted(x_sorted, [B[b, 0, 0] - reach, B[b, 1, 0] + reach])
+        f = order[i0:i1]
+        inside = ((lo[f] > B[b, 0] - tol[f] - 1e-6) & (hi[f] < B[b, 1] + tol[f] + 1e-6)).all(1)
+        hidden[f[inside & (face_pid[f] != pids[b])]] = True
     if shell is not None:  # a part's face whose corners, moved the tolerance along its normal, leave the room
         footprint, floor_y, ceiling_y = shell
         part = np.flatnonzero(face_pid > 3)
