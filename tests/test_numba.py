@@ -30,3 +30,40 @@ def test_compile_once_builds_once_for_many_threads_and_hands_numba_in():
     assert all(g is got[0] for g in got) and got[0].answer == 1
     assert kernels() is got[0]
     assert build.__module__ in (kernels.__doc__ or "")
+
+
+KERNEL_MODULES = ("text2room._camera_kernels", "text2room._mesh_kernels", "text2room.exports._texture_kernels",
+                  "text2room.method._render_kernels", "text2room.method._surface_kernels",
+                  "text2room.method.fusion._kernels", "text2room.method.structure._kernels")
+
+
+def test_no_kernel_closes_over_another_so_the_disk_cache_is_hit_in_the_next_process():
+    """numba's cache key hashes a kernel's closure cells, and a jitted function pickles differently in every
+    process: a kernel that closes over another kernel is compiled again by every process (seconds per run) and
+    grows its cache index each time. Helpers are module globals instead."""
+    import importlib
+
+    from numba.core.registry import CPUDispatcher
+
+    for name in KERNEL_MODULES:
+        ns = importlib.import_module(name).kernels()
+        for kernel_name, kernel in vars(ns).items():
+            assert isinstance(kernel, CPUDispatcher), (name, kernel_name)
+            cells = [c.cell_contents for c in (kernel.py_func.__closure__ or ())]
+            assert not [c for c in cells if isinstance(c, CPUDispatcher)], (name, kernel_name)
+
+
+def test_the_render_kernels_load_from_the_disk_cache_in_a_second_process():
+    import subprocess
+    import sys
+
+    code = ("import numpy as np\n"
+            "from text2room.method._render_kernels import kernels\n"
+            "k = kernels(); V = np.zeros((4, 3), np.float32); R, t = np.eye(3), np.zeros(3)\n"
+            "k.to_camera(V, R, t)\n"
+            "k.frustum_cull(V, R, t, np.zeros((1, 3), np.int64), np.ones(1, bool), np.zeros((4, 3)), 0.1,\n"
+            "               np.zeros((4, 3)), np.zeros(4, bool))\n"
+            "print(k.to_camera.stats.cache_misses.total(), k.frustum_cull.stats.cache_misses.total())\n")
+    runs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True) for _ in range(2)]
+    assert all(r.returncode == 0 for r in runs), [r.stderr for r in runs]
+    assert runs[1].stdout.split() == ["0", "0"], runs[1].stdout  # the second process compiled nothing

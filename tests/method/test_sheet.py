@@ -100,7 +100,8 @@ def test_the_pipeline_filters_only_with_the_stage_on(tmp_path):
     meshes = {}
     for name, structure in (("on", {"enabled": True}), ("raw", {"enabled": True, "denoise": 1}),
                             ("off", {"enabled": False})):
-        cfg = update(small_config(), {"structure": {**structure, "correct_mesh": False}})
+        cfg = update(small_config(), {"structure": {**structure, "correct_mesh": False},
+                                      "trajectory": {"max_trajectories": 2}, "completion": {"enabled": False}})
         out = tmp_path / name
         text2room.generate("a round room", out, config=cfg, trajectory="living_room", inpainter=ConstantInpainter(),
                            depth_estimator=NoisySphere(), progress=False)

@@ -43,7 +43,7 @@ def small_config():
         "trajectory": {"n_images": 3, "max_trajectories": 6},
         "completion": {"max_poses": 3, "samples_per_cell": 4, "score_resolution": 32, "min_unobserved_pixels": 5},
         "postprocess": {"poisson_depth": 6},
-        "output": {"save_frames": False},
+        "output": {"save_frames": False, "texture_size": 256},  # the GLB is still written, its texture small
     })
 
 

@@ -23,6 +23,7 @@ from text2room.api import BACKENDS, EmptyMeshError, resolve_run
 from text2room.cli import main
 from text2room.config import default_config, update
 from text2room.errors import ArgumentError, PortContractError, Text2RoomError
+from text2room.evaluate.run import check_run_id
 from text2room.run.backends import synthetic_backend
 from text2room.run.folder import CHECKPOINT, STAGING
 
@@ -135,8 +136,7 @@ def test_no_subcommand_overwrites_a_runs_own_outputs(tmp_path, finished, run_cli
     code, _, err = run_cli([a.format(run=run) for a in args])
     assert code == 2 and len(errors_of(err)) == 1, err
     assert snapshot(run) == before
-    code, _, err = run_cli(["eval", str(run), "--views", "2"])
-    assert "mixes two runs" not in err
+    check_run_id(run, json.loads((run / "run.json").read_text()))  # eval's own check: the folder is one run
 
 
 def test_export_beside_a_run_still_works(tmp_path, finished, run_cli):

@@ -21,6 +21,11 @@ _BAND_ROWS = 16  # the rasteriser's bands of image rows, one thread each
 
 
 def _compile(numba) -> SimpleNamespace:
+    # camera_point is a module global, not a closure cell: numba's cache key hashes a kernel's closure cells,
+    # and a jitted function pickles differently in every process, so a kernel closing over it would be
+    # compiled again (and its cache index grown) by every process
+    global camera_point
+
     @numba.njit(cache=True, inline="always")
     def camera_point(V, R, t, k):  # vertex k of (N, 3) float32 world -> its float64 camera-frame point R V + t
         x, y, z = np.float64(V[k, 0]), np.float64(V[k, 1]), np.float64(V[k, 2])
