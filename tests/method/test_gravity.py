@@ -231,7 +231,7 @@ def small_synthetic(n_images=2, max_trajectories=20, **structure):
         "trajectory": {"n_images": n_images, "max_trajectories": max_trajectories},
         "completion": {"enabled": False},
         "postprocess": {"poisson_depth": 6},
-        "output": {"save_frames": False},
+        "output": {"save_frames": False, "texture_size": 256},
         "structure": {"enabled": True, "correct_mesh": False, **structure},
     })
 

@@ -349,7 +349,8 @@ def test_a_synthetic_room_run_corrects_its_frames_to_the_planes(tmp_path):
     import text2room
 
     cfg = update(default_config(), {"structure": {"enabled": True, "correct_frames": True},
-                                    "completion": {"enabled": False}, "output": {"save_frames": False}})
+                                    "trajectory": {"max_trajectories": 4}, "completion": {"enabled": False},
+                                    "output": {"save_frames": False}})
     text2room.generate("a bedroom with a bed and a wardrobe", tmp_path / "run", config=cfg, fast=True,
                        progress=False)
     run = json.loads((tmp_path / "run" / "run.json").read_text())

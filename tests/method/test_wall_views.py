@@ -130,7 +130,8 @@ def test_a_synthetic_run_takes_wall_views_and_run_json_says_so(tmp_path):
 
     cfg = update(default_config(), {
         "camera": {"width": 48, "height": 48}, "trajectory": {"n_images": 3, "max_trajectories": 2},
-        "completion": {"enabled": False}, "postprocess": {"poisson_depth": 6}, "output": {"save_frames": False},
+        "completion": {"enabled": False}, "postprocess": {"poisson_depth": 6},
+        "output": {"save_frames": False, "texture_size": 256},
         "structure": {"enabled": True, "every_frames": 2, "wall_views": True}})
     text2room.generate("a bedroom with a bed and a wardrobe", tmp_path / "run", config=cfg, trajectory="bedroom",
                        progress=False)

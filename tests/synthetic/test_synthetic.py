@@ -446,7 +446,8 @@ def test_a_run_with_only_the_first_frames_scale_error_is_exact_up_to_that_scale(
     cfg = update(default_config(), {
         "camera": {"width": 64, "height": 64},
         "trajectory": {"n_images": 3, "max_trajectories": 4},
-        "completion": {"enabled": False}, "postprocess": {"poisson": False}, "output": {"save_frames": False},
+        "completion": {"enabled": False}, "postprocess": {"poisson": False},
+        "output": {"save_frames": False, "texture_size": 256},
         "synthetic": {"smear_pixels": 0.0, "noise": 0.0, "warp_amplitude": 0.0, "scale_range": 0.0,
                       "shift_range": 0.0, "warp_multiscale": 0.0, "object_offset": 0.0, "smear_fraction": 0.0},
     })

@@ -421,7 +421,8 @@ def _run_entries(data):
     import text2room
     from text2room.config import default_config, update
 
-    cfg = update(default_config(), {"camera": {"width": 48, "height": 48}, "output": {"save_frames": False}})
+    cfg = update(default_config(), {"camera": {"width": 48, "height": 48},
+                                    "output": {"save_frames": False, "texture_size": 256}})
     inp = _RecordingInpainter()
     pipe = text2room.Text2RoomPipeline(cfg, inp, _PlaneDepth(), progress=False)
     pipe.run_generation(traj.frames_for(traj.load_trajectory(data), "a room", "the default negative"))
