@@ -222,6 +222,38 @@ def test_hidden_faces_against_the_shell_are_culled_analytically():
     assert area.sum() == pytest.approx(4.0 - 0.5 * 0.25 + 4.0 - 0.5 * 0.5 + 0.25 + 3 * 0.15)
 
 
+def test_hidden_faces_are_those_whose_corners_all_lie_in_another_parts_box():
+    """The cull tests box by box over the faces sorted by their minimum x: it must hide exactly the faces that
+    the plain test, every corner against every box, hides (random faces and boxes, corners on the boxes' bounds
+    and a tolerance's width off them included)."""
+    from text2room.mesh import Mesh
+    from text2room.synthetic.geometry import HIDDEN_TOLERANCE, _cull_hidden_faces
+
+    rng = np.random.default_rng(0)
+    lo = rng.uniform(-2, 2, (40, 3)).round(1)  # boxes that overlap, their bounds on a 10 cm grid
+    boxes = [np.stack([a, a + rng.uniform(0.1, 1.5, 3).round(1)]) for a in lo]
+    pids = list(rng.integers(1, 8, len(boxes)))
+    near = np.stack(boxes)[np.repeat(rng.integers(0, len(boxes), 4000), 3)]  # a face's corners near one box
+    corners = rng.uniform(near[:, 0] - 0.05, near[:, 1] + 0.05)
+    snap = rng.random(corners.shape) < 0.3  # coordinates on a box bound, or a tolerance off it
+    bound = np.where(rng.random(corners.shape) < 0.5, near[:, 0], near[:, 1])
+    off = rng.choice([0.0, HIDDEN_TOLERANCE, -HIDDEN_TOLERANCE, 1e-6, -1e-6], corners.shape)
+    corners = np.where(snap, bound + off, corners)
+    faces = np.arange(12000).reshape(4000, 3)
+    mesh = Mesh(corners.astype(np.float32), np.zeros_like(corners, np.float32), faces)
+    face_pid = rng.integers(1, 8, len(faces))
+    _, kept = _cull_hidden_faces(mesh, face_pid, boxes, pids, return_kept=True)
+
+    tri = mesh.vertices[mesh.faces][:, :, None, :]
+    normals = mesh.face_normals()
+    tol = np.where(face_pid <= 3, HIDDEN_TOLERANCE, 0.0)[:, None] * np.eye(3)[np.abs(normals).argmax(1)]
+    B, e = np.stack(boxes), tol[:, None, None, :]
+    inside = ((tri > B[None, None, :, 0] - e - 1e-6) & (tri < B[None, None, :, 1] + e + 1e-6)).all(-1).all(1)
+    want = (inside & (face_pid[:, None] != np.asarray(pids)[None, :])).any(1)
+    assert 50 < want.sum() < len(faces) - 50  # the case is not trivial
+    np.testing.assert_array_equal(~kept, want)
+
+
 def test_colour_words_colour_the_walls():
     room = build_room("a bedroom with blue walls and a bed", 0)
     v = room.mesh.vertices

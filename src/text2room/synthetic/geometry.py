@@ -200,9 +200,9 @@ def _cull_hidden_faces(mesh: Mesh, face_pid: np.ndarray, boxes: list, box_pids: 
     normals = mesh.face_normals()
     normal_axis = np.abs(normals).argmax(1)
     tol = np.where(face_pid <= 3, HIDDEN_TOLERANCE, 0.0)[:, None] * np.eye(3)[normal_axis]  # (M, 3)
-    # a face lies in an axis-aligned box iff its corners' per-axis minimum and maximum do: one box at a time
-    # over all faces (the same comparisons, in the same floats, as corner by corner)
-    # over the faces whose minimum x can pass (sorted by it), the same comparisons in the same floats
+    # a face lies in an axis-aligned box iff its corners' per-axis minimum and maximum do: one box at a time,
+    # over the faces whose minimum x can pass (sorted by it); the same comparisons, in the same floats, as
+    # corner by corner against every box
     lo, hi = tri.min(1), tri.max(1)  # (M, 3)
     order = np.argsort(lo[:, 0], kind="stable")
     x_sorted = lo[order, 0]
