@@ -32,21 +32,24 @@ def test_compile_once_builds_once_for_many_threads_and_hands_numba_in():
     assert build.__module__ in (kernels.__doc__ or "")
 
 
-KERNEL_MODULES = ("text2room._camera_kernels", "text2room._mesh_kernels", "text2room.exports._texture_kernels",
-                  "text2room.method._render_kernels", "text2room.method._surface_kernels",
-                  "text2room.method.fusion._kernels", "text2room.method.structure._kernels")
-
-
 def test_no_kernel_closes_over_another_so_the_disk_cache_is_hit_in_the_next_process():
     """numba's cache key hashes a kernel's closure cells, and a jitted function pickles differently in every
     process: a kernel that closes over another kernel is compiled again by every process (seconds per run) and
-    grows its cache index each time. Helpers are module globals instead."""
+    grows its cache index each time. Helpers are module globals instead. Every ``*_kernels`` module of the package
+    with a ``kernels()`` accessor is checked."""
     import importlib
+    import pkgutil
 
     from numba.core.registry import CPUDispatcher
 
-    for name in KERNEL_MODULES:
-        ns = importlib.import_module(name).kernels()
+    import text2room
+
+    names = [m.name for m in pkgutil.walk_packages(text2room.__path__, "text2room.") if m.name.endswith("_kernels")]
+    accessors = {n: getattr(importlib.import_module(n), "kernels", None) for n in names}
+    accessors = {n: k for n, k in accessors.items() if callable(k)}
+    assert "text2room.method._render_kernels" in accessors and len(accessors) >= 7, sorted(accessors)
+    for name, kernels in accessors.items():
+        ns = kernels()
         for kernel_name, kernel in vars(ns).items():
             assert isinstance(kernel, CPUDispatcher), (name, kernel_name)
             cells = [c.cell_contents for c in (kernel.py_func.__closure__ or ())]

@@ -124,6 +124,7 @@ def test_a_checkpoint_keeps_the_wall_views_and_refuses_damaged_ones_in_one_line(
     assert back is not None and back.wall_views == state.wall_views
     assert_damaged_entry_refused(tmp_path, "wall_views", [[0.0, 0.0, 1.0, -4.8]])  # one number short
 
+
 def test_a_synthetic_run_takes_wall_views_and_run_json_says_so(tmp_path):
     import text2room
     from text2room.config import default_config, update
