@@ -36,10 +36,14 @@ VARIANTS = {# the paper's method: first-come mesh fusion, no structure stage
             "paper": {"structure": {"enabled": False}, "fusion": {"method": "mesh"}},
             "off": {"structure": {"enabled": False}},
             # the stage as it ships: each frame pinned to the floor and flat ceiling (gravity), and the mesh bent
-            # onto the detected planes after the trajectories
+            # onto the detected planes, each wall moved to the median of the frames' views of its foot (where the
+            # ray through the crease between the wall and the floor, or a flat ceiling, meets the floor's plane)
             "on": {"structure": {"enabled": True, "planes": "detected"}},
-            # the stage with each wall moved to the median of the frames' own views of it (structure.wall_views)
-            "on_walls": {"structure": {"enabled": True, "planes": "detected", "wall_views": True}},
+            # the stage without the wall views (sessions 19-20): each wall stays at its sheet's mean
+            "on_nowalls": {"structure": {"enabled": True, "planes": "detected", "wall_views": False}},
+            # the wall views from the raw prediction scaled by the mesh at the observed pixels (session 19)
+            "on_walls": {"structure": {"enabled": True, "planes": "detected", "wall_views": True,
+                                       "wall_gauge": "observed"}},
             # the stage without its depth filter (structure.denoise = 1: the stage of session 16)
             "on_raw": {"structure": {"enabled": True, "planes": "detected", "denoise": 1}},
             # its two halves alone: the gravity pinning; the mesh correction (the stage before gravity existed)

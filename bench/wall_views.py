@@ -12,7 +12,11 @@ pipeline's world (the GT room scaled by the first frame's scale about the first 
     *true* floor (what the floor could tell at best); ``raw aff``: the same with a scale and a shift in disparity;
     ``fit*floor``: the fitted prediction, then scaled so;
   * ``raw*obs``: the raw prediction scaled about the camera by the median ratio of the mesh's depth to it at the
-    observed pixels (``structure.wall_gauge = 'observed'``, what the stage's wall views use).
+    observed pixels (``structure.wall_gauge = 'observed'``);
+  * ``contact``: the wall's foot (``structure.wall_gauge = 'contact'``,
+    :func:`text2room.method.structure.contact_views` of the true plane): where the ray through the crease between
+    the wall and the true floor (or the true flat ceiling) in the raw prediction meets that floor; ``n``, the
+    frames that gave one, and their IQR.
 Per plane it prints the medians over the frames of each, the spread (IQR) of ``fitted`` and ``raw*floor``, and
 the fused mesh's mean offset and RMS at the end (``text2room eval``'s wall report, after the best scale about the
 first camera: the per-frame columns are not scaled so, and share one error of scale). If a frame's own view sits
@@ -48,12 +52,13 @@ def main():
     import text2room
     from text2room.config import apply_overrides, default_config, update
     from text2room.evaluate import geometry_metrics, load_mesh, wall_straightness
-    from text2room.method.structure.gravity import oriented_points
+    from text2room.method.structure.gravity import contact_views, oriented_points
     from text2room.run import pipeline as pipeline_module
     from text2room.run import run as run_module
 
     bench_structure.register_oracle()
     rows: dict[str, list[tuple[float, ...]]] = {}
+    contact: dict[str, list[float]] = {}
     last = {}
     align = pipeline_module.align_depth
 
@@ -103,10 +108,16 @@ def main():
             z_mesh, seen = last["rendered"], observed & (last["rendered"] > 0) & (pred > 0)
             X_obs = oriented_points(pred * np.median(z_mesh[seen] / pred[seen]), record.view)[0] \
                 if seen.sum() >= 100 else None
+            # the wall's foot where the crease with the true floor (a flat ceiling) meets it (wall_gauge 'contact')
+            ceiling = [q for q in planes if q.name.startswith("ceiling") and abs(q.normal[1]) > 0.999]
+            heights = {"floor_y": floor.offset, "ceiling_y": -ceiling[0].offset if len(ceiling) == 1 else None}
+            aligned_points = oriented_points(depth.astype(np.float64), record.view)
             for p in planes:
                 on = (true > 0) & (np.abs(X_true @ p.normal - p.offset) < 0.02)
                 if on.sum() < 200:
                     continue
+                foot = contact_views(pred, aligned_points, record.view, [p], contact_cfg, **heights)
+                contact.setdefault(p.name, []).append(foot[0][4] - p.offset if foot else np.nan)
                 vals = []
                 for X, sel in ((X_mesh, on & observed), (X_frame, on), (X_new, on & mask), (X_floor, on),
                                (X_aff, on), (X_ff, on), (X_obs, on)):
@@ -118,6 +129,9 @@ def main():
         return pipe
 
     run_module.Run.pipeline = pipeline
+    from text2room.config import StructureConfig
+
+    contact_cfg = StructureConfig(enabled=True, wall_views=True, wall_gauge="contact")
     settings = {"output": {"save_frames": False, "transforms_views": 1}, "backend": "synthetic_oracle"}
     cfg = apply_overrides(update(default_config(), settings), args.set)
     with tempfile.TemporaryDirectory() as tmp:
@@ -132,15 +146,20 @@ def main():
     print(f"'{args.prompt}', seed {args.seed}, {' '.join(args.set) or 'defaults'}; "
           f"fused F@5cm {g['fscore@0.05_scaled']:.3f} (after the best scale)")
     print(f"{'plane':10s} {'frames':>6s} {'mesh':>7s} {'fitted':>7s} {'new':>7s} {'IQR':>5s} {'raw*floor':>9s} "
-          f"{'IQR':>5s} {'raw aff':>7s} {'fit*floor':>9s} {'raw*obs':>7s}  {'fused mesh, end':>15s}")
+          f"{'IQR':>5s} {'raw aff':>7s} {'fit*floor':>9s} {'raw*obs':>7s} {'contact':>7s} {'n':>3s} {'IQR':>5s}  "
+          f"{'fused mesh, end':>15s}")
     for name, vals in rows.items():
         a = np.array(vals) * 100
         med = np.nanmedian(a, axis=0)
         spread = np.nanpercentile(a[:, 1], 75) - np.nanpercentile(a[:, 1], 25)
         mean, rms = (100 * (v if v is not None else np.nan) for v in (w["mean"].get(name), w["rms"].get(name)))
         floor_spread = np.nanpercentile(a[:, 3], 75) - np.nanpercentile(a[:, 3], 25)
+        c = np.array(contact.get(name, [np.nan])) * 100
+        c = c[np.isfinite(c)]
+        c_med, c_iqr = (np.median(c), np.subtract(*np.percentile(c, [75, 25]))) if len(c) else (np.nan, np.nan)
         print(f"{name:10s} {len(a):6d} {med[0]:+7.1f} {med[1]:+7.1f} {med[2]:+7.1f} {spread:5.1f} {med[3]:+9.1f} "
-              f"{floor_spread:5.1f} {med[4]:+7.1f} {med[5]:+9.1f} {med[6]:+7.1f}  {mean:+6.1f} (rms {rms:.1f})")
+              f"{floor_spread:5.1f} {med[4]:+7.1f} {med[5]:+9.1f} {med[6]:+7.1f} {c_med:+7.1f} {len(c):3d} "
+              f"{c_iqr:5.1f}  {mean:+6.1f} (rms {rms:.1f})")
 
 
 if __name__ == "__main__":

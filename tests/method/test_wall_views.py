@@ -58,9 +58,12 @@ def test_a_wall_seen_by_too_few_pixels_or_a_scale_out_of_range_gives_no_view():
     view, mesh, raw = frame()
     observed = np.ones(mesh.shape, bool)
     points = oriented_points(mesh, view)
-    assert wall_views(raw, points, observed, view, [WALL], StructureConfig(enabled=True, wall_min_fraction=0.9)) == []
-    assert wall_views(3.0 * raw, points, observed, view, [WALL], StructureConfig(enabled=True)) == []  # scale 0.26
-    assert wall_views(raw, points, ~observed, view, [WALL], StructureConfig(enabled=True)) == []  # nothing observed
+    cfg = StructureConfig(enabled=True, wall_gauge="observed")
+    assert wall_views(raw, points, observed, view, [WALL], StructureConfig(enabled=True, wall_gauge="observed",
+                                                                           wall_min_fraction=0.9)) == []
+    assert wall_views(raw, points, observed, view, [WALL], cfg)  # (a view, but for each of the following)
+    assert wall_views(3.0 * raw, points, observed, view, [WALL], cfg) == []  # scale 0.26
+    assert wall_views(raw, points, ~observed, view, [WALL], cfg) == []  # nothing observed
     # the floor gauge without a floor height: nothing to scale by
     assert wall_views(raw, points, observed, view, [WALL], StructureConfig(enabled=True, wall_gauge="floor")) == []
 
@@ -133,28 +136,129 @@ def test_a_synthetic_run_takes_wall_views_and_run_json_says_so(tmp_path):
         "camera": {"width": 48, "height": 48}, "trajectory": {"n_images": 3, "max_trajectories": 2},
         "completion": {"enabled": False}, "postprocess": {"poisson_depth": 6},
         "output": {"save_frames": False, "texture_size": 256},
-        "structure": {"enabled": True, "every_frames": 2, "wall_views": True}})
+        "structure": {"enabled": True, "every_frames": 2, "wall_views": True, "wall_gauge": "observed"}})
+    # (48-pixel frames that look straight ahead see no floor, so no wall's foot: the observed gauge gives views)
     text2room.generate("a bedroom with a bed and a wardrobe", tmp_path / "run", config=cfg, trajectory="bedroom",
                        progress=False)
     rec = json.loads((tmp_path / "run" / "run.json").read_text())["structure"]
-    assert StructureConfig().wall_views is False  # (an opt-in)
+    assert StructureConfig().wall_views is True and StructureConfig().wall_gauge == "contact"  # (the defaults)
     assert rec["walls"]["views"] > 0
     assert len(rec["walls"]["moved"]) == len(rec["seconds"])
 
 
-def test_wall_views_without_gravity_or_the_mesh_correction_is_a_one_line_config_error(tmp_path):
-    """The views are taken as frames are pinned, of the mesh correction's planes: without either the setting would
-    do nothing, so it is refused before anything is written."""
+def test_wall_views_without_gravity_or_the_mesh_correction_does_nothing(tmp_path):
+    """The views are taken as frames are pinned, of the mesh correction's planes: without either there are none,
+    and the setting (on by default) is no error."""
     import text2room
     from text2room.config import check_config, default_config, update
-    from text2room.errors import ConfigError
 
     for off in ({"gravity": False}, {"correct_mesh": False}):
-        cfg = update(default_config(), {"structure": {"enabled": True, "wall_views": True, **off}})
-        with pytest.raises(ConfigError, match="structure.wall_views = true needs structure.gravity") as err:
-            check_config(cfg)
-        assert "\n" not in str(err.value)
-        with pytest.raises(ConfigError):
-            text2room.generate("a bedroom", tmp_path / "run", config=cfg, progress=False)
-        assert not (tmp_path / "run").exists()
-    check_config(update(default_config(), {"structure": {"enabled": False, "wall_views": True, "gravity": False}}))
+        cfg = update(default_config(), {
+            "camera": {"width": 48, "height": 48}, "trajectory": {"n_images": 3, "max_trajectories": 2},
+            "completion": {"enabled": False}, "postprocess": {"poisson_depth": 6},
+            "output": {"save_frames": False, "texture_size": 256},
+            "structure": {"enabled": True, "every_frames": 2, **off}})
+        check_config(cfg)
+        out = tmp_path / next(iter(off))
+        text2room.generate("a bedroom with a bed and a wardrobe", out, config=cfg, trajectory="bedroom",
+                           progress=False)
+        assert "walls" not in json.loads((out / "run.json").read_text())["structure"]
+
+def contact_frame(size=192, wall_true=-3.0, wall_mesh=-2.8, pitch=-20.0, fov=75.0):
+    """A camera 1.4 m over the floor looking down at a wall: the mesh has the wall at ``wall_mesh``, the frame's
+    raw prediction shows the true room (wall at ``wall_true``)."""
+    view = View(Intrinsics.from_fov(fov, size, size), pose_from_yaw_pitch([0.0, 0.0, 0.0], 0.0, pitch))
+    return view, depth_of(view, wall_mesh), depth_of(view, wall_true)
+
+
+@pytest.mark.parametrize("scale, bend", [(1.0, 0.0), (1.3, 0.0), (0.8, 0.25)])
+def test_a_wall_is_placed_at_its_foot_whatever_the_predictions_scale_and_bend(scale, bend):
+    """The crease between the wall and the floor lies where it lies in the image, whatever the prediction's scale
+    or a smooth bend of it; the ray through it meets the floor's plane at the wall's foot (z = -3), not where
+    the mesh has the wall (-2.8). The observed gauge on the bent prediction does not find it."""
+    view, mesh, true = contact_frame()
+    v = np.linspace(-1.0, 1.0, true.shape[0])[:, None]
+    raw = scale * true * (1.0 + bend * v ** 2)  # a smooth error of scale and shape, in the model's own units
+    points = oriented_points(mesh, view)
+    wall = Plane(np.array([0.0, 0.0, 1.0]), -2.8)
+    cfg = StructureConfig(enabled=True, wall_views=True, wall_gauge="contact")
+    views = wall_views(raw, points, np.ones(mesh.shape, bool), view, [FLOOR, wall], cfg, floor_y=FLOOR_Y)
+    assert len(views) == 1 and views[0][3] == -2.8
+    assert views[0][4] == pytest.approx(-3.0, abs=0.03)
+    if bend:
+        gauge = StructureConfig(enabled=True, wall_views=True, wall_gauge="observed")
+        observed = wall_views(raw, points, np.ones(mesh.shape, bool), view, [FLOOR, wall], gauge, floor_y=FLOOR_Y)
+        assert abs(observed[0][4] + 3.0) > 0.1
+
+
+def test_a_wall_is_placed_at_a_flat_ceiling_too_and_not_without_a_level_or_a_crease():
+    view, mesh, true = contact_frame(pitch=20.0)  # looking up: the crease with the ceiling
+    wall = Plane(np.array([0.0, 0.0, 1.0]), -2.8)
+    cfg = StructureConfig(enabled=True, wall_views=True, wall_gauge="contact")
+    points = oriented_points(mesh, view)
+    seen = np.ones(mesh.shape, bool)
+    up = wall_views(1.2 * true, points, seen, view, [wall], cfg, ceiling_y=CEILING_Y)
+    assert len(up) == 1 and up[0][4] == pytest.approx(-3.0, abs=0.03)
+    assert wall_views(1.2 * true, points, seen, view, [wall], cfg) == []  # no floor or ceiling height known
+    # the floor's height is known, but this frame sees no floor: no crease, no view
+    assert wall_views(1.2 * true, points, seen, view, [wall], cfg, floor_y=FLOOR_Y) == []
+    # a plane the frame does not see near where the mesh has it (beyond max_jump): no view
+    far = Plane(np.array([0.0, 0.0, 1.0]), -2.0)
+    assert wall_views(1.2 * true, points, seen, view, [far], cfg, ceiling_y=CEILING_Y) == []
+
+
+def test_a_skirting_boards_front_is_not_taken_for_the_wall():
+    """An 8 cm high board 1.5 cm before the wall (as the synthetic rooms have): the crease with the floor is the
+    board's, but the wall's plane is fitted above it, so the foot is the wall's own (z = -3), not 1.5 cm in
+    front of it (4 mm in front, were the board's pixels fitted too)."""
+    view, mesh, _ = contact_frame(size=128, wall_mesh=-2.9, fov=55.0)
+    d = camera_rays(view.intrinsics) @ view.camera_to_world[:3, :3].T
+    c = view.camera_to_world[:3, 3]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_board = np.where(d[..., 2] < 0, (-3.0 + 0.015 - c[2]) / d[..., 2], np.inf)
+        t_board = np.where(c[1] + t_board * d[..., 1] < FLOOR_Y + 0.08, t_board, np.inf)
+    true = np.minimum(depth_of(view, -3.0), t_board)
+    wall = Plane(np.array([0.0, 0.0, 1.0]), -2.9)
+    cfg = StructureConfig(enabled=True, wall_views=True, wall_gauge="contact")
+    views = wall_views(1.1 * true, oriented_points(mesh, view), np.ones(mesh.shape, bool), view, [wall], cfg,
+                       floor_y=FLOOR_Y)
+    assert views[0][4] == pytest.approx(-3.0, abs=0.002)
+
+
+def test_a_door_set_back_in_the_wall_is_not_the_walls_foot():
+    """A door 1.2 m wide and 2 m high set back 28 cm in its frame (as in the synthetic living room): its crease
+    with the floor is 28 cm behind the wall. Its pixels are a jump from the mesh's wall (``max_jump``), so the
+    view is the wall's own foot; within ``wall_match`` (30 cm) they would be taken for the wall."""
+    view, _, _ = contact_frame(size=128, fov=55.0, pitch=-25.0)
+    d = camera_rays(view.intrinsics) @ view.camera_to_world[:3, :3].T
+    c = view.camera_to_world[:3, 3]
+    room = depth_of(view, -3.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_wall = (-3.0 - c[2]) / d[..., 2]
+        at_wall = c + t_wall[..., None] * d
+        doorway = (room >= t_wall - 1e-9) & (np.abs(at_wall[..., 0]) < 0.6) & (at_wall[..., 1] < FLOOR_Y + 2.0)
+        t_floor = np.where(d[..., 1] < 0, (FLOOR_Y - c[1]) / d[..., 1], np.inf)
+        t_door = (-3.28 - c[2]) / d[..., 2]
+    true = np.where(doorway, np.minimum(t_floor, t_door), room)
+    wall = Plane(np.array([0.0, 0.0, 1.0]), -3.0)
+    cfg = StructureConfig(enabled=True, wall_views=True, wall_gauge="contact")
+    views = wall_views(1.2 * true, oriented_points(true, view), np.ones(true.shape, bool), view, [wall], cfg,
+                       floor_y=FLOOR_Y)
+    assert views[0][4] == pytest.approx(-3.0, abs=0.01)
+
+
+def test_a_pinned_frame_gives_its_view_of_a_walls_foot_by_default():
+    """The stage as it ships: a frame pinned with the floor's height known (three frames saw it) adds its view of
+    the mesh's wall from the wall's foot, whatever its raw prediction's scale."""
+    from text2room.mesh import Mesh
+
+    view, mesh, true = contact_frame()
+    state = PipelineState(Mesh(np.eye(3, dtype=np.float32), np.zeros((3, 3), np.float32), np.array([[0, 1, 2]])))
+    state.gravity_views = {"floor": [FLOOR_Y] * 3}
+    state.planes = [FLOOR, Plane(np.array([0.0, 0.0, 1.0]), -2.8)]
+    new = np.zeros(mesh.shape, bool)
+    new[:, -8:] = True
+    StructureStage(StructureConfig(enabled=True)).pin_frame(state, mesh.astype(np.float32), new, view, True,
+                                                            0.7 * true)
+    assert len(state.wall_views) == 1
+    assert state.wall_views[0][3] == -2.8 and state.wall_views[0][4] == pytest.approx(-3.0, abs=0.03)

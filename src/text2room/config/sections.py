@@ -396,20 +396,22 @@ class StructureConfig:
     far from them, or farther, takes the pinned disparity, one at the seam keeps the aligned one, in between it is
     blended linearly (the seam that the alignment made continuous stays so; a depth-inpainting model is right
     there). 0: the whole new region takes it."""
-    wall_views: bool = False
-    """Each frame's own view of the known walls and sloped ceilings (its raw prediction scaled about the camera by
-    one number, so that its proportions stay its own; :func:`text2room.method.structure.wall_views`) is kept, and
-    the mesh correction moves each plane to the median of the frames' views
-    (:func:`text2room.method.structure.wall_offsets`) instead of the mean of its sheet: the mesh's walls are where
-    the first frames that saw them put them, the frames' median is not. Needs ``gravity`` (each frame's views are
-    taken where it is pinned) and the mesh correction (its planes are the ones viewed and moved). Off by default:
-    on the bench rooms it gains at the realistic profile and loses at the mild one, where the model repeats the
-    mesh and the views' scatter moves walls that were right (docs/structure.md, "Walls where the frames see
-    them")."""
-    wall_gauge: str = setting("observed", choices=("observed", "floor"))
-    """The one number that scales a frame's raw prediction for its views of the walls: 'observed', the median ratio
-    of the mesh's depth to the prediction's at its observed pixels; 'floor', the ratio that puts its floor pixels on
-    the floor's height (the camera's height as the scale; measured worse, docs/structure.md)."""
+    wall_views: bool = True
+    """Each frame's own view of the known walls and sloped ceilings (:func:`text2room.method.structure.wall_views`,
+    from where ``wall_gauge`` says) is kept, and the mesh correction moves each plane to the median of the
+    frames' views (:func:`text2room.method.structure.wall_offsets`) instead of the mean of its sheet: the mesh's
+    walls are where the first frames that saw them put them, the frames' median is not. The views are taken as
+    frames are pinned (``gravity``) and are of the mesh correction's planes (``correct_mesh``): without either it
+    does nothing. On by default since the wall's foot (``wall_gauge = 'contact'``) gives the views: on the bench
+    rooms it gains at every depth-error profile (docs/structure.md, "The wall's foot")."""
+    wall_gauge: str = setting("contact", choices=("contact", "observed", "floor"))
+    """Where a frame's view of a wall comes from. 'contact' (the default): the wall's foot, where the ray through
+    the crease between the wall and the floor (or a flat ceiling) in the raw prediction meets the floor's plane
+    (:func:`text2room.method.structure.contact_views`): the crease lies where it lies in the image whatever the
+    prediction's scale and shift, so no scale is needed. Or the raw prediction scaled about the camera by one
+    number: 'observed', the median ratio of the mesh's depth to the prediction's at its observed pixels;
+    'floor', the ratio that puts its floor pixels on the floor's height (both measured worse, docs/structure.md,
+    "Walls where the frames see them")."""
     wall_min_frames: int = setting(5, 1, 10_000)
     """Frames whose views a plane needs before it is moved to their median."""
     wall_min_fraction: float = setting(0.01, 0.0, 1.0)
@@ -442,13 +444,6 @@ class StructureConfig:
     frame_min_fraction: float = setting(0.002, 0.0, 1.0)
     """A plane's connected piece in a frame counts only with this fraction of the image's pixels, new and on
     the mesh's plane each."""
-
-    def check_settings(self) -> None:
-        """Raise ConfigError for settings that cannot work together (:func:`~text2room.config.check_config`)."""
-        if self.enabled and self.wall_views and not (self.gravity and self.correct_mesh):
-            raise ConfigError("config: structure.wall_views = true needs structure.gravity and "
-                              "structure.correct_mesh = true (the views are taken as frames are pinned, of the "
-                              "mesh correction's planes)")
 
 
 @dataclass

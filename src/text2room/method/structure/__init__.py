@@ -21,7 +21,9 @@ called by :meth:`text2room.run.pipeline.Text2RoomPipeline.run_generation` when `
 With ``structure.wall_views`` a plane that is not level (a wall at any angle, a sloped ceiling) goes not to
 its sheet's mean but to the median of the frames' own views of it (:func:`wall_views`, taken as each frame is
 pinned): a frame's raw prediction, scaled about its camera by one number, keeps its own proportions, and the frames'
-errors are their own, where the mesh's wall is where the first frames that saw it put it.
+errors are their own, where the mesh's wall is where the first frames that saw it put it. With ``wall_gauge =
+'contact'`` a view takes no scale at all (:func:`contact_views`): the ray through the crease between the wall and
+the floor (or a flat ceiling) in the prediction meets the floor's plane at the wall's foot.
 
 Before that, with ``structure.gravity`` (:meth:`StructureStage.pin_frame`, called by
 :meth:`text2room.run.pipeline.Text2RoomPipeline.step` after a frame's alignment), each frame's disparity scale and
@@ -57,6 +59,7 @@ import numpy as np
 from .deform import Displacement, fit_displacement
 from .frames import correct_frame, plane_targets
 from .gravity import (
+    contact_views,
     estimate_heights,
     gravity_fit,
     gravity_heights,
@@ -89,6 +92,7 @@ __all__ = [
     "PlaneSource",
     "StructureStage",
     "capture_sheet",
+    "contact_views",
     "correct_frame",
     "denoise_depth",
     "detect_planes",
@@ -136,7 +140,8 @@ class StructureStage:
         if cfg.wall_views and raw is not None and fitted and state.planes:
             observed = (depth > 0)[k // 2::k, k // 2::k] & ~np.asarray(new_region, bool)[k // 2::k, k // 2::k]
             state.wall_views.extend(wall_views(raw, points, observed, view, state.planes, cfg,
-                                               floor_y=heights.get("floor"), stride=k))
+                                               floor_y=heights.get("floor"), ceiling_y=heights.get("ceiling"),
+                                               stride=k))
         if not fitted or not heights:
             return depth, {"pixels": 0, "scale": 1.0, "shift": 0.0}
         return gravity_fit(depth, points, new_region, view, heights, cfg, stride=k)

@@ -24,10 +24,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...camera import camera_rays
+from ...camera import camera_rays, pixel_grid
 from ...geometry import camera_normals
 
 FLOOR, CEILING = "floor", "ceiling"
+SKIRTING = 0.15
+"""m: :func:`contact_views` fits a wall's plane above this height over the floor (below it under a ceiling):
+skirting boards and crown mouldings are 7-15 cm high (the synthetic rooms' boards: 8 cm high, 1.5 cm deep)."""
 
 
 def oriented_points(depth: np.ndarray, view, stride: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -211,7 +214,7 @@ def gravity_fit(depth: np.ndarray, points: tuple, new_region: np.ndarray, view, 
 
 
 def wall_views(raw: np.ndarray, points: tuple, observed: np.ndarray, view, planes: list, cfg, *,
-               floor_y: float | None = None, stride: int = 1) -> list[list[float]]:
+               floor_y: float | None = None, ceiling_y: float | None = None, stride: int = 1) -> list[list[float]]:
     """A frame's own views of the known planes that are not level (walls at any angle, sloped ceilings), each as
     ``[nx, ny, nz, d_mesh, d_frame]``: the plane (unit normal n into the room, its offset ``d_mesh`` as the mesh has
     it now) and the offset n · x that the frame's own prediction gives it (metres).
@@ -232,6 +235,8 @@ def wall_views(raw: np.ndarray, points: tuple, observed: np.ndarray, view, plane
     R, C = c2w[:3, :3], c2w[:3, 3]
     z_raw = np.asarray(raw, np.float64)[s0::k, s0::k]
     rays_w = camera_rays(view.intrinsics, k) @ R.T  # world ray per unit of z-depth
+    if cfg.wall_gauge == "contact":
+        return contact_views(raw, points, view, planes, cfg, floor_y=floor_y, ceiling_y=ceiling_y, stride=stride)
     if cfg.wall_gauge == "floor":
         if floor_y is None:
             return []
@@ -262,6 +267,114 @@ def wall_views(raw: np.ndarray, points: tuple, observed: np.ndarray, view, plane
         on = observed & (np.abs(P @ n - pl.offset) < cfg.inlier_distance) & (N @ n > c_normal)
         if on.sum() >= need:
             out.append([float(n[0]), float(n[1]), float(n[2]), float(pl.offset), float(np.median(X[on] @ n))])
+    return out
+
+
+def contact_views(raw: np.ndarray, points: tuple, view, planes: list, cfg, *, floor_y: float | None,
+                  ceiling_y: float | None = None, stride: int = 1) -> list[list[float]]:
+    """A frame's views of the known walls (planes that are not level) from where they meet the floor and a flat
+    ceiling, as :func:`wall_views` gives them (``[nx, ny, nz, d_mesh, d_frame]``, metres).
+
+    Where a wall meets the floor, the crease is a line in the image, and an error of the prediction's scale and
+    shift in disparity moves the depths but not where in the image the crease lies (a smooth bend moves it
+    little). The ray through the crease meets the floor's plane (world y = ``floor_y``; the pose is known) at the
+    wall's foot: that point is on the wall whatever the prediction's scale, so the wall's offset n · x is measured
+    without the frame's scale, as a room's layout is read from its floor-wall boundary and the camera's height.
+    Likewise under a flat ceiling at ``ceiling_y``.
+
+    A pixel shows the wall if the *raw* prediction's normal there (``raw``: (H, W) z-depth before the alignment;
+    at observed pixels the aligned depth is the mesh, whose crease is where the mesh has the wall) lies within
+    ``cfg.normal_deg`` of the plane's and the aligned point (``points``: :func:`oriented_points` of the aligned
+    depth at ``stride``) within ``cfg.max_jump`` of the plane (the mesh's plane is fitted to the mesh: a door
+    set back in its frame, a wardrobe's front are a jump from it, as :func:`capture_sheet` has it); the floor, if the raw normal lies within
+    ``cfg.gravity_normal_deg`` of up and the aligned point within ``cfg.gravity_window`` of ``floor_y``. A
+    crease is a wall pixel with a floor pixel below it in its column (a ceiling pixel above it) within 5 of the
+    pixels looked at (the normals' 5x5 blur) and nothing of either in between. The crease's image line is where
+    the two planes' raw disparities meet: a plane's disparity is affine in the pixel coordinates, so one affine
+    fit to the wall's pixels (more than :data:`SKIRTING` over the floor) and one to the floor's within 16 rows of
+    the creases, each refitted once without the residuals over three medians, give the line, free of the
+    prediction's scale and shift, of the normals' blur and of a skirting board's front. A plane is viewed at 5 %
+    of the image's columns or more; its view is the median offset of the line's feet at those columns."""
+    if floor_y is None and ceiling_y is None:
+        return []
+    import cv2
+
+    P = points[0]
+    k, s0 = int(stride), int(stride) // 2
+    c2w = np.asarray(view.camera_to_world, np.float64)
+    C = c2w[:3, 3]
+    z_raw = np.asarray(raw, np.float64)[s0::k, s0::k]
+    disparity = 1.0 / np.maximum(z_raw, 1e-6)
+    Nr = oriented_points(raw, view, k)[1]
+    rays_w = camera_rays(view.intrinsics, k) @ c2w[:3, :3].T
+    u, v = pixel_grid(view.intrinsics, k)
+    K = view.intrinsics
+    gap, band = 5, 16  # in the pixels looked at: the normals are of the depth blurred 5x5 at ``stride``
+    need = max(3, int(np.ceil(0.05 * P.shape[1])))
+    c_normal = np.cos(np.radians(cfg.normal_deg))
+    c_level = np.cos(np.radians(cfg.gravity_snap_deg))
+    c_up = np.cos(np.radians(cfg.gravity_normal_deg))
+    ok = z_raw > 0
+    levels = []  # (height, its pixels, +1: below the wall in the image / -1: above)
+    if floor_y is not None:
+        levels.append((floor_y, ok & (Nr[..., 1] > c_up) & (np.abs(P[..., 1] - floor_y) < cfg.gravity_window)
+                       & (rays_w[..., 1] < -1e-6), 1))
+    if ceiling_y is not None:
+        levels.append((ceiling_y, ok & (-Nr[..., 1] > c_up) & (np.abs(P[..., 1] - ceiling_y) < cfg.gravity_window)
+                       & (rays_w[..., 1] > 1e-6), -1))
+    kernel = np.ones((2 * band + 1, 1), np.uint8)  # rows within ``band`` of a crease, in its column
+
+    def affine(sel):  # one refit without residuals over three medians: a board, a rug, a piece before the wall
+        A = np.stack([np.ones(int(sel.sum())), u[sel], v[sel]], 1)
+        y = disparity[sel]
+        coef = np.linalg.lstsq(A, y, rcond=None)[0]
+        r = np.abs(A @ coef - y)
+        keep = r <= 3.0 * max(float(np.median(r)), 1e-12)
+        return np.linalg.lstsq(A[keep], y[keep], rcond=None)[0] if keep.sum() >= 3 else coef
+
+    out = []
+    for pl in planes:
+        n = np.asarray(pl.normal, np.float64)
+        if abs(n[1]) >= c_level:
+            continue
+        wall = ok & (Nr @ n > c_normal) & (np.abs(P @ n - pl.offset) < cfg.max_jump)
+        feet = []
+        for y, level, below in levels:
+            wall_l = wall & ((P[..., 1] > y) if below > 0 else (P[..., 1] < y))
+            either = wall | level
+            free = np.ones_like(wall)  # nothing of either between the wall pixel and the one g rows on
+            crease = np.zeros_like(wall)
+            for g in range(1, gap + 1):
+                if below > 0:  # the level pixel g rows below the wall pixel
+                    crease[:-g] |= wall_l[:-g] & level[g:] & free[:-g]
+                    free[:-g] &= ~either[g:]
+                else:  # g rows above
+                    crease[g:] |= wall_l[g:] & level[:-g] & free[g:]
+                    free[g:] &= ~either[:-g]
+            cols = np.flatnonzero(crease.any(axis=0))
+            if len(cols) < need:
+                continue
+            near = cv2.dilate(crease.astype(np.uint8), kernel) > 0
+            # the wall's own plane, above a skirting board (a board's front is the crease, not the wall)
+            w_sel = wall_l & near & (below * (P[..., 1] - y) > SKIRTING)
+            l_sel = level & near
+            if w_sel.sum() < 3 or l_sel.sum() < 3:
+                continue
+            a, b = affine(w_sel), affine(l_sel)
+            dv = a[2] - b[2]
+            if abs(dv) < 1e-12:
+                continue
+            uc = u[0, cols]
+            vc = -((a[0] - b[0]) + (a[1] - b[1]) * uc) / dv  # the crease's image row at each column
+            vr = (crease * v).sum(0)[cols] / crease.sum(0)[cols]  # the creases found, per column (mean)
+            keep = np.abs(vc - vr) <= (gap + 1) * k  # where the creases were found
+            ray = np.stack([(uc - K.cx) / K.fx, (vc - K.cy) / K.fy, np.ones_like(uc)], 1)[keep] @ c2w[:3, :3].T
+            down = ray[:, 1] * below < -1e-6
+            t = (y - C[1]) / ray[down, 1]
+            feet.append((C + t[:, None] * ray[down]) @ n)
+        d = np.concatenate(feet) if feet else np.zeros(0)
+        if len(d) >= need:
+            out.append([float(n[0]), float(n[1]), float(n[2]), float(pl.offset), float(np.median(d))])
     return out
 
 
