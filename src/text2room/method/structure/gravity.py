@@ -282,19 +282,19 @@ def contact_views(raw: np.ndarray, points: tuple, view, planes: list, cfg, *, fl
     without the frame's scale, as a room's layout is read from its floor-wall boundary and the camera's height.
     Likewise under a flat ceiling at ``ceiling_y``.
 
-    A pixel shows the wall if the *raw* prediction's normal there (``raw``: (H, W) z-depth before the alignment;
-    at observed pixels the aligned depth is the mesh, whose crease is where the mesh has the wall) lies within
+    A pixel shows the wall if the *raw* prediction's normal there (``raw``: (H, W) z-depth before the alignment; at
+    observed pixels the aligned depth is the mesh, whose crease is where the mesh has the wall) lies within
     ``cfg.normal_deg`` of the plane's and the aligned point (``points``: :func:`oriented_points` of the aligned
-    depth at ``stride``) within ``cfg.max_jump`` of the plane (the mesh's plane is fitted to the mesh: a door
-    set back in its frame, a wardrobe's front are a jump from it, as :func:`capture_sheet` has it); the floor, if the raw normal lies within
-    ``cfg.gravity_normal_deg`` of up and the aligned point within ``cfg.gravity_window`` of ``floor_y``. A
-    crease is a wall pixel with a floor pixel below it in its column (a ceiling pixel above it) within 5 of the
-    pixels looked at (the normals' 5x5 blur) and nothing of either in between. The crease's image line is where
-    the two planes' raw disparities meet: a plane's disparity is affine in the pixel coordinates, so one affine
-    fit to the wall's pixels (more than :data:`SKIRTING` over the floor) and one to the floor's within 16 rows of
-    the creases, each refitted once without the residuals over three medians, give the line, free of the
-    prediction's scale and shift, of the normals' blur and of a skirting board's front. A plane is viewed at 5 %
-    of the image's columns or more; its view is the median offset of the line's feet at those columns."""
+    depth at ``stride``) within ``cfg.max_jump`` of the plane (the plane is fitted to the mesh; a door set back in
+    its frame, a wardrobe's front are a jump from it, as :func:`capture_sheet` has it); the floor, if the raw normal
+    lies within ``cfg.gravity_normal_deg`` of up and the aligned point within ``cfg.gravity_window`` of ``floor_y``.
+    A crease is a wall pixel with a floor pixel below it in its column (a ceiling pixel above it) within 5 of the
+    pixels looked at (the normals' 5x5 blur) and nothing of either in between. The crease's image line is where the
+    two planes' raw disparities meet: a plane's disparity is affine in the pixel coordinates, so one affine fit to
+    the wall's pixels (more than :data:`SKIRTING` over the floor) and one to the floor's within 16 rows of the
+    creases, each refitted once without the residuals over three medians, give the line, free of the prediction's
+    scale and shift, of the normals' blur and of a skirting board's front. A plane is viewed at 5 % of the image's
+    columns or more; its view is the median offset of the line's feet at those columns."""
     if floor_y is None and ceiling_y is None:
         return []
     import cv2
