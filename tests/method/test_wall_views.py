@@ -164,11 +164,19 @@ def test_wall_views_without_gravity_or_the_mesh_correction_does_nothing(tmp_path
                            progress=False)
         assert "walls" not in json.loads((out / "run.json").read_text())["structure"]
 
+
 def contact_frame(size=192, wall_true=-3.0, wall_mesh=-2.8, pitch=-20.0, fov=75.0):
     """A camera 1.4 m over the floor looking down at a wall: the mesh has the wall at ``wall_mesh``, the frame's
     raw prediction shows the true room (wall at ``wall_true``)."""
     view = View(Intrinsics.from_fov(fov, size, size), pose_from_yaw_pitch([0.0, 0.0, 0.0], 0.0, pitch))
     return view, depth_of(view, wall_mesh), depth_of(view, wall_true)
+
+
+def foot_views(raw, aligned, view, planes, **heights):
+    """:func:`wall_views` with the wall's foot as the gauge, every pixel of the frame observed (``aligned``: its
+    aligned depth, here the mesh's)."""
+    cfg = StructureConfig(enabled=True, wall_views=True, wall_gauge="contact")
+    return wall_views(raw, oriented_points(aligned, view), np.ones(aligned.shape, bool), view, planes, cfg, **heights)
 
 
 @pytest.mark.parametrize("scale, bend", [(1.0, 0.0), (1.3, 0.0), (0.8, 0.25)])
@@ -179,38 +187,35 @@ def test_a_wall_is_placed_at_its_foot_whatever_the_predictions_scale_and_bend(sc
     view, mesh, true = contact_frame()
     v = np.linspace(-1.0, 1.0, true.shape[0])[:, None]
     raw = scale * true * (1.0 + bend * v ** 2)  # a smooth error of scale and shape, in the model's own units
-    points = oriented_points(mesh, view)
     wall = Plane(np.array([0.0, 0.0, 1.0]), -2.8)
-    cfg = StructureConfig(enabled=True, wall_views=True, wall_gauge="contact")
-    views = wall_views(raw, points, np.ones(mesh.shape, bool), view, [FLOOR, wall], cfg, floor_y=FLOOR_Y)
+    views = foot_views(raw, mesh, view, [FLOOR, wall], floor_y=FLOOR_Y)
     assert len(views) == 1 and views[0][3] == -2.8
     assert views[0][4] == pytest.approx(-3.0, abs=0.03)
     if bend:
         gauge = StructureConfig(enabled=True, wall_views=True, wall_gauge="observed")
-        observed = wall_views(raw, points, np.ones(mesh.shape, bool), view, [FLOOR, wall], gauge, floor_y=FLOOR_Y)
+        observed = wall_views(raw, oriented_points(mesh, view), np.ones(mesh.shape, bool), view, [FLOOR, wall],
+                              gauge, floor_y=FLOOR_Y)
         assert abs(observed[0][4] + 3.0) > 0.1
 
 
 def test_a_wall_is_placed_at_a_flat_ceiling_too_and_not_without_a_level_or_a_crease():
     view, mesh, true = contact_frame(pitch=20.0)  # looking up: the crease with the ceiling
     wall = Plane(np.array([0.0, 0.0, 1.0]), -2.8)
-    cfg = StructureConfig(enabled=True, wall_views=True, wall_gauge="contact")
-    points = oriented_points(mesh, view)
-    seen = np.ones(mesh.shape, bool)
-    up = wall_views(1.2 * true, points, seen, view, [wall], cfg, ceiling_y=CEILING_Y)
+    up = foot_views(1.2 * true, mesh, view, [wall], ceiling_y=CEILING_Y)
     assert len(up) == 1 and up[0][4] == pytest.approx(-3.0, abs=0.03)
-    assert wall_views(1.2 * true, points, seen, view, [wall], cfg) == []  # no floor or ceiling height known
+    assert foot_views(1.2 * true, mesh, view, [wall]) == []  # no floor or ceiling height known
     # the floor's height is known, but this frame sees no floor: no crease, no view
-    assert wall_views(1.2 * true, points, seen, view, [wall], cfg, floor_y=FLOOR_Y) == []
+    assert foot_views(1.2 * true, mesh, view, [wall], floor_y=FLOOR_Y) == []
     # a plane the frame does not see near where the mesh has it (beyond max_jump): no view
     far = Plane(np.array([0.0, 0.0, 1.0]), -2.0)
-    assert wall_views(1.2 * true, points, seen, view, [far], cfg, ceiling_y=CEILING_Y) == []
+    assert foot_views(1.2 * true, mesh, view, [far], ceiling_y=CEILING_Y) == []
 
 
 def test_a_skirting_boards_front_is_not_taken_for_the_wall():
     """An 8 cm high board 1.5 cm before the wall (as the synthetic rooms have): the crease with the floor is the
-    board's, but the wall's plane is fitted above it, so the foot is the wall's own (z = -3), not 1.5 cm in
-    front of it (4 mm in front, were the board's pixels fitted too)."""
+    board's, but the wall's plane is fitted above it (``gravity.SKIRTING``) and without the residuals that the
+    board's pixels leave, so the foot is the wall's own (z = -3), not 1.5 cm in front of it. Here either keeps the
+    board out; with neither, the foot lands 4 mm in front."""
     view, mesh, _ = contact_frame(size=128, wall_mesh=-2.9, fov=55.0)
     d = camera_rays(view.intrinsics) @ view.camera_to_world[:3, :3].T
     c = view.camera_to_world[:3, 3]
@@ -218,10 +223,7 @@ def test_a_skirting_boards_front_is_not_taken_for_the_wall():
         t_board = np.where(d[..., 2] < 0, (-3.0 + 0.015 - c[2]) / d[..., 2], np.inf)
         t_board = np.where(c[1] + t_board * d[..., 1] < FLOOR_Y + 0.08, t_board, np.inf)
     true = np.minimum(depth_of(view, -3.0), t_board)
-    wall = Plane(np.array([0.0, 0.0, 1.0]), -2.9)
-    cfg = StructureConfig(enabled=True, wall_views=True, wall_gauge="contact")
-    views = wall_views(1.1 * true, oriented_points(mesh, view), np.ones(mesh.shape, bool), view, [wall], cfg,
-                       floor_y=FLOOR_Y)
+    views = foot_views(1.1 * true, mesh, view, [Plane(np.array([0.0, 0.0, 1.0]), -2.9)], floor_y=FLOOR_Y)
     assert views[0][4] == pytest.approx(-3.0, abs=0.002)
 
 
@@ -240,10 +242,7 @@ def test_a_door_set_back_in_the_wall_is_not_the_walls_foot():
         t_floor = np.where(d[..., 1] < 0, (FLOOR_Y - c[1]) / d[..., 1], np.inf)
         t_door = (-3.28 - c[2]) / d[..., 2]
     true = np.where(doorway, np.minimum(t_floor, t_door), room)
-    wall = Plane(np.array([0.0, 0.0, 1.0]), -3.0)
-    cfg = StructureConfig(enabled=True, wall_views=True, wall_gauge="contact")
-    views = wall_views(1.2 * true, oriented_points(true, view), np.ones(true.shape, bool), view, [wall], cfg,
-                       floor_y=FLOOR_Y)
+    views = foot_views(1.2 * true, true, view, [Plane(np.array([0.0, 0.0, 1.0]), -3.0)], floor_y=FLOOR_Y)
     assert views[0][4] == pytest.approx(-3.0, abs=0.01)
 
 

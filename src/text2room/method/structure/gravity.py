@@ -219,9 +219,11 @@ def wall_views(raw: np.ndarray, points: tuple, observed: np.ndarray, view, plane
     ``[nx, ny, nz, d_mesh, d_frame]``: the plane (unit normal n into the room, its offset ``d_mesh`` as the mesh has
     it now) and the offset n · x that the frame's own prediction gives it (metres).
 
-    The frame's aligned depth is fitted to the mesh with a scale and a shift in disparity, and the shift bends its
+    With ``cfg.wall_gauge`` 'contact' (the default) they are the views from the walls' feet,
+    :func:`contact_views`'s (``observed`` is not used; ``ceiling_y``: a flat ceiling's height). Otherwise: the
+    frame's aligned depth is fitted to the mesh with a scale and a shift in disparity, and the shift bends its
     walls towards the mesh's. Its raw prediction (``raw``, (H, W) z-depth before its alignment) is scaled about the
-    camera by one number only, so its proportions stay its own: ``cfg.wall_gauge`` 'observed' (the default), the
+    camera by one number only, so its proportions stay its own: ``cfg.wall_gauge`` 'observed', the
     median ratio of the mesh's depth to the raw one at the frame's observed pixels; 'floor', the ratio that puts its
     floor pixels at ``floor_y`` (the camera's height above the floor: pixels of the aligned depth within
     ``cfg.gravity_window`` of it, normal within ``cfg.gravity_normal_deg`` of up, at least
@@ -229,14 +231,14 @@ def wall_views(raw: np.ndarray, points: tuple, observed: np.ndarray, view, plane
     the aligned depth's :func:`oriented_points` at ``stride``: there, the mesh) within ``cfg.inlier_distance`` of it
     with a normal within ``cfg.normal_deg`` of its own, at least ``cfg.wall_min_fraction`` of the pixels looked at.
     A scale outside [0.5, 2] gives no views."""
+    if cfg.wall_gauge == "contact":
+        return contact_views(raw, points, view, planes, cfg, floor_y=floor_y, ceiling_y=ceiling_y, stride=stride)
     P, N, _ = points
     k, s0 = int(stride), int(stride) // 2
     c2w = np.asarray(view.camera_to_world, np.float64)
     R, C = c2w[:3, :3], c2w[:3, 3]
     z_raw = np.asarray(raw, np.float64)[s0::k, s0::k]
     rays_w = camera_rays(view.intrinsics, k) @ R.T  # world ray per unit of z-depth
-    if cfg.wall_gauge == "contact":
-        return contact_views(raw, points, view, planes, cfg, floor_y=floor_y, ceiling_y=ceiling_y, stride=stride)
     if cfg.wall_gauge == "floor":
         if floor_y is None:
             return []
