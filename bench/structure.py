@@ -39,6 +39,8 @@ VARIANTS = {# the paper's method: first-come mesh fusion, no structure stage
             # onto the detected planes, each wall moved to the median of the frames' views of its foot (where the
             # ray through the crease between the wall and the floor, or a flat ceiling, meets the floor's plane)
             "on": {"structure": {"enabled": True, "planes": "detected"}},
+            # the stage with the floor's and the ceiling's heights from the walls' feet (structure.crease_heights)
+            "on_crease": {"structure": {"enabled": True, "planes": "detected", "crease_heights": True}},
             # the stage without the wall views (sessions 19-20): each wall stays at its sheet's mean
             "on_nowalls": {"structure": {"enabled": True, "planes": "detected", "wall_views": False}},
             # the wall views from the raw prediction scaled by the mesh at the observed pixels (session 19)

@@ -7,7 +7,14 @@ import pytest
 
 from text2room.camera import Intrinsics, View, camera_rays, pose_from_yaw_pitch
 from text2room.config import StructureConfig
-from text2room.method.structure import Plane, StructureStage, oriented_points, wall_offsets, wall_views
+from text2room.method.structure import (
+    Plane,
+    StructureStage,
+    crease_heights,
+    oriented_points,
+    wall_offsets,
+    wall_views,
+)
 from text2room.run.pipeline import PipelineState
 
 from .test_gravity import assert_damaged_entry_refused
@@ -261,3 +268,91 @@ def test_a_pinned_frame_gives_its_view_of_a_walls_foot_by_default():
                                                             0.7 * true)
     assert len(state.wall_views) == 1
     assert state.wall_views[0][3] == -2.8 and state.wall_views[0][4] == pytest.approx(-3.0, abs=0.03)
+
+
+CAMERAS = [([0.0, 0.0, 0.0], -20.0), ([0.3, 0.3, 0.6], -25.0), ([-0.3, -0.3, -0.5], -15.0), ([0.5, 0.2, 1.0], -22.0),
+           ([-0.4, -0.2, 0.4], -18.0), ([0.0, 0.35, -0.8], -30.0)]
+"""Camera centres and pitches (yaw 0: looking at the wall z = -3) at other places and heights, as trajectories
+move: 2.0 to 4.0 m from the wall, 1.1 to 1.75 m over the floor."""
+
+
+def views_from_places(floor_y, scale=1.2):
+    """Each camera's view of the wall z = -3 from its foot, taken with the floor at ``floor_y`` (the true floor:
+    y = -1.4); the raw predictions are the true room times ``scale``."""
+    wall = Plane(np.array([0.0, 0.0, 1.0]), -2.95)
+    out = []
+    for centre, pitch in CAMERAS:
+        view = View(Intrinsics.from_fov(75.0, 160, 160), pose_from_yaw_pitch(centre, 0.0, pitch))
+        true = depth_of(view, -3.0)
+        out += foot_views(scale * true, true, view, [FLOOR, wall], floor_y=floor_y)
+    return wall, out
+
+
+def test_a_view_from_a_walls_foot_moves_along_its_ray_with_the_floor():
+    """A view records the floor's height it was taken at and how its offset moves with it (the slope
+    (n . r) / r_y of its rays): the view at another height is the slope's line through it."""
+    _, at = views_from_places(FLOOR_Y)
+    _, up = views_from_places(FLOOR_Y + 0.05)
+    assert len(at) == len(up) == len(CAMERAS)
+    for a, b in zip(at, up, strict=True):
+        assert a[5] == FLOOR_Y and a[7] == 1.0  # taken at this height, of the floor's crease
+        assert a[4] == pytest.approx(-3.0, abs=0.02)
+        assert b[4] - a[4] == pytest.approx(0.05 * a[6], abs=0.005)
+        assert 0.3 < a[6] < 3.0  # the wall is 2 to 4 m away, 1.1 to 1.75 m down: n . r < 0 and r_y < 0
+
+
+def test_the_floors_height_is_solved_from_the_walls_feet_seen_from_other_places():
+    """The floor taken 8 cm too high (as a chain of fits drifts): every view puts the wall off, each by its own
+    slope, so the views disagree; the one height at which they agree is the floor's (y = -1.4), and at it the
+    wall is where it is (z = -3)."""
+    cfg = StructureConfig(enabled=True)
+    wall, views = views_from_places(FLOOR_Y + 0.08)
+    assert np.ptp([v[4] for v in views]) > 0.05  # the wrong floor: the views spread
+    solved = crease_heights([FLOOR, wall], views, cfg, {"floor": FLOOR_Y + 0.08})
+    assert solved["floor"] == pytest.approx(FLOOR_Y, abs=0.01)
+    assert wall_offsets([wall], views, cfg, solved) == [pytest.approx(-3.0, abs=0.01)]
+    assert abs(wall_offsets([wall], views, cfg)[0] + 3.0) > 0.05  # at the height they were taken at: off
+    # a height outside gravity_window of the gravity views' estimate is not given
+    assert crease_heights([FLOOR, wall], views, cfg, {"floor": FLOOR_Y + 0.5}) == {}
+
+
+def test_no_height_is_solved_from_one_place_too_few_views_or_no_estimate():
+    """Views from one place all move alike with the floor: the height and the wall trade off, nothing is
+    solved; fewer than wall_min_frames views, or no gravity estimate to check it against, neither."""
+    cfg = StructureConfig(enabled=True)
+    wall, views = views_from_places(FLOOR_Y + 0.08)
+    assert crease_heights([FLOOR, wall], [views[0]] * 6, cfg, {"floor": FLOOR_Y}) == {}
+    assert crease_heights([FLOOR, wall], views[:4], cfg, {"floor": FLOOR_Y}) == {}
+    assert crease_heights([FLOOR, wall], views, cfg, {}) == {}
+    assert crease_heights([FLOOR, wall], views, cfg, {"ceiling": 1.1}) == {}
+
+
+@pytest.mark.parametrize("on", [True, False])
+def test_the_mesh_correction_moves_the_floor_to_the_height_the_walls_feet_give(on):
+    """The mesh's floor and the gravity views 5 cm over the true floor (y = 0); the walls' feet, seen from six
+    places, give y = 0: with ``crease_heights`` (off by default) the floor goes there and the stage pins frames
+    to it."""
+    floor_patch = patch([0, 0.05, 0], [0, 0, 6], [4, 0, 0])
+    m = join([floor_patch, patch([0, 0, 0.2], [4, 0, 0], [0, 2.5, 0])])
+    state = PipelineState(m)
+    state.gravity_views = {"floor": [0.05] * 3}
+    slopes = [0.8, 1.1, 1.4, 1.7, 2.0, 2.3]
+    state.wall_views = [[0.0, 0.0, 1.0, 0.2, 0.0 + s * 0.05, 0.05, s, 1.0] for s in slopes]
+    StructureStage(StructureConfig(enabled=True, crease_heights=on)).after_trajectory(state)
+    floor = state.fused.view().vertices[: len(floor_patch[0])].astype(np.float64)
+    assert np.median(floor[:, 1]) == pytest.approx(0.0 if on else 0.05, abs=0.01)
+    assert state.crease_heights == ({"floor": pytest.approx(0.0, abs=1e-6)} if on else {})
+
+
+def test_a_checkpoint_keeps_the_crease_heights_and_refuses_damaged_ones(tmp_path):
+    from text2room.mesh import Mesh
+    from text2room.run.checkpoint import load_checkpoint, save_checkpoint
+
+    state = PipelineState(Mesh(np.eye(3, dtype=np.float32), np.zeros((3, 3), np.float32), np.array([[0, 1, 2]])),
+                          next_frame=1)
+    state.crease_heights = {"floor": -1.3999999999999997}
+    state.wall_views = [[0.0, 0.0, 1.0, -2.9, -3.0, -1.4, 1.2, 1.0]]
+    save_checkpoint(tmp_path, state, "fp")
+    back = load_checkpoint(tmp_path, "fp")
+    assert back is not None and back.crease_heights == state.crease_heights and back.wall_views == state.wall_views
+    assert_damaged_entry_refused(tmp_path, "crease_heights", [1, 2])

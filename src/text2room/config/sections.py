@@ -412,6 +412,14 @@ class StructureConfig:
     number: 'observed', the median ratio of the mesh's depth to the prediction's at its observed pixels;
     'floor', the ratio that puts its floor pixels on the floor's height (both measured worse, docs/structure.md,
     "Walls where the frames see them")."""
+    crease_heights: bool = False
+    """With ``wall_gauge = 'contact'``: at each mesh correction the floor's and a flat ceiling's heights are solved
+    with the walls' offsets from the frames' views of the walls' feet (:func:`text2room.method.structure.
+    crease_heights`; frames at other places and heights agree on a wall only at the floor's true height, and the
+    poses' baselines are known), and the floor and ceiling planes, the walls' views and the frames pinned after it
+    take those heights instead of the gravity views' median, where the solve is well determined. Off by default:
+    on the bench rooms at the realistic profile it loses on the mean (docs/structure.md, "Heights from the
+    walls' feet")."""
     wall_min_frames: int = setting(5, 1, 10_000)
     """Frames whose views a plane needs before it is moved to their median."""
     wall_min_fraction: float = setting(0.01, 0.0, 1.0)

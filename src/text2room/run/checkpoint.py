@@ -89,7 +89,8 @@ def checkpoint_arrays(state: PipelineState, fingerprint: str, copy: bool = False
                        **({"planes": planes_json(state.planes), "planes_at": state.planes_at}
                           if state.planes is not None else {}),
                        **({"gravity_views": state.gravity_views} if state.gravity_views else {}),
-                       **({"wall_views": state.wall_views} if state.wall_views else {})})
+                       **({"wall_views": state.wall_views} if state.wall_views else {}),
+                       **({"crease_heights": state.crease_heights} if state.crease_heights else {})})
     fused = state.fused
     live = fused.view()
     faces = fused.live_faces(np.int32 if live.n_vertices < 2**31 else np.int64)
@@ -159,10 +160,15 @@ def load_checkpoint(staging: Path, fingerprint: str, n_frames: int | None = None
     if "wall_views" in data:  # each frame's own views of the mesh's walls
         try:
             state.wall_views = [[float(x) for x in v] for v in data["wall_views"]]
-            if any(len(v) != 5 for v in state.wall_views):
+            if any(len(v) not in (5, 8) for v in state.wall_views):
                 raise ValueError
         except Exception as err:  # noqa: BLE001 - any damage: a wrong type or length
             raise damaged(f"wall_views: {type(err).__name__}") from None
+    if "crease_heights" in data:  # the floor's and the ceiling's heights from the walls' feet
+        try:
+            state.crease_heights = {str(k): float(v) for k, v in dict(data["crease_heights"]).items()}
+        except Exception as err:  # noqa: BLE001 - any damage: a wrong type
+            raise damaged(f"crease_heights: {type(err).__name__}") from None
     for k, v in data["timings"].items():
         state.timings[k] = list(v)
     for k, v in data.get("stats", {}).items():

@@ -90,7 +90,9 @@ def structure_record(state, cfg) -> dict:
     with ``structure.correct_frames`` also ``frames``: how many frames the per-frame correction moved, of how many
     it saw, the median of their pixels that saw a known plane, and how many plane detections it ran; with
     ``structure.gravity`` also ``gravity``: how many frames were pinned to the floor and the ceiling (``pinned``)
-    of how many it saw, how many frames saw each (``views``) and the heights at the end (world y, m); with
+    of how many it saw, how many frames saw each (``views``) and the heights at the end (world y, m;
+    ``crease_heights``: those solved from the walls' feet, which the frames were pinned to instead, where solved);
+    with
     ``structure.wall_views`` also ``walls``: how many views of the walls the frames gave and, per call, how many
     planes were moved to their views' median."""
     keys = ("planes", "captured", "median_move_m")
@@ -112,7 +114,8 @@ def structure_record(state, cfg) -> dict:
         record["gravity"] = {"pinned": int(sum(p > 0 for p in pinned)), "of": len(pinned),
                              "views": {k: len(v) for k, v in state.gravity_views.items()},
                              "heights": estimate_heights(state.gravity_views, cfg.gravity_window,
-                                                         cfg.gravity_min_frames)}
+                                                         cfg.gravity_min_frames),
+                             **({"crease_heights": dict(state.crease_heights)} if state.crease_heights else {})}
     return record
 
 

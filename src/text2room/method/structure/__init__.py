@@ -59,7 +59,9 @@ import numpy as np
 from .deform import Displacement, fit_displacement
 from .frames import correct_frame, plane_targets
 from .gravity import (
+    CREASE_SE,
     contact_views,
+    crease_heights,
     estimate_heights,
     gravity_fit,
     gravity_heights,
@@ -85,6 +87,7 @@ from .planes import (
 from .sheet import denoise_depth, noise_level
 
 __all__ = [
+    "CREASE_SE",
     "PLANE_SOURCES",
     "SCORE_POINTS",
     "Displacement",
@@ -94,6 +97,7 @@ __all__ = [
     "capture_sheet",
     "contact_views",
     "correct_frame",
+    "crease_heights",
     "denoise_depth",
     "detect_planes",
     "estimate_heights",
@@ -113,6 +117,22 @@ __all__ = [
     "wall_offsets",
     "wall_views",
 ]
+
+
+def _level_offsets(planes: list, offsets: np.ndarray, heights: dict, cfg) -> np.ndarray:
+    """``offsets`` with the level plane nearest each of ``heights`` (the floor: normal up, n · x = y; a flat
+    ceiling: normal down, n · x = -y), if one lies within ``cfg.gravity_window`` of it, moved onto it."""
+    out = offsets.copy()
+    c_level = np.cos(np.radians(cfg.gravity_snap_deg))
+    for key, sign in (("floor", 1.0), ("ceiling", -1.0)):
+        if key not in heights:
+            continue
+        cand = [j for j, pl in enumerate(planes) if sign * pl.normal[1] >= c_level
+                and abs(sign * offsets[j] - heights[key]) <= cfg.gravity_window]
+        if cand:
+            j = min(cand, key=lambda i: abs(sign * offsets[i] - heights[key]))
+            out[j] = sign * heights[key]
+    return out
 
 
 class StructureStage:
@@ -136,7 +156,8 @@ class StructureStage:
         points = oriented_points(depth, view, k)
         for key, y in gravity_heights(points, depth[k // 2::k, k // 2::k] > 0, view, cfg, stride=k).items():
             state.gravity_views.setdefault(key, []).append(y)
-        heights = estimate_heights(state.gravity_views, cfg.gravity_window, cfg.gravity_min_frames)
+        heights = {**estimate_heights(state.gravity_views, cfg.gravity_window, cfg.gravity_min_frames),
+                   **state.crease_heights}
         if cfg.wall_views and raw is not None and fitted and state.planes:
             observed = (depth > 0)[k // 2::k, k // 2::k] & ~np.asarray(new_region, bool)[k // 2::k, k // 2::k]
             state.wall_views.extend(wall_views(raw, points, observed, view, state.planes, cfg,
@@ -191,7 +212,13 @@ class StructureStage:
             return {**out, "planes": len(planes), "seconds": time.perf_counter() - t0}
         offsets = np.array([pl.offset for pl in planes])
         if cfg.wall_views:  # where the frames' own views put a wall, not where its first frames did
-            seen = wall_offsets(planes, state.wall_views, cfg)
+            heights = None
+            if cfg.crease_heights and cfg.gravity and cfg.wall_gauge == "contact":
+                est = estimate_heights(state.gravity_views, cfg.gravity_window, cfg.gravity_min_frames)
+                state.crease_heights = crease_heights(planes, state.wall_views, cfg, est)
+                heights = {**est, **state.crease_heights}
+                offsets = _level_offsets(planes, offsets, state.crease_heights, cfg)
+            seen = wall_offsets(planes, state.wall_views, cfg, heights)
             moved = [j for j, d in enumerate(seen) if d is not None]
             for j in moved:
                 offsets[j] = seen[j]

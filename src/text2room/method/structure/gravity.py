@@ -268,7 +268,8 @@ def wall_views(raw: np.ndarray, points: tuple, observed: np.ndarray, view, plane
             continue
         on = observed & (np.abs(P @ n - pl.offset) < cfg.inlier_distance) & (N @ n > c_normal)
         if on.sum() >= need:
-            out.append([float(n[0]), float(n[1]), float(n[2]), float(pl.offset), float(np.median(X[on] @ n))])
+            out.append([float(n[0]), float(n[1]), float(n[2]), float(pl.offset), float(np.median(X[on] @ n)),
+                        0.0, 0.0, 0.0])
     return out
 
 
@@ -340,9 +341,10 @@ def contact_views(raw: np.ndarray, points: tuple, view, planes: list, cfg, *, fl
         if abs(n[1]) >= c_level:
             continue
         wall = ok & (Nr @ n > c_normal) & (np.abs(P @ n - pl.offset) < cfg.max_jump)
-        feet = []
         for y, level, below in levels:
-            wall_l = wall & ((P[..., 1] > y) if below > 0 else (P[..., 1] < y))
+            # (the wall's pixels down to the level's window: a level taken too high must not hide the crease)
+            window = y - below * cfg.gravity_window
+            wall_l = wall & ((P[..., 1] > window) if below > 0 else (P[..., 1] < window))
             either = wall | level
             free = np.ones_like(wall)  # nothing of either between the wall pixel and the one g rows on
             crease = np.zeros_like(wall)
@@ -372,34 +374,121 @@ def contact_views(raw: np.ndarray, points: tuple, view, planes: list, cfg, *, fl
             keep = np.abs(vc - vr) <= (gap + 1) * k  # where the creases were found
             ray = np.stack([(uc - K.cx) / K.fx, (vc - K.cy) / K.fy, np.ones_like(uc)], 1)[keep] @ c2w[:3, :3].T
             down = ray[:, 1] * below < -1e-6
-            t = (y - C[1]) / ray[down, 1]
-            feet.append((C + t[:, None] * ray[down]) @ n)
-        d = np.concatenate(feet) if feet else np.zeros(0)
-        if len(d) >= need:
-            out.append([float(n[0]), float(n[1]), float(n[2]), float(pl.offset), float(np.median(d))])
+            if down.sum() < need:
+                continue
+            slope = (ray[down] @ n) / ray[down, 1]  # d(n . foot) / d(the level's height), per column
+            feet = n @ C + (y - C[1]) * slope
+            out.append([float(n[0]), float(n[1]), float(n[2]), float(pl.offset), float(np.median(feet)), float(y),
+                        float(np.median(slope)), float(below)])
     return out
 
 
-def wall_offsets(planes: list, views: list, cfg) -> list[float | None]:
+def _view_rows(views: list) -> np.ndarray:
+    """(V, 8) float64 of :func:`wall_views`' rows (an older run's 5-number rows: no level, slope 0)."""
+    rows = [list(v) + [0.0, 0.0, 0.0][: 8 - len(v)] for v in views]
+    return np.asarray(rows, np.float64).reshape(-1, 8)
+
+
+def _at_heights(V: np.ndarray, heights: dict | None) -> np.ndarray:
+    """(V,) each view's offset with its level (floor or flat ceiling) at ``heights``' height instead of the one it
+    was taken at: a view from a wall's foot moves along its ray with the floor (``slope``)."""
+    d = V[:, 4].copy()
+    for key, level in ((FLOOR, 1.0), (CEILING, -1.0)):
+        if heights and key in heights:
+            sel = V[:, 7] == level
+            d[sel] += V[sel, 6] * (heights[key] - V[sel, 5])
+    return d
+
+
+def _matching(planes: list, V: np.ndarray, cfg) -> list[np.ndarray]:
+    """For each plane, the rows of ``V`` (:func:`_view_rows`) that are views of it: a normal within
+    ``cfg.merge_deg`` of its own and a mesh offset then within ``cfg.wall_match`` of its offset now."""
+    c = np.cos(np.radians(cfg.merge_deg))
+    return [np.flatnonzero((V[:, :3] @ np.asarray(pl.normal, np.float64) >= c)
+                           & (np.abs(V[:, 3] - pl.offset) <= cfg.wall_match)) for pl in planes]
+
+
+CREASE_SE = 0.02
+"""m: :func:`crease_heights` gives a level's height only if its standard error is at most this."""
+
+
+def crease_heights(planes: list, views: list, cfg, heights: dict) -> dict[str, float]:
+    """The floor's and the flat ceiling's heights (world y, m) that put the frames' views of the walls' feet
+    (:func:`contact_views`) in agreement, solved with the walls' offsets from the known poses.
+
+    A view from a wall's foot is the ray through the crease, met with the floor's plane: with the floor at height
+    h its offset is n · C + (h - C_y) (n · r) / r_y, linear in h with a slope of its own (how far the ray runs
+    along n per metre of drop). Frames that see one wall from other places and other heights (the trajectories'
+    metric baselines, known) agree on it only at the floor's true height, so the heights and every viewed wall's
+    offset are one least-squares problem: view ≈ d_wall + slope (h - h_view), robust (Huber weights at 1.345
+    MADs, five reweightings). Where the frames' scale drifted, the floor they saw drifted with it
+    (:func:`estimate_heights`); the creases did not. A height is given only where at least ``cfg.wall_min_frames``
+    views from it were used, its standard error is at most :data:`CREASE_SE` and it lies within
+    ``cfg.gravity_window`` of ``heights`` (the gravity views' estimate); else that level keeps ``heights``'.
+    ``planes``: the mesh's planes now (a view belongs to the one it matches, :func:`_matching`; a plane needs two)."""
+    if not views or not heights:
+        return {}
+    V = _view_rows(views)
+    owner = np.full(len(V), -1)
+    gap = np.full(len(V), np.inf)
+    for j, rows in enumerate(_matching(planes, V, cfg)):
+        if abs(planes[j].normal[1]) >= np.cos(np.radians(cfg.gravity_snap_deg)):
+            continue
+        dj = np.abs(V[rows, 3] - planes[j].offset)
+        closer = dj < gap[rows]
+        owner[rows[closer]], gap[rows[closer]] = j, dj[closer]
+    walls = [j for j in np.unique(owner[owner >= 0]) if (owner == j).sum() >= 2]
+    use = np.flatnonzero(np.isin(owner, walls))
+    levels = [(key, lv) for key, lv in ((FLOOR, 1.0), (CEILING, -1.0))
+              if key in heights and (V[use, 7] == lv).sum() >= cfg.wall_min_frames]
+    if not levels:
+        return {}
+    R = V[use]
+    A = np.zeros((len(R), len(levels) + len(walls)))
+    for i, (_, lv) in enumerate(levels):
+        sel = R[:, 7] == lv
+        A[sel, i] = -R[sel, 6]
+    A[np.arange(len(R)), len(levels) + np.searchsorted(walls, owner[use])] = 1.0
+    b = _at_heights(R, heights)  # each view with its level at the height it has now; the solved ones' part moved
+    for _, lv in levels:  # to the left: view = d_wall + slope (h - h_now)
+        sel = R[:, 7] == lv
+        b[sel] -= R[sel, 6] * heights[FLOOR if lv > 0 else CEILING]
+    w = np.ones(len(R))
+    for _ in range(6):  # Huber's weights
+        x, *_ = np.linalg.lstsq(A * w[:, None], b * w, rcond=None)
+        r = A @ x - b
+        sigma = max(1.4826 * float(np.median(np.abs(r))), 1e-4)
+        w = np.sqrt(1.0 / np.maximum(1.0, np.abs(r) / (1.345 * sigma)))
+    H = (A * w[:, None] ** 2).T @ A
+    if np.linalg.matrix_rank(H) < H.shape[0]:
+        return {}
+    cov = np.linalg.inv(H) * sigma ** 2
+    out: dict[str, float] = {}
+    for i, (key, _) in enumerate(levels):
+        if np.sqrt(cov[i, i]) <= CREASE_SE and abs(x[i] - heights[key]) <= cfg.gravity_window:
+            out[key] = float(x[i])
+    return out
+
+
+def wall_offsets(planes: list, views: list, cfg, heights: dict | None = None) -> list[float | None]:
     """For each of ``planes``, the offset that the frames' own views give it (:func:`wall_views`; ``views``: all of
     them so far): the median of the views of a plane within ``cfg.merge_deg`` of its normal whose mesh offset lay
     within ``cfg.wall_match`` of its offset, if at least ``cfg.wall_min_frames`` frames saw it and the median lies
     more than ``cfg.wall_sigmas`` standard errors from the plane's offset (the standard error of a median,
     1.253 x 1.483 x MAD / sqrt(n)); else None, and the plane keeps its sheet's mean. A view is one frame's own error,
     and the frames' errors are their own: their median is not the chain's. Where the mesh already agrees with the
-    frames within their scatter, it is not moved by that scatter."""
+    frames within their scatter, it is not moved by that scatter. A view from a wall's foot is taken with its floor
+    (flat ceiling) at ``heights``' height (:func:`crease_heights`), where given."""
     if not views:
         return [None] * len(planes)
-    V = np.asarray(views, np.float64)
-    c = np.cos(np.radians(cfg.merge_deg))
+    V = _view_rows(views)
+    D = _at_heights(V, heights)
     out: list[float | None] = []
-    for pl in planes:
-        n = np.asarray(pl.normal, np.float64)
-        match = (V[:, :3] @ n >= c) & (np.abs(V[:, 3] - pl.offset) <= cfg.wall_match)
-        if match.sum() < cfg.wall_min_frames:
+    for pl, match in zip(planes, _matching(planes, V, cfg), strict=True):
+        if len(match) < cfg.wall_min_frames:
             out.append(None)
             continue
-        d = V[match, 4]
+        d = D[match]
         med = float(np.median(d))
         se = 1.2533 * 1.4826 * float(np.median(np.abs(d - med))) / np.sqrt(len(d))
         out.append(med if abs(med - pl.offset) > cfg.wall_sigmas * se else None)
