@@ -216,8 +216,10 @@ def gravity_fit(depth: np.ndarray, points: tuple, new_region: np.ndarray, view, 
 def wall_views(raw: np.ndarray, points: tuple, observed: np.ndarray, view, planes: list, cfg, *,
                floor_y: float | None = None, ceiling_y: float | None = None, stride: int = 1) -> list[list[float]]:
     """A frame's own views of the known planes that are not level (walls at any angle, sloped ceilings), each as
-    ``[nx, ny, nz, d_mesh, d_frame]``: the plane (unit normal n into the room, its offset ``d_mesh`` as the mesh has
-    it now) and the offset n · x that the frame's own prediction gives it (metres).
+    ``[nx, ny, nz, d_mesh, d_frame, level_y, slope, level]``: the plane (unit normal n into the room, its offset
+    ``d_mesh`` as the mesh has it now), the offset n · x that the frame's own prediction gives it (metres) and, for
+    a view from a wall's foot, the height of the level it was taken with (world y), how ``d_frame`` moves per metre
+    of that height and which level (+1 the floor, -1 a flat ceiling; 0 and 0, 0 for the other gauges).
 
     With ``cfg.wall_gauge`` 'contact' (the default) they are the views from the walls' feet,
     :func:`contact_views`'s (``observed`` is not used; ``ceiling_y``: a flat ceiling's height). Otherwise: the
@@ -276,7 +278,7 @@ def wall_views(raw: np.ndarray, points: tuple, observed: np.ndarray, view, plane
 def contact_views(raw: np.ndarray, points: tuple, view, planes: list, cfg, *, floor_y: float | None,
                   ceiling_y: float | None = None, stride: int = 1) -> list[list[float]]:
     """A frame's views of the known walls (planes that are not level) from where they meet the floor and a flat
-    ceiling, as :func:`wall_views` gives them (``[nx, ny, nz, d_mesh, d_frame]``, metres).
+    ceiling, as :func:`wall_views` gives them (``[nx, ny, nz, d_mesh, d_frame, level_y, slope, level]``, metres).
 
     Where a wall meets the floor, the crease is a line in the image, and an error of the prediction's scale and
     shift in disparity moves the depths but not where in the image the crease lies (a smooth bend moves it
@@ -296,8 +298,11 @@ def contact_views(raw: np.ndarray, points: tuple, view, planes: list, cfg, *, fl
     two planes' raw disparities meet: a plane's disparity is affine in the pixel coordinates, so one affine fit to
     the wall's pixels (more than :data:`SKIRTING` over the floor) and one to the floor's within 16 rows of the
     creases, each refitted once without the residuals over three medians, give the line, free of the prediction's
-    scale and shift, of the normals' blur and of a skirting board's front. A plane is viewed at 5 % of the image's
-    columns or more; its view is the median offset of the line's feet at those columns."""
+    scale and shift, of the normals' blur and of a skirting board's front. The wall's pixels count down to
+    ``cfg.gravity_window`` below the floor's height (above a ceiling's), so that a height taken too high does not
+    hide the crease. A plane is viewed from a level at 5 % of the image's columns or more; that view is the median
+    offset of the line's feet at those columns, with the median of their slopes (n · r) / r_y, the ray's run along
+    n per metre of drop: the foot moves along the ray with the level's height (:func:`crease_heights`)."""
     if floor_y is None and ceiling_y is None:
         return []
     import cv2
