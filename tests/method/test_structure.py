@@ -97,6 +97,12 @@ def test_the_kernels_give_the_floats_of_the_plain_array_versions():
     P = rng.uniform(-3, 3, size=(5000, 3))  # many beyond the grid: clamped at its border
     idx, w = _trilinear(P, field.origin, field.step, shape)
     assert np.array_equal(field(P), (field.nodes[idx] * w[..., None]).sum(1))
+    # applied in place to a float32 mesh (one parallel pass): the floats of V += field(V).astype(float32)
+    V32 = P.astype(np.float32)
+    want_v = V32 + field(V32.astype(np.float64)).astype(np.float32)
+    moved = field.apply(V32)
+    assert np.array_equal(V32, want_v)
+    assert np.array_equal(moved, np.linalg.norm(field(P.astype(np.float32).astype(np.float64)), axis=1))
     # at a node, the node's own displacement; an affine field is reproduced exactly inside the grid
     node = field.origin + field.step * np.array([2, 1, 3])
     np.testing.assert_allclose(field(node[None])[0], field.nodes[(2 * 3 + 1) * 5 + 3], atol=1e-12)

@@ -232,8 +232,6 @@ class StructureStage:
         V_live = V[live]
         bounds = np.stack([V_live.min(0), V_live.max(0)]).astype(np.float64)
         field = fit_displacement(P[sel], pn, resid, bounds, step=cfg.grid, smoothness=cfg.smoothness)
-        moves = field(V.astype(np.float64))
-        V += moves.astype(V.dtype)
-        out.update(planes=len(planes), captured=int(len(sel)),
-                   median_move_m=float(np.median(np.linalg.norm(moves[live], axis=1))))
+        moved = field.apply(V)  # every vertex, in place
+        out.update(planes=len(planes), captured=int(len(sel)), median_move_m=float(np.median(moved[live])))
         return {**out, "seconds": time.perf_counter() - t0}

@@ -1,7 +1,8 @@
 """numba kernels of the structure stage's passes over every vertex and face of the fused mesh, which would
 otherwise cost seconds per call on a 512² run's millions of faces: the area-weighted vertex normals
 (:func:`text2room.method.structure.vertex_normals`) and the displacement field's trilinear evaluation
-(:class:`text2room.method.structure.Displacement`). Each does numpy's arithmetic in numpy's order, so the floats
+(:class:`text2room.method.structure.Displacement`), also fused with its application to a float32 mesh in place
+(parallel: one vertex per iteration). Each does numpy's arithmetic in numpy's order, so the floats
 are those of the plain-array versions they replace. Shared machinery in :mod:`text2room._numba`.
 """
 
@@ -56,7 +57,38 @@ def _compile(numba) -> SimpleNamespace:
             out[m, 1] = s1
             out[m, 2] = s2
 
-    return SimpleNamespace(corner_sums=corner_sums, trilinear=trilinear)
+    @numba.njit(cache=True, parallel=True)
+    def displace(V, origin, step, shape, nodes, moved):
+        # V[m] += float32(the trilinear displacement at V[m]) in place (V float32: numpy's V += u.astype(float32)
+        # on trilinear's floats), moved[m] = |u(V[m])| (float64); one vertex per iteration (no thread writes
+        # another's row)
+        for m in numba.prange(V.shape[0]):
+            s0 = 0.0
+            s1 = 0.0
+            s2 = 0.0
+            g0 = (V[m, 0] - origin[0]) / step
+            g1 = (V[m, 1] - origin[1]) / step
+            g2 = (V[m, 2] - origin[2]) / step
+            i0 = min(max(np.int64(np.floor(g0)), 0), shape[0] - 2)
+            i1 = min(max(np.int64(np.floor(g1)), 0), shape[1] - 2)
+            i2 = min(max(np.int64(np.floor(g2)), 0), shape[2] - 2)
+            f0 = min(max(g0 - i0, 0.0), 1.0)
+            f1 = min(max(g1 - i1, 0.0), 1.0)
+            f2 = min(max(g2 - i2, 0.0), 1.0)
+            for c in range(8):
+                o0, o1, o2 = (c >> 2) & 1, (c >> 1) & 1, c & 1
+                w = (f0 if o0 else 1.0 - f0) * (f1 if o1 else 1.0 - f1)
+                w = w * (f2 if o2 else 1.0 - f2)
+                row = ((i0 + o0) * shape[1] + (i1 + o1)) * shape[2] + (i2 + o2)
+                s0 += nodes[row, 0] * w
+                s1 += nodes[row, 1] * w
+                s2 += nodes[row, 2] * w
+            V[m, 0] = V[m, 0] + np.float32(s0)
+            V[m, 1] = V[m, 1] + np.float32(s1)
+            V[m, 2] = V[m, 2] + np.float32(s2)
+            moved[m] = np.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
+
+    return SimpleNamespace(corner_sums=corner_sums, trilinear=trilinear, displace=displace)
 
 
 kernels = compile_once(_compile)

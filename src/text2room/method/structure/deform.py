@@ -45,6 +45,23 @@ class Displacement:
                             np.asarray(self.shape, np.int64), np.ascontiguousarray(self.nodes, np.float64), out)
         return out
 
+    def apply(self, vertices: np.ndarray) -> np.ndarray:
+        """Move ``vertices`` ((M, 3), C-contiguous, written in place) by the field; returns |u| per vertex (m,
+        float64). The same floats as ``vertices += self(vertices).astype(vertices.dtype)``; for float32 vertices
+        (the fused mesh's) in one parallel pass without the (M, 3) float64 copies."""
+        from ..._numba import PARALLEL_LOCK
+        from ._kernels import kernels
+
+        if vertices.dtype != np.float32 or not vertices.flags.c_contiguous:
+            moves = self(vertices.astype(np.float64))
+            vertices += moves.astype(vertices.dtype)
+            return np.linalg.norm(moves, axis=1)
+        moved = np.empty(len(vertices))
+        with PARALLEL_LOCK:
+            kernels().displace(vertices, np.asarray(self.origin, np.float64), float(self.step),
+                               np.asarray(self.shape, np.int64), np.ascontiguousarray(self.nodes, np.float64), moved)
+        return moved
+
 
 def fit_displacement(points: np.ndarray, normals: np.ndarray, residual: np.ndarray, bounds: np.ndarray,
                      *, step: float, smoothness: float, anchor: float = 1e-3) -> Displacement:
