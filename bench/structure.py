@@ -36,11 +36,16 @@ VARIANTS = {# the paper's method: first-come mesh fusion, no structure stage
             "paper": {"structure": {"enabled": False}, "fusion": {"method": "mesh"}},
             "off": {"structure": {"enabled": False}},
             # the stage as it ships: each frame pinned to the floor and flat ceiling (gravity), and the mesh bent
-            # onto the detected planes, each wall moved to the median of the frames' views of its foot (where the
-            # ray through the crease between the wall and the floor, or a flat ceiling, meets the floor's plane)
+            # onto the detected planes, each vertical wall moved onto the line that the frames' views of its foot
+            # trace on the floor (where the rays through the crease between the wall and the floor, or a flat
+            # ceiling, meet the floor's plane)
             "on": {"structure": {"enabled": True, "planes": "detected"}},
             # the stage with the floor's and the ceiling's heights from the walls' feet (structure.crease_heights)
             "on_crease": {"structure": {"enabled": True, "planes": "detected", "crease_heights": True}},
+            # each vertical wall on the line its feet trace on the floor, the floor where the traces are straightest
+            "on_traces": {"structure": {"enabled": True, "planes": "detected", "wall_traces": "floor"}},
+            # each wall at its views' median offset along the detected normal (the stage before the traces)
+            "on_medians": {"structure": {"enabled": True, "planes": "detected", "wall_traces": "off"}},
             # the stage without the wall views (sessions 19-20): each wall stays at its sheet's mean
             "on_nowalls": {"structure": {"enabled": True, "planes": "detected", "wall_views": False}},
             # the wall views from the raw prediction scaled by the mesh at the observed pixels (session 19)

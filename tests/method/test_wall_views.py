@@ -13,6 +13,7 @@ from text2room.method.structure import (
     crease_heights,
     oriented_points,
     wall_offsets,
+    wall_traces,
     wall_views,
 )
 from text2room.run.pipeline import PipelineState
@@ -351,8 +352,50 @@ def test_a_checkpoint_keeps_the_crease_heights_and_refuses_damaged_ones(tmp_path
     state = PipelineState(Mesh(np.eye(3, dtype=np.float32), np.zeros((3, 3), np.float32), np.array([[0, 1, 2]])),
                           next_frame=1)
     state.crease_heights = {"floor": -1.3999999999999997}
-    state.wall_views = [[0.0, 0.0, 1.0, -2.9, -3.0, -1.4, 1.2, 1.0]]
+    state.wall_views = [[0.0, 0.0, 1.0, -2.9, -3.0, -1.4, 1.2, 1.0], [0.0, 0.0, 1.0, -2.9, -3.0, -1.4, 1.2, 1.0,
+                                                                      0.0, 0.0, 0.0, -0.5, -3.0, 0.5, -3.0]]
     save_checkpoint(tmp_path, state, "fp")
     back = load_checkpoint(tmp_path, "fp")
     assert back is not None and back.crease_heights == state.crease_heights and back.wall_views == state.wall_views
     assert_damaged_entry_refused(tmp_path, "crease_heights", [1, 2])
+
+
+def test_a_walls_trace_on_the_floor_gives_its_direction_and_the_floors_height():
+    """The mesh's wall 3 degrees off the true one and the floor taken 8 cm too high: the feet that the six frames
+    see, moved along their rays with the floor, are collinear only at the true floor (y = -1.4), and their line is
+    the true wall's (normal +z, z = -3), not the mesh's."""
+    cfg = StructureConfig(enabled=True)
+    t = np.radians(3.0)
+    wall = Plane(np.array([np.sin(t), 0.0, np.cos(t)]), -2.95)
+    views = []
+    for centre, pitch in CAMERAS:
+        view = View(Intrinsics.from_fov(75.0, 160, 160), pose_from_yaw_pitch(centre, 0.0, pitch))
+        true = depth_of(view, -3.0)
+        views += foot_views(1.2 * true, true, view, [FLOOR, wall], floor_y=FLOOR_Y + 0.08)
+    traces, floor = wall_traces([FLOOR, wall], views, cfg, {"floor": FLOOR_Y + 0.08})
+    assert floor == pytest.approx(FLOOR_Y, abs=0.005)
+    assert traces[0] is None  # the floor is no wall
+    n, d = traces[1]
+    assert np.degrees(np.arccos(min(n @ [0.0, 0.0, 1.0], 1.0))) < 0.2 and d == pytest.approx(-3.0, abs=0.01)
+    # one place's views trace a line but say nothing of the floor's height
+    traces, floor = wall_traces([FLOOR, wall], [views[0]] * 6, cfg, {"floor": FLOOR_Y + 0.08})
+    assert floor is None and traces[1] is not None
+
+
+@pytest.mark.parametrize("traces", ["lines", "floor"])
+def test_with_wall_traces_the_mesh_correction_moves_a_wall_onto_its_feet(traces):
+    """The mesh's wall at z = 0.2; six frames' feet, from other places, lie on z = 0 (the floor y = 0 as the mesh
+    and the gravity views have it; 'floor' solves it, at y = 0, 'lines', the default, takes it)."""
+    m = room_mesh()
+    n_floor = len(patch([0, 0, 0], [0, 0, 6], [4, 0, 0])[0])
+    state = PipelineState(m)
+    state.gravity_views = {"floor": [0.0] * 3}
+    cams = [(0.5, 1.2, 2.0), (2.0, 1.5, 3.0), (3.5, 1.0, 1.5), (1.0, 1.4, 4.0), (3.0, 1.6, 2.5), (2.0, 1.1, 5.0)]
+    state.wall_views = [[0.0, 0.0, 1.0, 0.2, 0.0, 0.0, 1.0, 1.0, cx, cy, cz, cx - 1.0, 0.0, cx + 1.0, 0.0]
+                        for cx, cy, cz in cams]
+    figures = StructureStage(StructureConfig(enabled=True, wall_traces=traces)).after_trajectory(state)
+    wall = state.fused.view().vertices[n_floor:].astype(np.float64)
+    assert figures["walls_moved"] == 1
+    assert np.median(wall[:, 2]) == pytest.approx(0.0, abs=0.01)
+    assert state.crease_heights == ({"floor": pytest.approx(0.0, abs=0.005)} if traces == "floor" else {})
+    assert StructureConfig().wall_traces == "lines"

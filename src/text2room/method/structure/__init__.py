@@ -68,6 +68,7 @@ from .gravity import (
     gravity_stride,
     oriented_points,
     wall_offsets,
+    wall_traces,
     wall_views,
 )
 from .planes import (
@@ -115,6 +116,7 @@ __all__ = [
     "snap_to_gravity",
     "vertex_normals",
     "wall_offsets",
+    "wall_traces",
     "wall_views",
 ]
 
@@ -211,19 +213,31 @@ class StructureStage:
         if len(sel) < 100:
             return {**out, "planes": len(planes), "seconds": time.perf_counter() - t0}
         offsets = np.array([pl.offset for pl in planes])
+        normals = np.stack([pl.normal for pl in planes])
         if cfg.wall_views:  # where the frames' own views put a wall, not where its first frames did
             heights = None
-            if cfg.crease_heights and cfg.gravity and cfg.wall_gauge == "contact":
+            traces: list = [None] * len(planes)
+            feet = cfg.gravity and cfg.wall_gauge == "contact"
+            if feet and (cfg.crease_heights or cfg.wall_traces != "off"):
                 est = estimate_heights(state.gravity_views, cfg.gravity_window, cfg.gravity_min_frames)
-                state.crease_heights = crease_heights(planes, state.wall_views, cfg, est)
+                if cfg.wall_traces == "floor":  # the floor where the walls' traces are straightest
+                    traces, floor = wall_traces(planes, state.wall_views, cfg, est)
+                    state.crease_heights = {} if floor is None else {"floor": floor}
+                elif cfg.crease_heights:
+                    state.crease_heights = crease_heights(planes, state.wall_views, cfg, est)
                 heights = {**est, **state.crease_heights}
+                if cfg.wall_traces == "lines":  # the walls' traces with the floor as it is
+                    traces, _ = wall_traces(planes, state.wall_views, cfg, heights, solve_floor=False)
                 offsets = _level_offsets(planes, offsets, state.crease_heights, cfg)
             seen = wall_offsets(planes, state.wall_views, cfg, heights)
-            moved = [j for j, d in enumerate(seen) if d is not None]
+            moved = [j for j, d in enumerate(seen) if d is not None or traces[j] is not None]
             for j in moved:
-                offsets[j] = seen[j]
+                if traces[j] is not None:
+                    normals[j], offsets[j] = traces[j]
+                else:
+                    offsets[j] = seen[j]
             out["walls_moved"] = len(moved)
-        pn = np.stack([planes[j].normal for j in owner[sel]])
+        pn = normals[owner[sel]]
         po = offsets[owner[sel]]
         resid = po - (P[sel] * pn).sum(1)
         used = np.zeros(len(V), bool)

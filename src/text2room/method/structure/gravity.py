@@ -271,7 +271,7 @@ def wall_views(raw: np.ndarray, points: tuple, observed: np.ndarray, view, plane
         on = observed & (np.abs(P @ n - pl.offset) < cfg.inlier_distance) & (N @ n > c_normal)
         if on.sum() >= need:
             out.append([float(n[0]), float(n[1]), float(n[2]), float(pl.offset), float(np.median(X[on] @ n)),
-                        0.0, 0.0, 0.0])
+                        *[0.0] * (ROW - 5)])
     return out
 
 
@@ -383,15 +383,120 @@ def contact_views(raw: np.ndarray, points: tuple, view, planes: list, cfg, *, fl
                 continue
             slope = (ray[down] @ n) / ray[down, 1]  # d(n . foot) / d(the level's height), per column
             feet = n @ C + (y - C[1]) * slope
+            ends = C + ((y - C[1]) / ray[down][[0, -1], 1])[:, None] * ray[down][[0, -1]]  # the outermost feet
             out.append([float(n[0]), float(n[1]), float(n[2]), float(pl.offset), float(np.median(feet)), float(y),
-                        float(np.median(slope)), float(below)])
+                        float(np.median(slope)), float(below), *map(float, C), float(ends[0, 0]), float(ends[0, 2]),
+                        float(ends[1, 0]), float(ends[1, 2])])
     return out
 
 
+ROW = 15
+"""Numbers per view of a wall (:func:`wall_views`): ``[nx, ny, nz, d_mesh, d_frame, level_y, slope, level, Cx, Cy,
+Cz, ax, az, bx, bz]``."""
+
+
 def _view_rows(views: list) -> np.ndarray:
-    """(V, 8) float64 of :func:`wall_views`' rows (an older run's 5-number rows: no level, slope 0)."""
-    rows = [list(v) + [0.0, 0.0, 0.0][: 8 - len(v)] for v in views]
-    return np.asarray(rows, np.float64).reshape(-1, 8)
+    """(V, :data:`ROW`) float64 of :func:`wall_views`' rows (an older run's 5- or 8-number rows: no level, slope 0,
+    no feet)."""
+    rows = [list(v) + [0.0] * (ROW - len(v)) for v in views]
+    return np.asarray(rows, np.float64).reshape(-1, ROW)
+
+
+def _line_fit(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """(unit normal (2,), centroid (2,), thinness) of the total-least-squares line through ``pts`` (k, 2), refitted
+    once without the points over three median residuals (a view of a wardrobe's foot); thinness: the kept points'
+    mean squared residual over their mean squared spread along the line (free of the points' scale: feet moved
+    towards their cameras come closer together, and to each other's line, whatever the wall)."""
+    keep = np.ones(len(pts), bool)
+    for _ in range(2):
+        c = pts[keep].mean(0)
+        w, vecs = np.linalg.eigh(np.cov((pts[keep] - c).T))
+        m = vecs[:, 0]
+        r = (pts - c) @ m
+        new = np.abs(r) <= 3.0 * max(float(np.median(np.abs(r))), 1e-6)
+        if new.sum() < 4:
+            break
+        keep = new
+    c = pts[keep].mean(0)
+    w, vecs = np.linalg.eigh(np.cov((pts[keep] - c).T))
+    return vecs[:, 0], c, float(max(w[0], 0.0) / max(w[1], 1e-12))
+
+
+def wall_traces(planes: list, views: list, cfg, heights: dict, *,
+                solve_floor: bool = True) -> tuple[list, float | None]:
+    """For each of ``planes``, the vertical wall's trace on the floor that the frames' views of its foot give,
+    ``(unit normal (3,), offset)``, or None; and the floor's height (world y) at which those traces are straightest,
+    or None where it is not well determined.
+
+    A view from a wall's foot (:func:`contact_views`) holds its outermost feet: the crease's image line met with the
+    level's plane. They lie on the wall's trace whatever the prediction's scale, and move with the level's height
+    along their rays, about the camera: at height h a foot e is C + (h - C_y) / (e_y - C_y) (e - C). The views of
+    one wall from other places and heights are collinear only at the floor's true height, so the floor's height is
+    where the traces are thinnest (each wall's total-least-squares residuals over its feet's spread along it, its
+    line refitted once without outliers, weighted by its feet),
+    searched within ``cfg.gravity_window`` of ``heights['floor']`` by 5 mm; it is given if the minimum is inside the
+    window, its standard error (from the residuals and the curvature of their sum) is at most :data:`CREASE_SE` and
+    the thinness changes over the window (views from one place move alike).
+    Each wall's trace is then taken at that height (else at ``heights``'): its direction from the feet, not from the
+    mesh's plane (a detected normal can be 10 degrees off), if within ``cfg.merge_deg`` of the plane's, and at least
+    ``cfg.wall_min_frames`` views with feet. A flat ceiling's feet, at ``heights['ceiling']``, count too. Without
+    ``solve_floor`` the traces are taken at ``heights``' floor and the floor returned is None."""
+    V = _view_rows(views)
+    groups = _matching(planes, V, cfg)
+    sin_level = np.sin(np.radians(cfg.gravity_snap_deg))
+    walls = []
+    for pl, rows in zip(planes, groups, strict=True):
+        rows = rows[(V[rows, 7] != 0) & ((V[rows, 11] != V[rows, 13]) | (V[rows, 12] != V[rows, 14]))]
+        if abs(pl.normal[1]) < sin_level and len(rows) >= cfg.wall_min_frames:
+            walls.append(rows)
+        else:
+            walls.append(None)
+    if FLOOR not in heights or not any(w is not None for w in walls):
+        return [None] * len(planes), None
+
+    def feet(rows, h):  # (2k, 2) the rows' outermost feet (x, z) with the floor at h
+        C = V[rows, 8:11]
+        level_h = np.where(V[rows, 7] > 0, h, heights.get(CEILING, 0.0))
+        level_h = np.where((V[rows, 7] < 0) & (CEILING not in heights), V[rows, 5], level_h)
+        f = ((level_h - C[:, 1]) / (V[rows, 5] - C[:, 1]))[:, None]
+        a = C[:, [0, 2]] + f * (V[rows, 11:13] - C[:, [0, 2]])
+        b = C[:, [0, 2]] + f * (V[rows, 13:15] - C[:, [0, 2]])
+        return np.concatenate([a, b])
+
+    used = [w for w in walls if w is not None]
+    floor = _straightest_floor(used, feet, heights[FLOOR], cfg) if solve_floor else None
+    h = heights[FLOOR] if floor is None else floor
+    out: list = []
+    for pl, rows in zip(planes, walls, strict=True):
+        if rows is None:
+            out.append(None)
+            continue
+        m, c, _ = _line_fit(feet(rows, h))
+        n = np.array([m[0], 0.0, m[1]])
+        n = n if n @ pl.normal >= 0 else -n
+        if n @ pl.normal < np.cos(np.radians(cfg.merge_deg)):
+            out.append(None)
+            continue
+        out.append((n, float(n[0] * c[0] + n[2] * c[1])))
+    return out, floor
+
+
+def _straightest_floor(used: list, feet, estimate: float, cfg) -> float | None:
+    """:func:`wall_traces`' floor height: where the walls' traces (``used``: each wall's rows; ``feet(rows, h)``
+    their feet with the floor at h) are thinnest, within ``cfg.gravity_window`` of ``estimate``; None where not
+    well determined."""
+    grid = estimate + np.arange(-cfg.gravity_window, cfg.gravity_window + 1e-9, 0.005)
+    # each wall's thinness times its feet: a sum of squared residuals in units of each wall's own extent
+    cost = np.array([sum(2 * len(w) * _line_fit(feet(w, h))[2] for w in used) for h in grid])
+    i = int(np.argmin(cost))
+    floor = None
+    if 0 < i < len(grid) - 1:
+        a = (cost[i - 1] - 2 * cost[i] + cost[i + 1]) / (2 * 0.005 ** 2)  # cost ~ a (h - h*)^2 + cost*
+        dof = max(2 * sum(len(w) for w in used) - 2 * len(used) - 1, 1)
+        # (views from one place move alike with the floor: then the thinness hardly changes over the window)
+        if a > 0 and np.ptp(cost) > dof * 1e-6 and np.sqrt(cost[i] / dof / a) <= CREASE_SE:
+            floor = float(grid[i])
+    return floor
 
 
 def _at_heights(V: np.ndarray, heights: dict | None) -> np.ndarray:
