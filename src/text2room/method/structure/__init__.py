@@ -23,7 +23,9 @@ its sheet's mean but to the median of the frames' own views of it (:func:`wall_v
 pinned): a frame's raw prediction, scaled about its camera by one number, keeps its own proportions, and the frames'
 errors are their own, where the mesh's wall is where the first frames that saw it put it. With ``wall_gauge =
 'contact'`` a view takes no scale at all (:func:`contact_views`): the ray through the crease between the wall and
-the floor (or a flat ceiling) in the prediction meets the floor's plane at the wall's foot.
+the floor (or a flat ceiling) in the prediction meets the floor's plane at the wall's foot. With ``wall_traces =
+'lines'`` (the default) a vertical wall goes onto the line that its views' feet trace on the floor
+(:func:`wall_traces`): its direction, too, from the feet, not from the detected plane.
 
 Before that, with ``structure.gravity`` (:meth:`StructureStage.pin_frame`, called by
 :meth:`text2room.run.pipeline.Text2RoomPipeline.step` after a frame's alignment), each frame's disparity scale and
@@ -187,7 +189,8 @@ class StructureStage:
     def after_trajectory(self, state) -> dict:
         """Detect the planes of ``state.fused`` and bend its vertices onto them (in place; weights and faces
         kept). With ``cfg.wall_views`` a plane that enough frames viewed (:func:`wall_offsets` of
-        ``state.wall_views``) is moved to their views' median, not kept at its sheet's mean. Returns figures for the
+        ``state.wall_views``) is moved to their views' median, not kept at its sheet's mean; with ``cfg.wall_traces``
+        a vertical one onto its feet's line (:func:`wall_traces`), normal and offset. Returns figures for the
         run's stats: planes, captured vertices, median |move| (m), seconds, and with ``cfg.wall_views`` the planes
         moved to their views (``walls_moved``)."""
         t0 = time.perf_counter()
