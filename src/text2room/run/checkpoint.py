@@ -158,9 +158,11 @@ def load_checkpoint(staging: Path, fingerprint: str, n_frames: int | None = None
         except Exception as err:  # noqa: BLE001 - any damage: a wrong type
             raise damaged(f"gravity_views: {type(err).__name__}") from None
     if "wall_views" in data:  # each frame's own views of the mesh's walls
+        from ..method.structure.gravity import ROW
+
         try:
             state.wall_views = [[float(x) for x in v] for v in data["wall_views"]]
-            if any(len(v) not in (5, 8, 15) for v in state.wall_views):
+            if any(len(v) not in (5, 8, ROW) for v in state.wall_views):  # (5, 8: older runs' rows)
                 raise ValueError
         except Exception as err:  # noqa: BLE001 - any damage: a wrong type or length
             raise damaged(f"wall_views: {type(err).__name__}") from None

@@ -92,9 +92,8 @@ def structure_record(state, cfg) -> dict:
     ``structure.gravity`` also ``gravity``: how many frames were pinned to the floor and the ceiling (``pinned``)
     of how many it saw, how many frames saw each (``views``) and the heights at the end (world y, m;
     ``crease_heights``: those solved from the walls' feet, which the frames were pinned to instead, where solved);
-    with
-    ``structure.wall_views`` also ``walls``: how many views of the walls the frames gave and, per call, how many
-    planes were moved to their views' median."""
+    with ``structure.wall_views`` also ``walls``: how many views of the walls the frames gave and, per call, how
+    many planes were moved to their views' median or their feet's line."""
     keys = ("planes", "captured", "median_move_m")
     seconds = [float(x) for x in state.timings["structure"]]
     record = {"seconds": seconds, **{k: list(state.stats[f"structure_{k}"]) for k in keys},

@@ -79,8 +79,8 @@ class PipelineState:
         self.gravity_views: dict[str, list[float]] = {}
         """The floor's and the ceiling's heights (world y, m) as each frame saw them (``structure.gravity``)."""
         self.wall_views: list[list[float]] = []
-        """Each frame's own views of the mesh's walls, ``[nx, ny, nz, d_mesh, d_frame, level_y, slope, level]``
-        (``structure.wall_views``; :func:`~text2room.method.structure.wall_views`)."""
+        """Each frame's own views of the mesh's walls, ``[nx, ny, nz, d_mesh, d_frame, level_y, slope, level, Cx, Cy,
+        Cz, ax, az, bx, bz]`` (``structure.wall_views``; :func:`~text2room.method.structure.wall_views`)."""
         self.crease_heights: dict[str, float] = {}
         """The floor's and the flat ceiling's heights (world y, m) solved from the walls' feet at the last mesh
         correction (``structure.crease_heights``; :func:`~text2room.method.structure.crease_heights`)."""

@@ -216,10 +216,12 @@ def gravity_fit(depth: np.ndarray, points: tuple, new_region: np.ndarray, view, 
 def wall_views(raw: np.ndarray, points: tuple, observed: np.ndarray, view, planes: list, cfg, *,
                floor_y: float | None = None, ceiling_y: float | None = None, stride: int = 1) -> list[list[float]]:
     """A frame's own views of the known planes that are not level (walls at any angle, sloped ceilings), each as
-    ``[nx, ny, nz, d_mesh, d_frame, level_y, slope, level]``: the plane (unit normal n into the room, its offset
-    ``d_mesh`` as the mesh has it now), the offset n · x that the frame's own prediction gives it (metres) and, for
-    a view from a wall's foot, the height of the level it was taken with (world y), how ``d_frame`` moves per metre
-    of that height and which level (+1 the floor, -1 a flat ceiling; 0 and 0, 0 for the other gauges).
+    :data:`ROW` numbers ``[nx, ny, nz, d_mesh, d_frame, level_y, slope, level, Cx, Cy, Cz, ax, az, bx, bz]``: the
+    plane (unit normal n into the room, its offset ``d_mesh`` as the mesh has it now), the offset n · x that the
+    frame's own prediction gives it (metres) and, for a view from a wall's foot, the height of the level it was
+    taken with (world y), how ``d_frame`` moves per metre of that height, which level (+1 the floor, -1 a flat
+    ceiling), the camera's centre and the (x, z) of the two outermost feet; zeros after ``d_frame`` for the other
+    gauges.
 
     With ``cfg.wall_gauge`` 'contact' (the default) they are the views from the walls' feet,
     :func:`contact_views`'s (``observed`` is not used; ``ceiling_y``: a flat ceiling's height). Otherwise: the
@@ -278,7 +280,7 @@ def wall_views(raw: np.ndarray, points: tuple, observed: np.ndarray, view, plane
 def contact_views(raw: np.ndarray, points: tuple, view, planes: list, cfg, *, floor_y: float | None,
                   ceiling_y: float | None = None, stride: int = 1) -> list[list[float]]:
     """A frame's views of the known walls (planes that are not level) from where they meet the floor and a flat
-    ceiling, as :func:`wall_views` gives them (``[nx, ny, nz, d_mesh, d_frame, level_y, slope, level]``, metres).
+    ceiling, as :func:`wall_views` gives them (:data:`ROW` numbers each, metres), one per plane and level.
 
     Where a wall meets the floor, the crease is a line in the image, and an error of the prediction's scale and
     shift in disparity moves the depths but not where in the image the crease lies (a smooth bend moves it
@@ -456,8 +458,7 @@ def wall_traces(planes: list, views: list, cfg, heights: dict, *,
 
     def feet(rows, h):  # (2k, 2) the rows' outermost feet (x, z) with the floor at h
         C = V[rows, 8:11]
-        level_h = np.where(V[rows, 7] > 0, h, heights.get(CEILING, 0.0))
-        level_h = np.where((V[rows, 7] < 0) & (CEILING not in heights), V[rows, 5], level_h)
+        level_h = np.where(V[rows, 7] > 0, h, heights.get(CEILING, V[rows, 5]))  # (no ceiling's: its own)
         f = ((level_h - C[:, 1]) / (V[rows, 5] - C[:, 1]))[:, None]
         a = C[:, [0, 2]] + f * (V[rows, 11:13] - C[:, [0, 2]])
         b = C[:, [0, 2]] + f * (V[rows, 13:15] - C[:, [0, 2]])
