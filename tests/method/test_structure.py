@@ -92,6 +92,19 @@ def test_the_kernels_give_the_floats_of_the_plain_array_versions():
     want = np.divide(acc, norm, out=np.zeros_like(acc), where=norm > 0)
     got = vertex_normals(V, F)
     assert np.array_equal(got, want) and not got[380:].any()
+    # a fused mesh's slots, dead ones included: only the live faces count, and their corners are marked used
+    alive = rng.random(len(F)) < 0.7
+    used = np.zeros(len(V), bool)
+    got = vertex_normals(V, F.astype(np.int32), alive, used)
+    assert np.array_equal(got, vertex_normals(V.astype(np.float64), F[alive]))
+    assert np.array_equal(used, np.isin(np.arange(len(V)), F[alive])) and (~used).sum() > 20
+    from text2room.method.structure._kernels import kernels
+
+    bounds = kernels().masked_bounds(V, used)  # of the used vertices only
+    assert np.array_equal(bounds, np.stack([V[used].min(0), V[used].max(0)]).astype(np.float64))
+    far = V.copy()
+    far[395] = 9.0  # a vertex of no face, far off: not in the bounds
+    assert not used[395] and np.array_equal(kernels().masked_bounds(far, used), bounds)
     shape = np.array([4, 3, 5])
     field = Displacement(np.array([-1.0, -0.5, -2.0]), 0.7, shape, rng.normal(size=(60, 3)))
     P = rng.uniform(-3, 3, size=(5000, 3))  # many beyond the grid: clamped at its border

@@ -179,12 +179,12 @@ class StructureStage:
 
     def _planes_of(self, fused) -> tuple[np.ndarray, np.ndarray, np.ndarray, list]:
         """The one lookup of ``cfg.planes``'s source, for both halves of the stage. Of a fused mesh with faces:
-        ``(vertices (N, 3), a view into its buffer; live faces (F, 3); unit vertex normals (N, 3); the planes the
-        source finds on them)``."""
-        V = fused.view().vertices
-        faces = fused.live_faces()
-        Nv = vertex_normals(V, faces)
-        return V, faces, Nv, plane_source(self.cfg.planes)(V, Nv, self.cfg)
+        ``(vertices (N, 3) float32, a view into its buffer; (N,) bool: the vertices of a live face; unit vertex
+        normals (N, 3) of the live faces; the planes the source finds on them)``."""
+        mesh = fused.view()
+        used = np.zeros(mesh.n_vertices, bool)
+        Nv = vertex_normals(mesh.vertices, mesh.faces, fused.alive, used)
+        return mesh.vertices, used, Nv, plane_source(self.cfg.planes)(mesh.vertices, Nv, self.cfg)
 
     def after_trajectory(self, state) -> dict:
         """Detect the planes of ``state.fused`` and bend its vertices onto them (in place; weights and faces
@@ -198,7 +198,7 @@ class StructureStage:
         out = {"planes": 0, "captured": 0, "median_move_m": 0.0, **({"walls_moved": 0} if cfg.wall_views else {})}
         if fused.n_faces == 0:
             return {**out, "seconds": time.perf_counter() - t0}
-        V, faces, Nv, planes = self._planes_of(fused)  # V: a view into the buffer, written in place below
+        V, used, Nv, planes = self._planes_of(fused)  # V: a view into the buffer, written in place below
         state.planes, state.planes_at = planes, len(state.records)
         rng = np.random.default_rng(self.seed + 7919 * len(state.records))
         has_face = np.flatnonzero(Nv.any(axis=1))  # (unit normals: a vertex of no face has the zero vector)
@@ -243,12 +243,10 @@ class StructureStage:
         pn = normals[owner[sel]]
         po = offsets[owner[sel]]
         resid = po - (P[sel] * pn).sum(1)
-        used = np.zeros(len(V), bool)
-        used[faces.ravel()] = True
-        live = np.flatnonzero(used)  # (np.unique of the faces, in one pass)
-        V_live = V[live]
-        bounds = np.stack([V_live.min(0), V_live.max(0)]).astype(np.float64)
+        from ._kernels import kernels
+
+        bounds = kernels().masked_bounds(V, used)  # of the live faces' vertices (no copy of them)
         field = fit_displacement(P[sel], pn, resid, bounds, step=cfg.grid, smoothness=cfg.smoothness)
         moved = field.apply(V)  # every vertex, in place
-        out.update(planes=len(planes), captured=int(len(sel)), median_move_m=float(np.median(moved[live])))
+        out.update(planes=len(planes), captured=int(len(sel)), median_move_m=float(np.median(moved[used])))
         return {**out, "seconds": time.perf_counter() - t0}

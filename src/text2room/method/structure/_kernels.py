@@ -3,7 +3,10 @@ otherwise cost seconds per call on a 512² run's millions of faces: the area-wei
 (:func:`text2room.method.structure.vertex_normals`) and the displacement field's trilinear evaluation
 (:class:`text2room.method.structure.Displacement`), also fused with its application to a float32 mesh in place
 (parallel: one vertex per iteration). Each does numpy's arithmetic in numpy's order, so the floats
-are those of the plain-array versions they replace. Shared machinery in :mod:`text2room._numba`.
+are those of the plain-array versions they replace. They read the fused mesh's own buffers (float32 vertices,
+the face slots with their dead ones skipped) instead of float64 or live-only copies: on a 512² run such a copy is
+hundreds of MB of fresh memory, whose first touch costs more than the pass itself. Shared machinery in
+:mod:`text2room._numba`.
 """
 
 from __future__ import annotations
@@ -17,18 +20,51 @@ from ..._numba import compile_once
 
 def _compile(numba) -> SimpleNamespace:
     @numba.njit(cache=True)
-    def corner_sums(V, faces, out):
-        # out[v] += (b - a) x (c - a) of each face at each of its corners, corner 0 of every face first, then
-        # corner 1, then corner 2 (np.bincount's order over the concatenated corners); V float64
+    def corner_sums(V, faces, alive, out, used):
+        # out[v] += (b - a) x (c - a) of each face with alive[f] at each of its corners, corner 0 of every such
+        # face first, then corner 1, then corner 2 (np.bincount's order over the concatenated corners of the
+        # live faces), in float64 whatever V's float type; used[v] = True at their corners
         for corner in range(3):
             for f in range(faces.shape[0]):
+                if not alive[f]:
+                    continue
                 i0, i1, i2 = faces[f, 0], faces[f, 1], faces[f, 2]
-                a0, a1, a2 = V[i1, 0] - V[i0, 0], V[i1, 1] - V[i0, 1], V[i1, 2] - V[i0, 2]
-                b0, b1, b2 = V[i2, 0] - V[i0, 0], V[i2, 1] - V[i0, 1], V[i2, 2] - V[i0, 2]
+                x0, y0, z0 = np.float64(V[i0, 0]), np.float64(V[i0, 1]), np.float64(V[i0, 2])
+                a0, a1, a2 = np.float64(V[i1, 0]) - x0, np.float64(V[i1, 1]) - y0, np.float64(V[i1, 2]) - z0
+                b0, b1, b2 = np.float64(V[i2, 0]) - x0, np.float64(V[i2, 1]) - y0, np.float64(V[i2, 2]) - z0
                 q = faces[f, corner]
                 out[q, 0] += a1 * b2 - a2 * b1
                 out[q, 1] += a2 * b0 - a0 * b2
                 out[q, 2] += a0 * b1 - a1 * b0
+                used[q] = True
+
+    @numba.njit(cache=True)
+    def unit_rows(out):
+        # out[v] /= |out[v]| in place, zeros where the norm is not positive (numpy's sqrt of the squares summed
+        # in order, then np.divide(..., where=norm > 0) into zeros)
+        for v in range(out.shape[0]):
+            x, y, z = out[v, 0], out[v, 1], out[v, 2]
+            norm = np.sqrt(x * x + y * y + z * z)
+            if norm > 0:
+                out[v, 0], out[v, 1], out[v, 2] = x / norm, y / norm, z / norm
+            else:
+                out[v, 0], out[v, 1], out[v, 2] = 0.0, 0.0, 0.0
+
+    @numba.njit(cache=True)
+    def masked_bounds(V, used):
+        # (2, 3) float64: the min and max of the rows of V with used[v] (inf / -inf if none)
+        out = np.empty((2, 3))
+        for a in range(3):
+            out[0, a], out[1, a] = np.inf, -np.inf
+        for v in range(V.shape[0]):
+            if used[v]:
+                for a in range(3):
+                    x = np.float64(V[v, a])
+                    if x < out[0, a]:
+                        out[0, a] = x
+                    if x > out[1, a]:
+                        out[1, a] = x
+        return out
 
     @numba.njit(cache=True)
     def trilinear(points, origin, step, shape, nodes, out):
@@ -88,7 +124,8 @@ def _compile(numba) -> SimpleNamespace:
             V[m, 2] = V[m, 2] + np.float32(s2)
             moved[m] = np.sqrt(s0 * s0 + s1 * s1 + s2 * s2)
 
-    return SimpleNamespace(corner_sums=corner_sums, trilinear=trilinear, displace=displace)
+    return SimpleNamespace(corner_sums=corner_sums, unit_rows=unit_rows, masked_bounds=masked_bounds,
+                           trilinear=trilinear, displace=displace)
 
 
 kernels = compile_once(_compile)

@@ -60,16 +60,24 @@ def plane_source(name: str) -> PlaneSource:
 
 
 # ---------------------------------------------------------------------------------------------- normals
-def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """(N, 3) unit area-weighted vertex normals by the right-hand rule (fused faces face their camera, so
-    they point into the room); zero for vertices of no face. The corners' sums of the faces' cross products in a
-    numba kernel, in the order of ``np.add.at`` over corner 0, 1, then 2 of every face (the same floats)."""
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray, alive: np.ndarray | None = None,
+                   used: np.ndarray | None = None) -> np.ndarray:
+    """(N, 3) float64 unit area-weighted vertex normals by the right-hand rule (fused faces face their camera, so
+    they point into the room); zero for vertices of no face. ``vertices``: (N, 3) float32 or float64; ``faces``:
+    (F, 3) integer vertex indices. With ``alive`` ((F,) bool) only the faces with ``alive[f]`` count (a
+    :class:`~text2room.method.fusion.mesh.FusedMesh`'s slots, dead ones included: no live copy); ``used`` ((N,)
+    bool, written where given) is set True at the counted faces' corners. The corners' sums of the faces' cross
+    products (in float64) in a numba kernel, in the order of ``np.add.at`` over corner 0, 1, then 2 of every face
+    (the same floats)."""
     from ._kernels import kernels
 
+    K = kernels()
     acc = np.zeros((len(vertices), 3))
-    kernels().corner_sums(np.ascontiguousarray(vertices, np.float64), np.ascontiguousarray(faces, np.int64), acc)
-    norm = np.linalg.norm(acc, axis=1, keepdims=True)
-    return np.divide(acc, norm, out=np.zeros_like(acc), where=norm > 0)
+    alive = np.ones(len(faces), bool) if alive is None else np.ascontiguousarray(alive, bool)
+    used = np.zeros(len(vertices), bool) if used is None else used
+    K.corner_sums(np.ascontiguousarray(vertices), np.ascontiguousarray(faces), alive, acc, used)
+    K.unit_rows(acc)
+    return acc
 
 
 def snap_to_gravity(normal: np.ndarray, snap_deg: float) -> np.ndarray:
