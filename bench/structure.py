@@ -43,7 +43,7 @@ VARIANTS = {# the paper's method: first-come mesh fusion, no structure stage
             # the stage with the floor's and the ceiling's heights from the walls' feet (structure.crease_heights)
             "on_crease": {"structure": {"enabled": True, "planes": "detected", "crease_heights": True}},
             # each vertical wall on the line its feet trace on the floor, the floor where the traces are straightest
-            "on_traces": {"structure": {"enabled": True, "planes": "detected", "wall_traces": "floor"}},
+            "on_lines": {"structure": {"enabled": True, "planes": "detected", "wall_traces": "lines"}},
             # each wall at its views' median offset along the detected normal (the stage before the traces)
             "on_medians": {"structure": {"enabled": True, "planes": "detected", "wall_traces": "off"}},
             # the stage without the wall views (sessions 19-20): each wall stays at its sheet's mean

@@ -331,15 +331,15 @@ def test_no_height_is_solved_from_one_place_too_few_views_or_no_estimate():
 @pytest.mark.parametrize("on", [True, False])
 def test_the_mesh_correction_moves_the_floor_to_the_height_the_walls_feet_give(on):
     """The mesh's floor and the gravity views 5 cm over the true floor (y = 0); the walls' feet, seen from six
-    places, give y = 0: with ``crease_heights`` (off by default) the floor goes there and the stage pins frames
-    to it."""
+    places, give y = 0: with ``crease_heights`` (off by default; with ``wall_traces`` other than 'floor') the floor
+    goes there and the stage pins frames to it."""
     floor_patch = patch([0, 0.05, 0], [0, 0, 6], [4, 0, 0])
     m = join([floor_patch, patch([0, 0, 0.2], [4, 0, 0], [0, 2.5, 0])])
     state = PipelineState(m)
     state.gravity_views = {"floor": [0.05] * 3}
     slopes = [0.8, 1.1, 1.4, 1.7, 2.0, 2.3]
     state.wall_views = [[0.0, 0.0, 1.0, 0.2, 0.0 + s * 0.05, 0.05, s, 1.0] for s in slopes]
-    StructureStage(StructureConfig(enabled=True, crease_heights=on)).after_trajectory(state)
+    StructureStage(StructureConfig(enabled=True, crease_heights=on, wall_traces="lines")).after_trajectory(state)
     floor = state.fused.view().vertices[: len(floor_patch[0])].astype(np.float64)
     assert np.median(floor[:, 1]) == pytest.approx(0.0 if on else 0.05, abs=0.01)
     assert state.crease_heights == ({"floor": pytest.approx(0.0, abs=1e-6)} if on else {})
@@ -360,10 +360,27 @@ def test_a_checkpoint_keeps_the_crease_heights_and_refuses_damaged_ones(tmp_path
     assert_damaged_entry_refused(tmp_path, "crease_heights", [1, 2])
 
 
+def turned(rows, degrees):
+    """Views (:data:`~text2room.method.structure.gravity.ROW` numbers each) of the room turned by ``degrees`` about
+    the vertical axis through the origin: the normal, the camera's centre and the feet turned, offsets unchanged."""
+    t = np.radians(degrees)
+    c, s = np.cos(t), np.sin(t)
+    out = []
+    for r in rows:
+        r = list(r)
+        r[0], r[2] = c * r[0] + s * r[2], -s * r[0] + c * r[2]
+        r[8], r[10] = c * r[8] + s * r[10], -s * r[8] + c * r[10]
+        for i in (11, 13):
+            r[i], r[i + 1] = c * r[i] + s * r[i + 1], -s * r[i] + c * r[i + 1]
+        out.append(r)
+    return out
+
+
 def test_a_walls_trace_on_the_floor_gives_its_direction_and_the_floors_height():
     """The mesh's wall 3 degrees off the true one and the floor taken 8 cm too high: the feet that the six frames
     see, moved along their rays with the floor, are collinear only at the true floor (y = -1.4), and their line is
-    the true wall's (normal +z, z = -3), not the mesh's."""
+    the true wall's (normal +z, z = -3), not the mesh's. The floor's height takes two walls' traces (the room turned
+    by 90 degrees gives the second): one wall's alone gives no floor."""
     cfg = StructureConfig(enabled=True)
     t = np.radians(3.0)
     wall = Plane(np.array([np.sin(t), 0.0, np.cos(t)]), -2.95)
@@ -372,20 +389,33 @@ def test_a_walls_trace_on_the_floor_gives_its_direction_and_the_floors_height():
         view = View(Intrinsics.from_fov(75.0, 160, 160), pose_from_yaw_pitch(centre, 0.0, pitch))
         true = depth_of(view, -3.0)
         views += foot_views(1.2 * true, true, view, [FLOOR, wall], floor_y=FLOOR_Y + 0.08)
-    traces, floor = wall_traces([FLOOR, wall], views, cfg, {"floor": FLOOR_Y + 0.08})
+    side = Plane(np.array(turned([[*wall.normal, *[0.0] * 12]], 90.0)[0][:3]), wall.offset)
+    traces, floor = wall_traces([FLOOR, wall, side], views + turned(views, 90.0), cfg, {"floor": FLOOR_Y + 0.08})
     assert floor == pytest.approx(FLOOR_Y, abs=0.005)
     assert traces[0] is None  # the floor is no wall
-    n, d = traces[1]
-    assert np.degrees(np.arccos(min(n @ [0.0, 0.0, 1.0], 1.0))) < 0.2 and d == pytest.approx(-3.0, abs=0.01)
+    true_side = np.array(turned([[0.0, 0.0, 1.0, *[0.0] * 12]], 90.0)[0][:3])
+    for (n, d), true_n in zip(traces[1:], (np.array([0.0, 0.0, 1.0]), true_side), strict=True):
+        assert np.degrees(np.arccos(min(n @ true_n, 1.0))) < 0.2
+        assert d == pytest.approx(-3.0, abs=0.01)
+    assert wall_traces([FLOOR, wall], views, cfg, {"floor": FLOOR_Y + 0.08})[1] is None  # one wall: no floor
+    # a third wall's group misled by a wardrobe's feet, 40 cm before it in half its views: the median holds
+    wardrobe = [list(r) for r in turned(views, 180.0)]
+    for r in wardrobe[::2]:
+        r[11], r[12], r[13], r[14] = r[11] * 0.85, r[12] * 0.85, r[13] * 0.85, r[14] * 0.85
+    back = Plane(-wall.normal, wall.offset)
+    three = wall_traces([FLOOR, wall, side, back], views + turned(views, 90.0) + wardrobe, cfg,
+                        {"floor": FLOOR_Y + 0.08})[1]
+    assert three == pytest.approx(FLOOR_Y, abs=0.005)
     # one place's views trace a line but say nothing of the floor's height
-    traces, floor = wall_traces([FLOOR, wall], [views[0]] * 6, cfg, {"floor": FLOOR_Y + 0.08})
-    assert floor is None and traces[1] is not None
+    traces, floor = wall_traces([FLOOR, wall, side], [views[0]] * 6 + turned([views[0]] * 6, 90.0), cfg,
+                                {"floor": FLOOR_Y + 0.08})
+    assert floor is None and traces[1] is not None and traces[2] is not None
 
 
 @pytest.mark.parametrize("traces", ["lines", "floor"])
 def test_with_wall_traces_the_mesh_correction_moves_a_wall_onto_its_feet(traces):
     """The mesh's wall at z = 0.2; six frames' feet, from other places, lie on z = 0 (the floor y = 0 as the mesh
-    and the gravity views have it; 'floor' solves it, at y = 0, 'lines', the default, takes it)."""
+    and the gravity views have it; 'lines' takes it, and so does 'floor', the default, from one wall)."""
     m = room_mesh()
     n_floor = len(patch([0, 0, 0], [0, 0, 6], [4, 0, 0])[0])
     state = PipelineState(m)
@@ -397,5 +427,5 @@ def test_with_wall_traces_the_mesh_correction_moves_a_wall_onto_its_feet(traces)
     wall = state.fused.view().vertices[n_floor:].astype(np.float64)
     assert figures["walls_moved"] == 1
     assert np.median(wall[:, 2]) == pytest.approx(0.0, abs=0.01)
-    assert state.crease_heights == ({"floor": pytest.approx(0.0, abs=0.005)} if traces == "floor" else {})
-    assert StructureConfig().wall_traces == "lines"
+    assert state.crease_heights == {}  # (one wall's trace solves no floor: 'floor' too takes the gravity views')
+    assert StructureConfig().wall_traces == "floor"

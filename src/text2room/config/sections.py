@@ -417,16 +417,17 @@ class StructureConfig:
     with the walls' offsets from the frames' views of the walls' feet (:func:`text2room.method.structure.
     crease_heights`; frames at other places and heights agree on a wall only at the floor's true height, and the
     poses' baselines are known), and the floor and ceiling planes, the walls' views and the frames pinned after it
-    take those heights instead of the gravity views' median, where the solve is well determined. Off by default:
-    on the bench rooms at the realistic profile it loses on the mean (docs/structure.md, "Heights from the
-    walls' feet")."""
-    wall_traces: str = setting("lines", choices=("off", "lines", "floor"))
+    take those heights instead of the gravity views' median, where the solve is well determined. Only with
+    ``wall_traces`` 'lines' or 'off' ('floor' solves the floor its own way). Off by default: on the bench rooms at
+    the realistic profile it loses on the mean (docs/structure.md, "Heights from the walls' feet")."""
+    wall_traces: str = setting("floor", choices=("off", "lines", "floor"))
     """With ``wall_gauge = 'contact'``: at each mesh correction a vertical wall takes the line that the frames'
     views of its foot trace on the floor (:func:`text2room.method.structure.wall_traces`), its direction from the
-    feet rather than from the detected plane: 'lines' (the default), with the floor at the gravity views' height;
-    'floor', also the floor's height where the traces are straightest, where that is well determined (it then pins
-    the frames, as ``crease_heights``; it loses on the bench rooms: docs/structure.md, "The walls' traces").
-    'off': each wall at its views' median offset (:func:`text2room.method.structure.wall_offsets`)."""
+    feet rather than from the detected plane. 'floor' (the default): the floor's height, too, where two or more
+    walls' traces are straightest, agree, and differ from the gravity views' height by more than two standard
+    errors (it then pins the frames, as ``crease_heights``); else the floor stays at the gravity views' height.
+    'lines': the floor always at the gravity views' height. 'off': each wall at its views' median offset
+    (:func:`text2room.method.structure.wall_offsets`). Measured: docs/structure.md, "The walls' traces"."""
     wall_min_frames: int = setting(5, 1, 10_000)
     """Frames whose views a plane needs before it is moved to their median."""
     wall_min_fraction: float = setting(0.01, 0.0, 1.0)

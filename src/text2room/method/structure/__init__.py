@@ -23,9 +23,10 @@ its sheet's mean but to the median of the frames' own views of it (:func:`wall_v
 pinned): a frame's raw prediction, scaled about its camera by one number, keeps its own proportions, and the frames'
 errors are their own, where the mesh's wall is where the first frames that saw it put it. With ``wall_gauge =
 'contact'`` a view takes no scale at all (:func:`contact_views`): the ray through the crease between the wall and
-the floor (or a flat ceiling) in the prediction meets the floor's plane at the wall's foot. With ``wall_traces =
-'lines'`` (the default) a vertical wall goes onto the line that its views' feet trace on the floor
-(:func:`wall_traces`): its direction, too, from the feet, not from the detected plane.
+the floor (or a flat ceiling) in the prediction meets the floor's plane at the wall's foot. With ``wall_traces``
+'lines' or 'floor' (the default) a vertical wall goes onto the line that its views' feet trace on the floor
+(:func:`wall_traces`): its direction, too, from the feet, not from the detected plane; with 'floor' the floor's
+height, too, where the walls' traces say it differs from the gravity views'.
 
 Before that, with ``structure.gravity`` (:meth:`StructureStage.pin_frame`, called by
 :meth:`text2room.run.pipeline.Text2RoomPipeline.step` after a frame's alignment), each frame's disparity scale and

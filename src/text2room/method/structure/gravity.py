@@ -404,24 +404,20 @@ def _view_rows(views: list) -> np.ndarray:
     return np.asarray(rows, np.float64).reshape(-1, ROW)
 
 
-def _line_fit(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """(unit normal (2,), centroid (2,), thinness) of the total-least-squares line through ``pts`` (k, 2), refitted
-    once without the points over three median residuals (a view of a wardrobe's foot); thinness: the kept points'
-    mean squared residual over their mean squared spread along the line (free of the points' scale: feet moved
-    towards their cameras come closer together, and to each other's line, whatever the wall)."""
+def _line_fit(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(unit normal (2,), centroid (2,)) of the total-least-squares line through ``pts`` (k, 2), refitted once
+    without the points over three median residuals (a view of a wardrobe's foot)."""
     keep = np.ones(len(pts), bool)
     for _ in range(2):
         c = pts[keep].mean(0)
-        w, vecs = np.linalg.eigh(np.cov((pts[keep] - c).T))
-        m = vecs[:, 0]
+        m = np.linalg.eigh(np.cov((pts[keep] - c).T))[1][:, 0]
         r = (pts - c) @ m
         new = np.abs(r) <= 3.0 * max(float(np.median(np.abs(r))), 1e-6)
         if new.sum() < 4:
             break
         keep = new
     c = pts[keep].mean(0)
-    w, vecs = np.linalg.eigh(np.cov((pts[keep] - c).T))
-    return vecs[:, 0], c, float(max(w[0], 0.0) / max(w[1], 1e-12))
+    return np.linalg.eigh(np.cov((pts[keep] - c).T))[1][:, 0], c
 
 
 def wall_traces(planes: list, views: list, cfg, heights: dict, *,
@@ -433,12 +429,9 @@ def wall_traces(planes: list, views: list, cfg, heights: dict, *,
     A view from a wall's foot (:func:`contact_views`) holds its outermost feet: the crease's image line met with the
     level's plane. They lie on the wall's trace whatever the prediction's scale, and move with the level's height
     along their rays, about the camera: at height h a foot e is C + (h - C_y) / (e_y - C_y) (e - C). The views of
-    one wall from other places and heights are collinear only at the floor's true height, so the floor's height is
-    where the traces are thinnest (each wall's total-least-squares residuals over its feet's spread along it, its
-    line refitted once without outliers, weighted by its feet),
-    searched within ``cfg.gravity_window`` of ``heights['floor']`` by 5 mm; it is given if the minimum is inside the
-    window, its standard error (from the residuals and the curvature of their sum) is at most :data:`CREASE_SE` and
-    the thinness changes over the window (views from one place move alike).
+    one wall from other places and heights are collinear only at the floor's true height: each wall's own height
+    where they are most nearly so (:func:`wall_floors`), and the floor from them where they agree and differ from
+    ``heights['floor']`` by more than their error (:func:`_straightest_floor`).
     Each wall's trace is then taken at that height (else at ``heights``'): its direction from the feet, not from the
     mesh's plane (a detected normal can be 10 degrees off), if within ``cfg.merge_deg`` of the plane's, and at least
     ``cfg.wall_min_frames`` views with feet. A flat ceiling's feet, at ``heights['ceiling']``, count too. Without
@@ -465,14 +458,14 @@ def wall_traces(planes: list, views: list, cfg, heights: dict, *,
         return np.concatenate([a, b])
 
     used = [w for w in walls if w is not None]
-    floor = _straightest_floor(used, feet, heights[FLOOR], cfg) if solve_floor else None
+    floor = _straightest_floor(used, feet, V[:, [8, 10]], heights[FLOOR], cfg) if solve_floor else None
     h = heights[FLOOR] if floor is None else floor
     out: list = []
     for pl, rows in zip(planes, walls, strict=True):
         if rows is None:
             out.append(None)
             continue
-        m, c, _ = _line_fit(feet(rows, h))
+        m, c = _line_fit(feet(rows, h))
         n = np.array([m[0], 0.0, m[1]])
         n = n if n @ pl.normal >= 0 else -n
         if n @ pl.normal < np.cos(np.radians(cfg.merge_deg)):
@@ -482,22 +475,74 @@ def wall_traces(planes: list, views: list, cfg, heights: dict, *,
     return out, floor
 
 
-def _straightest_floor(used: list, feet, estimate: float, cfg) -> float | None:
-    """:func:`wall_traces`' floor height: where the walls' traces (``used``: each wall's rows; ``feet(rows, h)``
-    their feet with the floor at h) are thinnest, within ``cfg.gravity_window`` of ``estimate``; None where not
-    well determined."""
+def _straightest_floor(used: list, feet, centres: np.ndarray, estimate: float, cfg) -> float | None:
+    """:func:`wall_traces`' floor height from the heights that :func:`wall_floors` finds for the walls (``used``: each
+    wall's rows; ``feet(rows, h)`` their feet (2k, 2) with the floor at h; ``centres``: every row's camera (x, z)):
+    their mean weighted by their inverse variances, if at least :data:`TRACE_WALLS` walls give one and it lies
+    more than two standard errors from ``estimate`` (the gravity views'); else None, and the floor stays. The
+    standard error is the weighted mean's, times the walls' disagreement where it exceeds their own errors (the
+    square root of their chi-square per degree of freedom, when over 1): two walls that disagree move no floor."""
+    found = np.array([f for f in wall_floors(used, feet, centres, estimate, cfg) if f is not None]).reshape(-1, 2)
+    if len(found) < TRACE_WALLS:
+        return None
+    w = 1.0 / np.maximum(found[:, 1], 1e-4) ** 2
+    mean = float(w @ found[:, 0] / w.sum())
+    chi2 = float(w @ (found[:, 0] - mean) ** 2) / (len(found) - 1)
+    se = np.sqrt(max(chi2, 1.0) / w.sum())
+    return mean if abs(mean - estimate) > 2.0 * se else None
+
+
+def wall_floors(used: list, feet, centres: np.ndarray, estimate: float, cfg) -> list:
+    """For each wall of :func:`_straightest_floor`, ``(height, standard error)`` of the floor at which its views'
+    feet are most nearly collinear, or None where that is not well determined.
+
+    A wall's group can hold a wardrobe's or a bed's feet, which trace lines of their own: its views are first
+    reduced to those on the line that most of them trace with the floor at ``estimate`` (each view's two feet are
+    a candidate line; its views with both feet within ``cfg.max_jump`` + ``cfg.inlier_distance`` of it), then the
+    height is searched within ``cfg.gravity_window`` of ``estimate`` by 5 mm. A foot's residual from the line is
+    taken as an angle, over its distance from its camera: a foot's error grows with that distance, and the feet
+    move towards their cameras as the floor rises (a residual in metres would favour a high floor, one over the
+    feet's spread a low one). The line is each height's weighted total-least-squares fit. Given where the minimum is
+    inside the window, the cost changes over it (views from one place move alike) and its standard error (from the
+    residuals and the cost's curvature) is at most :data:`CREASE_SE`."""
     grid = estimate + np.arange(-cfg.gravity_window, cfg.gravity_window + 1e-9, 0.005)
-    # each wall's thinness times its feet: a sum of squared residuals in units of each wall's own extent
-    cost = np.array([sum(2 * len(w) * _line_fit(feet(w, h))[2] for w in used) for h in grid])
-    i = int(np.argmin(cost))
-    floor = None
-    if 0 < i < len(grid) - 1:
-        a = (cost[i - 1] - 2 * cost[i] + cost[i + 1]) / (2 * 0.005 ** 2)  # cost ~ a (h - h*)^2 + cost*
-        dof = max(2 * sum(len(w) for w in used) - 2 * len(used) - 1, 1)
-        # (views from one place move alike with the floor: then the thinness hardly changes over the window)
-        if a > 0 and np.ptp(cost) > dof * 1e-6 and np.sqrt(cost[i] / dof / a) <= CREASE_SE:
-            floor = float(grid[i])
-    return floor
+    tol = cfg.max_jump + cfg.inlier_distance
+    out: list = []
+    for rows in used:
+        k = len(rows)
+        f0 = feet(rows, estimate)
+        cam = np.concatenate([centres[rows], centres[rows]])
+        a, b = f0[:k], f0[k:]
+        d = b - a
+        n = np.stack([-d[:, 1], d[:, 0]], 1) / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
+        off = (a * n).sum(1)  # each view's own line n . x = off
+        near = (np.abs(a @ n.T - off) <= tol) & (np.abs(b @ n.T - off) <= tol)  # [i, j]: view i on view j's line
+        keep = near[:, int(np.argmax(near.sum(0)))]
+        if keep.sum() < cfg.wall_min_frames:
+            out.append(None)
+            continue
+        sel = np.concatenate([keep, keep])
+        cost = np.empty(len(grid))
+        for g, h in enumerate(grid):
+            p = feet(rows, h)[sel]
+            w = 1.0 / np.maximum(((p - cam[sel]) ** 2).sum(1), 1e-6)  # (angles: residual over distance)
+            c = (w[:, None] * p).sum(0) / w.sum()
+            q = p - c
+            lam, vecs = np.linalg.eigh((w[:, None] * q).T @ q)
+            cost[g] = float(w @ (q @ vecs[:, 0]) ** 2)
+        i = int(np.argmin(cost))
+        if not 0 < i < len(grid) - 1:
+            out.append(None)
+            continue
+        curv = (cost[i - 1] - 2 * cost[i] + cost[i + 1]) / (2 * 0.005 ** 2)  # cost ~ curv (h - h*)^2 + cost*
+        dof = max(int(sel.sum()) - 3, 1)
+        se = np.sqrt(cost[i] / dof / curv) if curv > 0 else np.inf
+        out.append((float(grid[i]), float(se)) if np.ptp(cost) > dof * 1e-8 and se <= CREASE_SE else None)
+    return out
+
+
+TRACE_WALLS = 2
+""":func:`wall_traces` solves the floor's height only where at least this many walls' traces determine it."""
 
 
 def _at_heights(V: np.ndarray, heights: dict | None) -> np.ndarray:
