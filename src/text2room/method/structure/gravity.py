@@ -502,9 +502,10 @@ def wall_floors(used: list, feet, centres: np.ndarray, estimate: float, cfg) -> 
     height is searched within ``cfg.gravity_window`` of ``estimate`` by 5 mm. A foot's residual from the line is
     taken as an angle, over its distance from its camera: a foot's error grows with that distance, and the feet
     move towards their cameras as the floor rises (a residual in metres would favour a high floor, one over the
-    feet's spread a low one). The line is each height's weighted total-least-squares fit. Given where the minimum is
-    inside the window, the cost changes over it (views from one place move alike) and its standard error (from the
-    residuals and the cost's curvature) is at most :data:`CREASE_SE`."""
+    feet's spread a low one). The line is each height's weighted total-least-squares fit, the cost its weighted
+    squared residuals (radians²). A height is given where the minimum lies inside the window, the cost changes over
+    the window by more than 1e-8 per degree of freedom (views from one place move alike: their feet stay collinear)
+    and its standard error (from the residuals and the cost's curvature) is at most :data:`CREASE_SE`."""
     grid = estimate + np.arange(-cfg.gravity_window, cfg.gravity_window + 1e-9, 0.005)
     tol = cfg.max_jump + cfg.inlier_distance
     out: list = []
