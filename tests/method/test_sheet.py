@@ -84,6 +84,24 @@ def test_the_noise_level_is_estimated_and_sets_the_range():
     np.testing.assert_array_equal(denoise_depth(noisy, 7, 0.005, sigmas=4.0), denoise_depth(noisy, 7, 0.005))
 
 
+def test_the_noise_is_that_of_the_region_a_frame_adds():
+    """A depth-completion model's map: exact where it repeats the known depth, noisy (0.74 %) in the 20 % it adds.
+    Over the whole map the median says no noise; over the new region it finds the noise, and the filter flattens
+    the new region there. A region under 1 % of the map is too small to say: the whole map counts."""
+    truth, noisy = wall_with_box(256, noise=0.0074, seed=6)
+    new = np.zeros(truth.shape, bool)
+    new[:, :52] = True  # 20 % of the columns
+    frame = np.where(new, noisy, truth)
+    assert noise_level(frame) < 1e-4
+    assert noise_level(frame, new) == pytest.approx(0.0074, rel=0.08)
+    err = lambda d: np.std(np.log(d[new] / truth[new]))  # noqa: E731
+    assert err(denoise_depth(frame, 7, 0.03, 4.0)) == pytest.approx(err(frame), rel=0.02)  # not filtered
+    assert err(denoise_depth(frame, 7, 0.03, 4.0, new)) < err(frame) / 2
+    tiny = np.zeros(truth.shape, bool)
+    tiny[:20, :20] = True  # 0.6 %
+    assert noise_level(frame, tiny) == noise_level(frame)
+
+
 def test_the_pipeline_filters_only_with_the_stage_on(tmp_path):
     """The round room of the pipeline tests, with noise: the stage on filters the prediction (run.json times it,
     and the mesh differs from the stage with ``denoise = 1``); off, there is no such step."""
@@ -124,7 +142,8 @@ def test_a_depth_inpainting_models_independent_votes_are_filtered_as_well(tmp_pa
 
     calls = []
     real = pipeline.denoise_depth
-    monkeypatch.setattr(pipeline, "denoise_depth", lambda d, k, r, s: calls.append(d.shape) or real(d, k, r, s))
+    monkeypatch.setattr(pipeline, "denoise_depth", lambda d, k, r, s, region=None: calls.append(d.shape)
+                        or real(d, k, r, s, region))
     cfg = update(small_config(), {"structure": {"enabled": True, "correct_mesh": False}})
     text2room.generate("a round room", tmp_path / "run", config=cfg, trajectory="living_room",
                        inpainter=ConstantInpainter(), depth_estimator=ConditionedSphere(), progress=False)

@@ -202,7 +202,8 @@ class Text2RoomPipeline:
         denoise = sc.enabled and sc.denoise > 1
         if denoise:  # 4a. one sheet, not a surface crumpled by per-pixel noise (structure)
             t0 = time.perf_counter()
-            predicted = denoise_depth(predicted, sc.denoise, sc.denoise_range, sc.denoise_sigmas)
+            # (its noise where the frame is new: a depth-completion model is smooth where it repeats the mesh)
+            predicted = denoise_depth(predicted, sc.denoise, sc.denoise_range, sc.denoise_sigmas, fusion_mask)
             structure_s = time.perf_counter() - t0
             t["structure_denoise"].append(structure_s)
         votes: np.ndarray | None = predicted  # what consensus moves the observed vertices towards

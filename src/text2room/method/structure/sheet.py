@@ -20,17 +20,29 @@ LAPLACIAN = np.array([[1, -2, 1], [-2, 4, -2], [1, -2, 1]], np.float32)
 """Immerkær's noise mask: the difference of two Laplacians, blind to a linear ramp; its L2 norm is 6."""
 
 
-def noise_level(depth: np.ndarray) -> float:
+MIN_REGION = 0.01
+"""A region given to :func:`noise_level` counts only if it holds this fraction of the map's pixels; else the whole
+map does."""
+
+
+def noise_level(depth: np.ndarray, region: np.ndarray | None = None) -> float:
     """The per-pixel noise of ``depth`` ((H, W) z-depth, > 0 where valid) as a standard deviation of its log (0.0074:
     0.74 %): the median absolute response to :data:`LAPLACIAN` over the valid pixels whose 3x3 neighbourhood is
     valid, times 1.4826 (a Gaussian's MAD) / 6 (Immerkær 1996, made robust: depth edges and the curvature of a
-    plane's log-depth are a minority of pixels). 0 for a smooth map."""
+    plane's log-depth are a minority of pixels). 0 for a smooth map. With ``region`` ((H, W) bool, e.g. the pixels a
+    frame adds) over its pixels only, if they are :data:`MIN_REGION` of the map or more: a depth-completion model
+    reproduces the known depth smoothly and is noisy only where it is new, and a median over the whole frame would
+    then say that it has no noise."""
     import cv2
 
     depth = np.asarray(depth)
     valid = depth > 0
     inner = cv2.erode(valid.astype(np.uint8), np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT,
                       borderValue=0).astype(bool)
+    if region is not None:
+        own = inner & np.asarray(region, bool)
+        if own.sum() >= MIN_REGION * depth.size:
+            inner = own
     if not inner.any():
         return 0.0
     log = np.log(np.where(valid, depth, 1.0)).astype(np.float32)
@@ -38,10 +50,12 @@ def noise_level(depth: np.ndarray) -> float:
     return float(1.4826 * np.median(np.abs(response[inner])) / 6.0)
 
 
-def denoise_depth(depth: np.ndarray, kernel: int, range_: float, sigmas: float = 0.0) -> np.ndarray:
+def denoise_depth(depth: np.ndarray, kernel: int, range_: float, sigmas: float = 0.0,
+                  region: np.ndarray | None = None) -> np.ndarray:
     """``depth`` ((H, W) z-depth in metres, > 0 where valid) through a ``kernel`` x ``kernel`` bilateral filter of
     its log (range sigma ``range_``, or with ``sigmas`` > 0 the smaller of ``range_`` and ``sigmas`` times the
-    map's :func:`noise_level`; space sigma ``kernel / 4`` pixels), in the input's dtype; pixels <= 0 stay as they
+    map's :func:`noise_level`, over ``region`` where given; space sigma ``kernel / 4`` pixels), in the input's
+    dtype; pixels <= 0 stay as they
     are (and do not take part: they are filled from their valid neighbours first). ``kernel`` < 3 or a range <= 0
     (a noiseless map with ``sigmas``): ``depth`` unchanged."""
     depth = np.asarray(depth)
@@ -53,7 +67,7 @@ def denoise_depth(depth: np.ndarray, kernel: int, range_: float, sigmas: float =
     if not valid.any():
         return depth
     if sigmas > 0:
-        range_ = min(range_, sigmas * noise_level(depth))
+        range_ = min(range_, sigmas * noise_level(depth, region))
         if range_ <= 0:
             return depth
     log = np.log(np.where(valid, depth, 1.0)).astype(np.float32)
