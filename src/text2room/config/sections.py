@@ -365,9 +365,10 @@ class StructureConfig:
     """The filter's range sigma in log-depth, at most (0.03: pixels 3 % apart in depth are barely averaged; a depth
     edge of 10 % is kept)."""
     denoise_sigmas: float = setting(4.0, 0.0, 100.0)
-    """The range sigma is this many times the frame's own per-pixel noise (:func:`text2room.method.structure.
-    noise_level`), at most ``denoise_range``: a prediction with no per-pixel noise is not filtered, one with less
-    is filtered less (4: the realistic profile's 0.74 % gives about 0.03). 0: always ``denoise_range``."""
+    """The range sigma is this many times the frame's own per-pixel noise where it is new (over the pixels it adds,
+    :func:`text2room.method.structure.noise_level`; a depth-completion model is smooth where it repeats the known
+    depth), at most ``denoise_range``: a prediction with no per-pixel noise is not filtered, one with less is
+    filtered less (4: the realistic profile's 0.74 % gives about 0.03). 0: always ``denoise_range``."""
     correct_mesh: bool = True
     """Bend the fused mesh onto the detected planes (after a trajectory, every ``every_frames``; the mesh
     correction)."""
