@@ -529,8 +529,8 @@ def wall_floors(used: list, feet, centres: np.ndarray, estimate: float, cfg) -> 
             w = 1.0 / np.maximum(((p - cam[sel]) ** 2).sum(1), 1e-6)  # (angles: residual over distance)
             c = (w[:, None] * p).sum(0) / w.sum()
             q = p - c
-            lam, vecs = np.linalg.eigh((w[:, None] * q).T @ q)
-            cost[g] = float(w @ (q @ vecs[:, 0]) ** 2)
+            m = np.linalg.eigh((w[:, None] * q).T @ q)[1][:, 0]  # the line's normal: the least spread's axis
+            cost[g] = float(w @ (q @ m) ** 2)
         i = int(np.argmin(cost))
         if not 0 < i < len(grid) - 1:
             out.append(None)
