@@ -7,9 +7,11 @@ one process. The oracle is a plane source registered here (``structure.planes = 
 wrapper that hands it the true planes, moved into the pipeline's world (the GT room is scaled by the first
 frame's scale about the first camera): the pipeline does not know the synthetic backend. Prints, per profile and
 variant, the mean over scenes of the fused surface's F@5cm and F@10cm (after the best scale about the first
-camera, as bench/robustness.py), the final mesh's F@5cm, the median wall RMS (``evaluate.wall_straightness``,
-cm), the median per-frame non-model ms (of which the gravity pinning's own median ms), the mesh correction's
-seconds per run, and on how many scenes each variant beats the default pipeline (``off``). Asserts nothing.
+camera, as bench/robustness.py), the final mesh's F@5cm, the fused surface's F@5cm on the true shell and on the
+rest, furniture and fixtures (``evaluate.part_fscores``: where the gap lies), the median wall RMS
+(``evaluate.wall_straightness``, cm), the median per-frame non-model ms (of which the gravity pinning's own median
+ms), the mesh correction's seconds per run, and on how many scenes each variant beats the default pipeline
+(``off``). Asserts nothing.
 
     nice -n 5 python bench/structure.py                     # realistic profile, seed 0
     nice -n 5 python bench/structure.py --profiles realistic completion --seeds 0 1
@@ -128,17 +130,19 @@ def register_oracle() -> None:
     register_plane_source("oracle_normals", _oracle_normals)
 
 
-def walls(out: Path, seed: int) -> float:
-    """Median wall RMS (m) of the fused surface after the best scale about the first camera."""
-    from text2room.evaluate import geometry_metrics, load_mesh, wall_straightness
+def walls(out: Path, seed: int) -> tuple[float, dict]:
+    """The fused surface's median wall RMS (m) after the best scale about the first camera, and its F@5cm on the
+    shell and on the rest (``evaluate.part_fscores``: ``{"shell": F, "rest": F}``)."""
+    from text2room.evaluate import geometry_metrics, load_mesh, part_fscores, wall_straightness
 
     run = json.loads((out / "run.json").read_text())
     gt, fused = load_mesh(out / "ground_truth.ply"), load_mesh(out / "mesh_stage2.ply")
-    g = geometry_metrics(fused, gt, n_points=60_000, thresholds=(0.05,), center=run["first_camera_center"],
-                         seed=seed)
-    w = wall_straightness(fused, gt, run["room"]["planes"], n_points=100_000, seed=seed, scale=g["scale"],
-                          center=run["first_camera_center"])
-    return float(w["median_rms"]) if w["median_rms"] is not None else float("nan")
+    c = run["first_camera_center"]
+    g = geometry_metrics(fused, gt, n_points=60_000, thresholds=(0.05,), center=c, seed=seed)
+    w = wall_straightness(fused, gt, run["room"]["planes"], n_points=100_000, seed=seed, scale=g["scale"], center=c)
+    parts = part_fscores(fused, gt, run["room"]["planes"], 0.05, 100_000, seed, scale=g["scale"], center=c)
+    rms = float(w["median_rms"]) if w["median_rms"] is not None else float("nan")
+    return rms, {k: float("nan") if v["fscore"] is None else v["fscore"] for k, v in parts.items()}
 
 
 def merged(base: dict, changes: dict) -> dict:
@@ -158,7 +162,8 @@ def one_scene(job: tuple) -> dict:
     out = Path(tmp) / f"{abs(hash(key))}"  # (run_one's folder)
     run = json.loads((out / "run.json").read_text())
     g = run.get("structure", {}).get("gravity", {})
-    r.update(profile=profile, variant=variant, wall_rms=walls(out, seed),
+    rms, parts = walls(out, seed)
+    r.update(profile=profile, variant=variant, wall_rms=rms, shell_F=parts["shell"], rest_F=parts["rest"],
              structure_s=float(sum(run.get("structure", {}).get("seconds", []))),
              non_model_ms=float(run["per_frame_ms"]["non_model"]),
              gravity_ms=float(run["per_frame_ms"].get("structure_gravity", 0.0)),
@@ -203,12 +208,13 @@ def main():
                 rows.append(r)
                 print(f"  {r['profile']:<10} {r['prompt'][:30]:<30} seed {r['seed']} {r['variant']:<9} F@5cm "
                       f"{r['F@5cm']:.3f} F@10cm {r['F@10cm']:.3f} final {r['final_F@5cm']:.3f} walls "
-                      f"{100 * r['wall_rms']:.1f} cm structure {r['structure_s']:.1f} s pinned {r['pinned']:.2f}",
+                      f"{100 * r['wall_rms']:.1f} cm shell {r['shell_F']:.3f} rest {r['rest_F']:.3f} structure "
+                      f"{r['structure_s']:.1f} s pinned {r['pinned']:.2f}",
                       flush=True)
     n = len(rooms) * len(args.seeds)
     print(f"\nStructure priors, --fast settings, {n} scenes per cell (mean over scenes; walls: median over scenes of "
           f"the median wall RMS), {time.perf_counter() - t_start:.0f} s")
-    cols = ["F@5cm", "F@10cm", "final_F@5cm"]
+    cols = ["F@5cm", "F@10cm", "final_F@5cm", "shell_F", "rest_F"]
     print(f"{'profile':<11}{'variant':<15}" + "".join(f"{c:>12}" for c in cols)
           + f"{'walls cm':>10}{'non-model ms':>14}{'gravity ms':>12}{'stage s':>9}{'vs off':>12}")
     for profile in args.profiles:

@@ -279,6 +279,31 @@ def test_wall_straightness_needs_planes():
         wall_straightness(room.mesh, room.mesh, [])
 
 
+def test_part_fscores_tell_the_shell_from_the_furniture():
+    from text2room.evaluate import part_fscores, shell_faces
+
+    room = build_room("a bedroom with a bed and a wardrobe", 0)
+    planes = room.planes()
+    on = shell_faces(room.mesh, planes)
+    assert 0.3 < on.mean() < 1.0  # the floor, ceiling and walls; the furniture, baseboards and fixtures are not
+    exact = part_fscores(room.mesh, room.mesh, planes, n_points=40_000)
+    assert exact["shell"]["fscore"] == pytest.approx(1.0) and exact["rest"]["fscore"] == pytest.approx(1.0)
+    assert exact["shell"]["area_fraction"] + exact["rest"]["area_fraction"] == pytest.approx(1.0)
+    # the furniture 20 cm to the side: the shell is untouched, the rest misses most of its surface
+    v = room.mesh.vertices.astype(np.float64)
+    rest = np.unique(room.mesh.faces[~on])
+    rest = rest[~np.isin(rest, room.mesh.faces[on])]  # (vertices that no shell face shares)
+    v[rest, 0] += 0.2
+    moved = part_fscores(Mesh(v, room.mesh.colors, room.mesh.faces), room.mesh, planes, n_points=40_000)
+    assert moved["shell"]["recall"] > 0.99  # (its precision counts the furniture pushed into a wall)
+    assert moved["rest"]["recall"] < 0.8 and moved["rest"]["fscore"] < 0.8  # its top and side faces still overlap)
+    # the scale about the first camera is undone before scoring
+    c = np.zeros(3)
+    grown = Mesh(c + 1.25 * (room.mesh.vertices.astype(np.float64) - c), room.mesh.colors, room.mesh.faces)
+    fixed = part_fscores(grown, room.mesh, planes, n_points=40_000, scale=0.8, center=c)
+    assert fixed["shell"]["fscore"] == pytest.approx(1.0) and fixed["rest"]["fscore"] == pytest.approx(1.0)
+
+
 @pytest.mark.slow
 def test_fast_generate_of_an_attic_runs_end_to_end_and_eval_reports_the_walls(tmp_path):
     import json

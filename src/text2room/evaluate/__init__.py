@@ -40,8 +40,10 @@ from .geometry import (
     best_scale_about,
     face_areas,
     geometry_metrics,
+    part_fscores,
     sample_surface,
     scale_mesh_about,
+    shell_faces,
     stretched_face_ratio,
     wall_straightness,
 )
@@ -62,5 +64,5 @@ __all__ = [
     "best_scale_about", "bounding_box_sampler", "check_run_id", "evaluate_run", "face_areas", "format_table",
     "geometry_metrics", "hole_ratio", "inception_score_from_probs", "load_mesh", "novel_view_metrics", "psnr",
     "random_views_inside", "render_views", "room_free_point_sampler", "room_sampler", "sample_surface",
-    "scale_mesh_about", "ssim", "stretched_face_ratio", "wall_straightness",
+    "part_fscores", "scale_mesh_about", "shell_faces", "ssim", "stretched_face_ratio", "wall_straightness",
 ]

@@ -250,6 +250,60 @@ def _in_outline(points: np.ndarray, plane: dict) -> np.ndarray:
     return ok
 
 
+def shell_faces(ref: Mesh, planes: Sequence[dict]) -> np.ndarray:
+    """(F,) bool: the reference's faces that lie on one of ``planes`` (corners within :data:`ON_PLANE`, centre
+    inside its outline): the shell's planar elements; the rest is furniture, fixtures, baseboards, curved walls,
+    columns."""
+    tri = ref.vertices[ref.faces].astype(np.float64)
+    on_any = np.zeros(ref.n_faces, bool)
+    for pl in planes:
+        n = np.asarray(pl["normal"], np.float64)
+        n = n / np.linalg.norm(n)
+        idx = np.flatnonzero((np.abs(tri @ n - float(pl["offset"])) < ON_PLANE).all(1))
+        on_any[idx[_in_outline(tri[idx].mean(1), pl)]] = True
+    return on_any
+
+
+def part_fscores(pred: Mesh, ref: Mesh, planes: Sequence[dict], tau: float = 0.05, n_points: int = 200_000,
+                 seed: int = 0, *, scale: float | None = None, center=None) -> dict:
+    """Precision, recall and F-score at ``tau`` (metres) of the result on each part of the reference: ``"shell"``
+    (its faces on the true ``planes``, :func:`shell_faces`) and ``"rest"`` (the others: furniture and the rest).
+    ``n_points`` points are sampled by area on each mesh (the result's scaled by ``scale`` about ``center``
+    first, when given). Recall of a part: its reference points within ``tau`` of the result. Precision of a part:
+    the result's points whose nearer part is this one, within ``tau`` of it. Exact point-to-triangle distances.
+    Returns ``{"shell": {"precision", "recall", "fscore", "area_fraction"}, "rest": {...}}`` (``area_fraction``:
+    of the reference's area; a part with no face has None for its scores)."""
+    rng = np.random.default_rng(seed)
+    on = shell_faces(ref, planes)
+    pts = sample_surface(pred, n_points, rng)
+    if scale is not None and center is not None:
+        c = np.asarray(center, np.float64).reshape(3)
+        pts = c + float(scale) * (pts - c)
+        pred = scale_mesh_about(pred, c, float(scale))
+    g, gf = sample_surface(ref, n_points, rng, return_faces=True)
+    b = ref.bounds()
+    origin = 0.5 * (b[0] + b[1])
+    d_ref = _Surface(pred, origin).distance(g)
+    parts = {"shell": on, "rest": ~on}
+    d_part = {k: (_Surface(Mesh(ref.vertices, ref.colors, ref.faces[m]), origin).distance(pts) if m.any()
+                  else np.full(len(pts), np.inf)) for k, m in parts.items()}
+    nearer_shell = d_part["shell"] <= d_part["rest"]
+    area = face_areas(ref)
+    out: dict = {}
+    for k, m in parts.items():
+        mine = nearer_shell if k == "shell" else ~nearer_shell
+        at = m[gf]
+        frac = float(area[m].sum() / max(area.sum(), 1e-12))
+        if not m.any() or not at.any() or not mine.any():
+            out[k] = {"precision": None, "recall": None, "fscore": None, "area_fraction": frac}
+            continue
+        p = float((d_part[k][mine] < tau).mean())
+        r = float((d_ref[at] < tau).mean())
+        out[k] = {"precision": p, "recall": r, "fscore": 2 * p * r / (p + r) if p + r > 0 else 0.0,
+                  "area_fraction": frac}
+    return out
+
+
 def wall_straightness(pred: Mesh, ref: Mesh, planes: Sequence[dict], n_points: int = 200_000, seed: int = 0, *,
                       scale: float | None = None, center=None, capture: float = WALL_CAPTURE,
                       min_points: int = 50) -> dict:
@@ -274,17 +328,12 @@ def wall_straightness(pred: Mesh, ref: Mesh, planes: Sequence[dict], n_points: i
     if scale is not None and center is not None:
         c = np.asarray(center, np.float64).reshape(3)
         pts = c + float(scale) * (pts - c)
-    # the reference's faces on no plane: what a point may be nearer to than to its plane
-    tri = ref.vertices[ref.faces].astype(np.float64)
-    on_any = np.zeros(ref.n_faces, bool)
+    on_any = shell_faces(ref, planes)  # the reference's faces on no plane: what a point may be nearer to
     dist = np.full((len(planes), len(pts)), np.inf)
     for j, pl in enumerate(planes):
         n = np.asarray(pl["normal"], np.float64)
         n = n / np.linalg.norm(n)
         off = float(pl["offset"])
-        near = (np.abs(tri @ n - off) < ON_PLANE).all(1)
-        idx = np.flatnonzero(near)
-        on_any[idx[_in_outline(tri[idx].mean(1), pl)]] = True
         d = np.abs(pts @ n - off)
         cand = np.flatnonzero(d <= capture)
         cand = cand[_in_outline(pts[cand], pl)]
