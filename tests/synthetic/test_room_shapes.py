@@ -321,3 +321,7 @@ def test_fast_generate_of_an_attic_runs_end_to_end_and_eval_reports_the_walls(tm
     assert 0 <= walls["median_rms"] <= walls["max_rms"] < 0.6
     assert "walls_fused" in metrics["geometry"]
     assert "geometry.walls.rms.ceiling (m)" in format_table(metrics)
+    parts = metrics["geometry"]["parts"]
+    assert parts["tau"] == 0.05 and 0 <= parts["shell"]["fscore"] <= 1 and 0 <= parts["rest"]["fscore"] <= 1
+    assert parts["shell"]["area_fraction"] + parts["rest"]["area_fraction"] == pytest.approx(1.0)
+    assert "geometry.parts.shell.fscore" in format_table(metrics)

@@ -18,7 +18,7 @@ from ..camera import Intrinsics
 from ..errors import Text2RoomError
 from ..exports.formats import load_mesh, ply_run_id, write_rgb
 from ..mesh import Mesh
-from .geometry import geometry_metrics, scale_mesh_about, stretched_face_ratio, wall_straightness
+from .geometry import geometry_metrics, part_fscores, scale_mesh_about, stretched_face_ratio, wall_straightness
 from .images import _novel_view_from_renders
 from .scorers import DEFAULT_CLIP_MODEL, ClipScorer, InceptionScorer, MetricUnavailable
 from .views import hole_ratio, random_views_inside, render_views
@@ -65,7 +65,9 @@ def evaluate_run(run_dir: str | Path, reference: str | Path | Mesh | None = None
       positions; otherwise they come from the reference's (else the result's) bounding box.
     * With the room's true ``planes`` in ``run.json`` (a synthetic run records them), ``geometry.walls`` is the
       wall straightness (:func:`~.geometry.wall_straightness`) of ``mesh.ply`` after the best scale, and
-      ``geometry.walls_fused`` that of the fused surface ``mesh_stage2.ply`` at the same scale.
+      ``geometry.walls_fused`` that of the fused surface ``mesh_stage2.ply`` at the same scale, and
+      ``geometry.parts`` the F-score at the first threshold on the true shell and on the rest, the furniture
+      (:func:`~.geometry.part_fscores`, at the same scale).
     * ``n_views`` random views at ``resolution``² pixels give the hole ratio, the novel-view metrics and the
       CLIP / Inception images; the result's renders are saved as ``run_dir/eval_views/view_XXX.png`` with
       their cameras in ``eval_views/cameras.json``, so that they can be re-scored with other models.
@@ -111,6 +113,8 @@ def evaluate_run(run_dir: str | Path, reference: str | Path | Mesh | None = None
         else:
             s = geo.get("scale") if isinstance(geo.get("scale"), float) else None
             geo["walls"] = wall_straightness(pred, ref, planes, n_points, seed, scale=s, center=center)
+            geo["parts"] = {"tau": float(thresholds[0]),
+                            **part_fscores(pred, ref, planes, thresholds[0], n_points, seed, scale=s, center=center)}
             fused = run_dir / "mesh_stage2.ply"
             if fused.is_file():  # the fused surface before Poisson, at the final mesh's scale
                 geo["walls_fused"] = wall_straightness(load_mesh(fused), ref, planes, n_points, seed, scale=s,
