@@ -9,9 +9,11 @@ from text2room.mesh import Mesh
 from text2room.method.structure import (
     Plane,
     StructureStage,
+    capture_sheet,
     correct_frame,
     detect_planes,
     plane_targets,
+    smoothed_normals,
     vertex_normals,
 )
 from text2room.run.pipeline import PipelineState
@@ -137,6 +139,33 @@ def test_planes_of_a_room_with_a_slanted_wall_and_an_attic_ceiling_are_recovered
         best = planes[int(np.argmin(angles))]
         assert min(angles) < 1.0
         assert abs(best.offset - d_true) < 0.01
+
+
+def test_a_floor_crumpled_at_the_scale_of_a_pixel_is_captured_by_its_neighbourhoods_normals():
+    """A 4 m x 4 m floor at 2 cm spacing with 1.5 cm of per-vertex height noise (a 512 px frame's pixel-scale
+    noise over its footprint): its own vertex normals tilt by 26 degrees at the median, so more than half fall
+    outside ``normal_deg`` (25) and the floor's sheet keeps less than 60 % of its vertices (``normal_neighbours`` 1,
+    the default); the neighbourhood's mean normal (16) is the floor's, and the sheet keeps them all."""
+    rng = np.random.default_rng(0)
+    v, f = patch([0, 0, 0], [0, 0, 4], [4, 0, 0], step=0.02)
+    v = v.copy()
+    v[:, 1] += rng.normal(0, 0.015, len(v))
+    m = join([(v, f)])
+    P, N = m.vertices.astype(np.float64), vertex_normals(m.vertices, m.faces)
+    floor = Plane(np.array([0.0, 1.0, 0.0]), 0.0)
+    assert smoothed_normals(P, N, 1) is N
+    own = capture_sheet(P, N, floor, StructureConfig(normal_neighbours=1))
+    Ns = smoothed_normals(P, N, 16)
+    assert np.percentile(Ns[:, 1], 10) > np.cos(np.radians(12))
+    mean = capture_sheet(P, Ns, floor, StructureConfig(normal_neighbours=16))
+    assert len(own) < 0.6 * len(P) and len(mean) > 0.99 * len(P)
+    (plane,) = detect_planes(P, N, StructureConfig(normal_neighbours=16))
+    assert plane.normal @ [0, 1, 0] > np.cos(np.radians(0.5)) and abs(plane.offset) < 0.005
+    # a clean plane's normals are its own
+    flat, ff = patch([0, 0, 0], [0, 0, 2], [2, 0, 0], step=0.05)
+    fm = join([(flat, ff)])
+    Nf = vertex_normals(fm.vertices, fm.faces)
+    np.testing.assert_allclose(smoothed_normals(fm.vertices.astype(np.float64), Nf, 16), Nf, atol=1e-6)
 
 
 def test_nothing_planar_is_no_structure():

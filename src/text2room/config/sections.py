@@ -328,6 +328,14 @@ class StructureConfig:
     """m: RANSAC inliers lie this close to the plane (and its seed cells' median offsets)."""
     normal_deg: float = setting(25.0, 1.0, 89.0)
     """Degrees: a vertex's normal agrees with a plane's within this."""
+    normal_neighbours: int = setting(1, 1, 256)
+    """A vertex's normal, for detection's inliers and the sheets' capture, is the mean over its this many nearest
+    sampled vertices (:func:`text2room.method.structure.smoothed_normals`; the RANSAC hypotheses always take 16).
+    The fused surface is crumpled at the scale of a pixel, more so at a higher resolution: at 512 px the floor's
+    own vertex normals tilt by 30-50 degrees at their 10th percentile, and about half the sampled vertices fall
+    outside ``normal_deg`` of their plane. 1 (the default): the vertex's own normal. 16 captures 1.6 times the
+    vertices and gains at the realistic profile at 512 px, but loses at the completion profile (measured:
+    docs/structure.md, "Normals at the surface's scale")."""
     capture: float = setting(0.6, 0.01, 5.0)
     """m: a plane's sheet is followed this far from the plane (walls are fused up to 30-56 cm off)."""
     cell: float = setting(0.25, 0.02, 5.0)

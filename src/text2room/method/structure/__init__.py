@@ -85,6 +85,7 @@ from .planes import (
     plane_source,
     register_plane_source,
     sheet_curvature,
+    smoothed_normals,
     snap_to_gravity,
     vertex_normals,
 )
@@ -116,6 +117,7 @@ __all__ = [
     "plane_targets",
     "register_plane_source",
     "sheet_curvature",
+    "smoothed_normals",
     "snap_to_gravity",
     "vertex_normals",
     "wall_offsets",
@@ -205,7 +207,8 @@ class StructureStage:
         has_face = np.flatnonzero(Nv.any(axis=1))  # (unit normals: a vertex of no face has the zero vector)
         sample = has_face if len(has_face) <= cfg.max_samples else \
             np.sort(rng.choice(has_face, cfg.max_samples, replace=False))
-        P, N = V[sample].astype(np.float64), Nv[sample]
+        P = V[sample].astype(np.float64)
+        N = smoothed_normals(P, Nv[sample], cfg.normal_neighbours)  # the surface's normal, not a pixel's
         owner = np.full(len(P), -1)
         dist = np.full(len(P), np.inf)
         for j, pl in enumerate(planes):

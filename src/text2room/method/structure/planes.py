@@ -80,6 +80,20 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray, alive: np.ndarray | 
     return acc
 
 
+def smoothed_normals(points: np.ndarray, normals: np.ndarray, k: int) -> np.ndarray:
+    """(N, 3) unit normals: each point's mean normal over its ``k`` nearest ``points`` (itself included; k <= 1:
+    ``normals`` as they are). A fused surface is crumpled at the scale of a pixel (its per-pixel depth noise
+    over the pixel's footprint: at 512 px a floor's vertex normals tilt by 30-50 degrees at their 10th
+    percentile), while a plane's sheet is judged at the scale of its cells: the neighbourhood's mean normal
+    is the surface's. (At a clean 90-degree crease, at the stage's sampling density of about 600 vertices a
+    square metre, no vertex of one side comes within 25 degrees of the other's normal.)"""
+    if k <= 1 or len(points) < 2:
+        return normals
+    _, nb = KDTree(points).query(points, k=min(int(k), len(points)))
+    out = normals[nb].mean(1)
+    return out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-12)
+
+
 def snap_to_gravity(normal: np.ndarray, snap_deg: float) -> np.ndarray:
     """The unit ``normal`` made exactly vertical (floor, flat ceiling) or exactly horizontal (a wall) when it is
     within ``snap_deg`` of that (world +y is up)."""
@@ -148,18 +162,18 @@ def detect_planes(vertices: np.ndarray, normals: np.ndarray, cfg, seed: int = 0)
     """The large planes of a mesh (``vertices`` (N, 3), unit ``normals`` (N, 3) into the room), largest
     first, at most ``cfg.max_planes``: RANSAC with ``cfg.ransac_iterations`` oriented hypotheses (a vertex
     and the mean normal of its 16 nearest sampled neighbours), inliers within ``cfg.inlier_distance`` and
-    ``cfg.normal_deg``; the best refined by a least-squares fit of its inliers, snapped to gravity, and kept
-    if its sheet (:func:`capture_sheet`) covers ``cfg.min_area``; its sheet then leaves the pool."""
+    ``cfg.normal_deg`` (by their mean normal over ``cfg.normal_neighbours``, :func:`smoothed_normals`); the best
+    refined by a least-squares fit of its inliers, snapped to gravity, and kept if its sheet
+    (:func:`capture_sheet`) covers ``cfg.min_area``; its sheet then leaves the pool."""
     rng = np.random.default_rng(seed)
     good = np.flatnonzero(np.einsum("ij,ij->i", normals, normals) > 0.25)  # (|n| > 0.5: a vertex of a face)
     idx = good if len(good) <= cfg.max_samples else np.sort(rng.choice(good, cfg.max_samples, replace=False))
     P, N = vertices[idx].astype(np.float64), normals[idx].astype(np.float64)
     if len(P) < 100:
         return []
-    tree = KDTree(P)
-    _, nb = tree.query(P, k=min(16, len(P)))
-    Ns = N[nb].mean(1)  # the neighbourhood's mean normal: the crumpled surface's pixel-scale noise averaged out
-    Ns /= np.maximum(np.linalg.norm(Ns, axis=1, keepdims=True), 1e-12)
+    Ns = smoothed_normals(P, N, 16)  # the hypotheses' normals: the crumpled surface's pixel-scale noise averaged out
+    # the normals that the inliers and the sheets are judged by
+    N = Ns if cfg.normal_neighbours == 16 else smoothed_normals(P, N, cfg.normal_neighbours)
     cos_n = np.cos(np.radians(cfg.normal_deg))
     pool = np.ones(len(P), bool)
     planes: list = []
