@@ -42,6 +42,11 @@ VARIANTS = {# the paper's method: first-come mesh fusion, no structure stage
             # trace on the floor (where the rays through the crease between the wall and the floor, or a flat
             # ceiling, meet the floor's plane)
             "on": {"structure": {"enabled": True, "planes": "detected"}},
+            # detection and capture by the neighbourhood's mean normal (structure.normal_neighbours = 16); and with
+            # the floor and a flat ceiling of the mesh correction at the gravity views' heights (level_heights)
+            "on_normals": {"structure": {"enabled": True, "planes": "detected", "normal_neighbours": 16}},
+            "on_level": {"structure": {"enabled": True, "planes": "detected", "normal_neighbours": 16,
+                                       "level_heights": True}},
             # the stage with the floor's and the ceiling's heights from the walls' feet (structure.crease_heights)
             "on_crease": {"structure": {"enabled": True, "planes": "detected", "crease_heights": True}},
             # each vertical wall on the line its feet trace on the floor, the floor where the traces are straightest
@@ -154,10 +159,10 @@ def merged(base: dict, changes: dict) -> dict:
 
 
 def one_scene(job: tuple) -> dict:
-    """One run of the bench: (profile, prompt, seed, variant, AbsRel level, tmp folder, --set changes)."""
-    profile, prompt, seed, variant, level, tmp, changes = job
+    """One run of the bench: (profile, prompt, seed, variant, AbsRel level, tmp folder, --set changes, full?)."""
+    profile, prompt, seed, variant, level, tmp, changes, full = job
     extra = merged({**VARIANTS[variant], "synthetic": {"profile": profile}}, changes)
-    r = run_one((prompt, seed, level, "consensus", False, 20, tmp, extra))
+    r = run_one((prompt, seed, level, "consensus", full, 20, tmp, extra))
     key = (prompt, seed, level, "consensus", json.dumps(extra, sort_keys=True))
     out = Path(tmp) / f"{abs(hash(key))}"  # (run_one's folder)
     run = json.loads((out / "run.json").read_text())
@@ -181,6 +186,8 @@ def main():
     ap.add_argument("--variants", nargs="+", default=["off", "on", "oracle"], choices=list(VARIANTS))
     ap.add_argument("--level", type=float, default=0.045, help="AbsRel level (fraction; 0.045: the profile as is)")
     ap.add_argument("--json", default=None, help="also write the per-run figures here")
+    ap.add_argument("--full", action="store_true",
+                    help="the default settings (512 px, the prompt's trajectory), not --fast's: about 4 min a run")
     ap.add_argument("--jobs", type=int, default=1, help="worker processes (one run each at a time)")
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                     help="a config setting over every variant's, as text2room generate's --set")
@@ -201,7 +208,7 @@ def main():
     t_start = time.perf_counter()
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        jobs = [(profile, prompt, seed, variant, args.level, tmp, changes) for profile in args.profiles
+        jobs = [(profile, prompt, seed, variant, args.level, tmp, changes, args.full) for profile in args.profiles
                 for prompt in rooms for seed in args.seeds for variant in args.variants]
         with ProcessPoolExecutor(args.jobs, initializer=register_oracle) as pool:
             for r in pool.map(one_scene, jobs):
@@ -212,8 +219,9 @@ def main():
                       f"{r['structure_s']:.1f} s pinned {r['pinned']:.2f}",
                       flush=True)
     n = len(rooms) * len(args.seeds)
-    print(f"\nStructure priors, --fast settings, {n} scenes per cell (mean over scenes; walls: median over scenes of "
-          f"the median wall RMS), {time.perf_counter() - t_start:.0f} s")
+    settings = "full" if args.full else "--fast"
+    print(f"\nStructure priors, {settings} settings, {n} scenes per cell (mean over scenes; walls: median over scenes "
+          f"of the median wall RMS), {time.perf_counter() - t_start:.0f} s")
     cols = ["F@5cm", "F@10cm", "final_F@5cm", "shell_F", "rest_F"]
     print(f"{'profile':<11}{'variant':<15}" + "".join(f"{c:>12}" for c in cols)
           + f"{'walls cm':>10}{'non-model ms':>14}{'gravity ms':>12}{'stage s':>9}{'vs off':>12}")

@@ -429,3 +429,16 @@ def test_with_wall_traces_the_mesh_correction_moves_a_wall_onto_its_feet(traces)
     assert np.median(wall[:, 2]) == pytest.approx(0.0, abs=0.01)
     assert state.crease_heights == {}  # (one wall's trace solves no floor: 'floor' too takes the gravity views')
     assert StructureConfig().wall_traces == "floor"
+
+
+@pytest.mark.parametrize("on", [True, False])
+def test_level_heights_put_the_meshs_floor_where_the_frames_are_pinned(on):
+    """The mesh's floor 6 cm over the height that the gravity views give (y = 0, where the frames are pinned): with
+    ``level_heights`` the mesh correction moves it there; without, it stays at its sheet's mean. No wall views."""
+    floor_patch = patch([0, 0.06, 0], [0, 0, 6], [4, 0, 0])
+    m = join([floor_patch, patch([0, 0, 0.2], [4, 0, 0], [0, 2.5, 0])])
+    state = PipelineState(m)
+    state.gravity_views = {"floor": [0.0] * 3}
+    StructureStage(StructureConfig(enabled=True, level_heights=on, wall_views=False)).after_trajectory(state)
+    floor = state.fused.view().vertices[: len(floor_patch[0])].astype(np.float64)
+    assert np.median(floor[:, 1]) == pytest.approx(0.0 if on else 0.06, abs=0.01)

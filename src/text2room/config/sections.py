@@ -405,6 +405,13 @@ class StructureConfig:
     far from them, or farther, takes the pinned disparity, one at the seam keeps the aligned one, in between it is
     blended linearly (the seam that the alignment made continuous stays so; a depth-inpainting model is right
     there). 0: the whole new region takes it."""
+    level_heights: bool = False
+    """At the mesh correction the floor and a flat ceiling go to the heights that the frames are pinned to
+    (``gravity``: the median of many frames' views, :func:`text2room.method.structure.estimate_heights`; the walls'
+    feet's floor where ``wall_traces = 'floor'`` solves one), not to their sheet's mean, which the layers and the
+    crumpled surface near them can bias. Only with ``gravity``. Off by default: with ``normal_neighbours = 16`` it
+    gains much on the 512 px default bedroom and loses on the 128 px bench (docs/structure.md, "Normals at the
+    surface's scale")."""
     wall_views: bool = True
     """Each frame's own view of the known walls and sloped ceilings (:func:`text2room.method.structure.wall_views`,
     from where ``wall_gauge`` says) is kept, and the mesh correction moves each plane to the median of the

@@ -221,6 +221,9 @@ class StructureStage:
             return {**out, "planes": len(planes), "seconds": time.perf_counter() - t0}
         offsets = np.array([pl.offset for pl in planes])
         normals = np.stack([pl.normal for pl in planes])
+        if cfg.level_heights and cfg.gravity:  # the floor and a flat ceiling where the frames are pinned to them
+            offsets = _level_offsets(planes, offsets, estimate_heights(
+                state.gravity_views, cfg.gravity_window, cfg.gravity_min_frames), cfg)
         if cfg.wall_views:  # where the frames' own views put a wall, not where its first frames did
             heights = None
             traces: list = [None] * len(planes)
