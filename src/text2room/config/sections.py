@@ -332,7 +332,7 @@ class StructureConfig:
     """A vertex's normal, for detection's inliers and the sheets' capture, is the mean over its this many nearest
     sampled vertices (:func:`text2room.method.structure.smoothed_normals`; the RANSAC hypotheses always take 16).
     The fused surface is crumpled at the scale of a pixel, more so at a higher resolution: at 512 px the floor's
-    own vertex normals tilt by 30-50 degrees at their 10th percentile, and about half the sampled vertices fall
+    own vertex normals tilt by about 50 degrees at their 10th percentile, and about half the sampled vertices fall
     outside ``normal_deg`` of their plane. 1 (the default): the vertex's own normal. 16 captures 1.6 times the
     vertices and gains at the realistic profile at 512 px, but loses at the completion profile (measured:
     docs/structure.md, "Normals at the surface's scale")."""
@@ -410,8 +410,8 @@ class StructureConfig:
     (``gravity``: the median of many frames' views, :func:`text2room.method.structure.estimate_heights`; the walls'
     feet's floor where ``wall_traces = 'floor'`` solves one), not to their sheet's mean, which the layers and the
     crumpled surface near them can bias. Only with ``gravity``. Off by default: with ``normal_neighbours = 16`` it
-    gains much on the 512 px default bedroom and loses on the 128 px bench (docs/structure.md, "Normals at the
-    surface's scale")."""
+    gains on three rooms at 512 px, but loses on the 128 px bench and on the 512 px bedroom at the mild profile
+    (docs/structure.md, "Normals at the surface's scale")."""
     wall_views: bool = True
     """Each frame's own view of the known walls and sloped ceilings (:func:`text2room.method.structure.wall_views`,
     from where ``wall_gauge`` says) is kept, and the mesh correction moves each plane to the median of the

@@ -83,7 +83,7 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray, alive: np.ndarray | 
 def smoothed_normals(points: np.ndarray, normals: np.ndarray, k: int) -> np.ndarray:
     """(N, 3) unit normals: each point's mean normal over its ``k`` nearest ``points`` (itself included; k <= 1:
     ``normals`` as they are). A fused surface is crumpled at the scale of a pixel (its per-pixel depth noise
-    over the pixel's footprint: at 512 px a floor's vertex normals tilt by 30-50 degrees at their 10th
+    over the pixel's footprint: at 512 px a floor's vertex normals tilt by about 50 degrees at their 10th
     percentile), while a plane's sheet is judged at the scale of its cells: the neighbourhood's mean normal
     is the surface's. (At a clean 90-degree crease, at the stage's sampling density of about 600 vertices a
     square metre, no vertex of one side comes within 25 degrees of the other's normal.)"""
