@@ -1,9 +1,10 @@
 """World-frame structure priors (``structure``, :mod:`text2room.method.structure`): off, on (detected planes) and the
 oracle (the synthetic room's true planes), side by side on the bench rooms.
 
-On the ``--fast`` settings, the five bench rooms (bench/robustness.py's ROOMS) x the seeds, at the given synthetic
-depth profile(s) (default: 'realistic', AbsRel 4.5 %), one run per room, seed, profile and variant, all in this
-one process. The oracle is a plane source registered here (``structure.planes = 'oracle'``) with a backend
+On the ``--fast`` settings (``--full``: the default ones, 512 px and each prompt's trajectory), the five bench
+rooms (bench/robustness.py's ROOMS) x the seeds, at the given synthetic depth profile(s) (default: 'realistic',
+AbsRel 4.5 %), one run per room, seed, profile and variant, all in this one process.
+The oracle is a plane source registered here (``structure.planes = 'oracle'``) with a backend
 wrapper that hands it the true planes, moved into the pipeline's world (the GT room is scaled by the first
 frame's scale about the first camera): the pipeline does not know the synthetic backend. Prints, per profile and
 variant, the mean over scenes of the fused surface's F@5cm and F@10cm (after the best scale about the first
@@ -17,6 +18,7 @@ ms), the mesh correction's seconds per run, and on how many scenes each variant 
     nice -n 5 python bench/structure.py --profiles realistic completion --seeds 0 1
     nice -n 5 python bench/structure.py --seeds 0 1 --variants paper off on_mesh gravity on oracle --jobs 2
     nice -n 5 python bench/structure.py --seeds 0 1 --variants on --set structure.denoise=7
+    nice -n 5 python bench/structure.py --full --room-indices 0 1 3 --variants on on_normals on_level --jobs 2
 """
 
 from __future__ import annotations
