@@ -221,15 +221,14 @@ class StructureStage:
             return {**out, "planes": len(planes), "seconds": time.perf_counter() - t0}
         offsets = np.array([pl.offset for pl in planes])
         normals = np.stack([pl.normal for pl in planes])
+        est = estimate_heights(state.gravity_views, cfg.gravity_window, cfg.gravity_min_frames)  # the pinned heights
         if cfg.level_heights and cfg.gravity:  # the floor and a flat ceiling where the frames are pinned to them
-            offsets = _level_offsets(planes, offsets, estimate_heights(
-                state.gravity_views, cfg.gravity_window, cfg.gravity_min_frames), cfg)
+            offsets = _level_offsets(planes, offsets, est, cfg)
         if cfg.wall_views:  # where the frames' own views put a wall, not where its first frames did
             heights = None
             traces: list = [None] * len(planes)
             feet = cfg.gravity and cfg.wall_gauge == "contact"
             if feet and (cfg.crease_heights or cfg.wall_traces != "off"):
-                est = estimate_heights(state.gravity_views, cfg.gravity_window, cfg.gravity_min_frames)
                 if cfg.wall_traces == "floor":  # the floor where the walls' traces are straightest
                     traces, floor = wall_traces(planes, state.wall_views, cfg, est)
                     state.crease_heights = {} if floor is None else {"floor": floor}
