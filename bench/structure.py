@@ -18,7 +18,7 @@ ms), the mesh correction's seconds per run, and on how many scenes each variant 
     nice -n 5 python bench/structure.py --profiles realistic completion --seeds 0 1
     nice -n 5 python bench/structure.py --seeds 0 1 --variants paper off on_mesh gravity on oracle --jobs 2
     nice -n 5 python bench/structure.py --seeds 0 1 --variants on --set structure.denoise=7
-    nice -n 5 python bench/structure.py --full --room-indices 0 1 3 --variants on on_normals on_level --jobs 2
+    nice -n 5 python bench/structure.py --full --room-indices 0 1 3 4 --variants on_s24 on --jobs 2 --profiles completion
 """
 
 from __future__ import annotations
@@ -40,13 +40,20 @@ VARIANTS = {# the paper's method: first-come mesh fusion, no structure stage
             "paper": {"structure": {"enabled": False}, "fusion": {"method": "mesh"}},
             "off": {"structure": {"enabled": False}},
             # the stage as it ships: each frame pinned to the floor and flat ceiling (gravity), and the mesh bent
-            # onto the detected planes, each vertical wall moved onto the line that the frames' views of its foot
-            # trace on the floor (where the rays through the crease between the wall and the floor, or a flat
-            # ceiling, meet the floor's plane)
+            # onto the detected planes (found and captured by the mean normal of each vertex's 16 nearest sampled
+            # vertices), each vertical wall moved onto the line that the frames' views of its foot trace on the
+            # floor (where the rays through the crease between the wall and the floor, or a flat ceiling, meet the
+            # floor's plane), the floor and a flat ceiling at the heights the frames are pinned to
             "on": {"structure": {"enabled": True, "planes": "detected"}},
-            # detection and capture by the neighbourhood's mean normal (structure.normal_neighbours = 16); and with
-            # the floor and a flat ceiling of the mesh correction at the gravity views' heights (level_heights)
-            "on_normals": {"structure": {"enabled": True, "planes": "detected", "normal_neighbours": 16}},
+            # the stage until session 24: each vertex judged by its own normal, the floor and a flat ceiling at
+            # their sheet's mean (structure.normal_neighbours = 1, level_heights = false)
+            "on_s24": {"structure": {"enabled": True, "planes": "detected", "normal_neighbours": 1,
+                                     "level_heights": False}},
+            # detection and capture by the neighbourhood's mean normal (structure.normal_neighbours = 16) alone; and
+            # with the floor and a flat ceiling of the mesh correction at the gravity views' heights (level_heights:
+            # the stage as it ships since session 25)
+            "on_normals": {"structure": {"enabled": True, "planes": "detected", "normal_neighbours": 16,
+                                         "level_heights": False}},
             "on_level": {"structure": {"enabled": True, "planes": "detected", "normal_neighbours": 16,
                                        "level_heights": True}},
             # the stage with the floor's and the ceiling's heights from the walls' feet (structure.crease_heights)
@@ -75,8 +82,10 @@ VARIANTS = {# the paper's method: first-come mesh fusion, no structure stage
                                           "frame_planes": "horizontal", "detect_every": 0, "gravity": False}},
             # the same stage given the synthetic room's true planes (the floor and ceiling heights that gravity
             # pins to are still estimated); without gravity; with the per-frame plane correction
-            # (the true planes are where the planes go: not moved to the frames' views of them)
-            "oracle": {"structure": {"enabled": True, "planes": "oracle", "wall_views": False},
+            # (the true planes are where the planes go: not moved to the frames' views of them, nor the level ones to
+            # the pinned heights; captured by each vertex's own normal, as the oracle was measured up to session 25)
+            "oracle": {"structure": {"enabled": True, "planes": "oracle", "wall_views": False,
+                                     "level_heights": False, "normal_neighbours": 1},
                        "backend": "synthetic_oracle"},
             "oracle_mesh": {"structure": {"enabled": True, "planes": "oracle", "gravity": False,
                                           "wall_views": False}, "backend": "synthetic_oracle"},

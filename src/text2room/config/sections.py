@@ -328,14 +328,14 @@ class StructureConfig:
     """m: RANSAC inliers lie this close to the plane (and its seed cells' median offsets)."""
     normal_deg: float = setting(25.0, 1.0, 89.0)
     """Degrees: a vertex's normal agrees with a plane's within this."""
-    normal_neighbours: int = setting(1, 1, 256)
+    normal_neighbours: int = setting(16, 1, 256)
     """A vertex's normal, for detection's inliers and the sheets' capture, is the mean over its this many nearest
     sampled vertices (:func:`text2room.method.structure.smoothed_normals`; the RANSAC hypotheses always take 16).
     The fused surface is crumpled at the scale of a pixel, more so at a higher resolution: at 512 px the floor's
     own vertex normals tilt by about 50 degrees at their 10th percentile, and about half the sampled vertices fall
-    outside ``normal_deg`` of their plane. 1 (the default): the vertex's own normal. 16 captures 1.6 times the
-    vertices and gains at the realistic profile at 512 px, but loses at the completion profile (measured:
-    docs/structure.md, "Normals at the surface's scale")."""
+    outside ``normal_deg`` of their plane; 16 (the default) captures 1.6 times the vertices. 1: the vertex's own
+    normal (the stage before session 25). With ``level_heights`` it gains on every room at 512 px at the
+    realistic and the completion profile (measured: docs/structure.md, "Normals at the surface's scale")."""
     capture: float = setting(0.6, 0.01, 5.0)
     """m: a plane's sheet is followed this far from the plane (walls are fused up to 30-56 cm off)."""
     cell: float = setting(0.25, 0.02, 5.0)
@@ -405,13 +405,14 @@ class StructureConfig:
     far from them, or farther, takes the pinned disparity, one at the seam keeps the aligned one, in between it is
     blended linearly (the seam that the alignment made continuous stays so; a depth-inpainting model is right
     there). 0: the whole new region takes it."""
-    level_heights: bool = False
+    level_heights: bool = True
     """At the mesh correction the floor and a flat ceiling go to the heights that the frames are pinned to
     (``gravity``: the median of many frames' views, :func:`text2room.method.structure.estimate_heights`; the walls'
     feet's floor where ``wall_traces = 'floor'`` solves one), not to their sheet's mean, which the layers and the
-    crumpled surface near them can bias. Only with ``gravity``. Off by default: with ``normal_neighbours = 16`` it
-    gains on three rooms at 512 px, but loses on the 128 px bench and on the 512 px bedroom at the mild profile
-    (docs/structure.md, "Normals at the surface's scale")."""
+    crumpled surface near them can bias (with ``normal_neighbours = 16`` the sheets reach farther into them: a
+    512 px completion run's flat ceiling came out 5 cm low at its sheet's mean, within 0.4 cm at the pinned
+    height). Only with ``gravity``. False: the sheet's mean (the stage before session 25; docs/structure.md,
+    "Normals at the surface's scale")."""
     wall_views: bool = True
     """Each frame's own view of the known walls and sloped ceilings (:func:`text2room.method.structure.wall_views`,
     from where ``wall_gauge`` says) is kept, and the mesh correction moves each plane to the median of the
