@@ -18,7 +18,7 @@ ms), the mesh correction's seconds per run, and on how many scenes each variant 
     nice -n 5 python bench/structure.py --profiles realistic completion --seeds 0 1
     nice -n 5 python bench/structure.py --seeds 0 1 --variants paper off on_mesh gravity on oracle --jobs 2
     nice -n 5 python bench/structure.py --seeds 0 1 --variants on --set structure.denoise=7
-    nice -n 5 python bench/structure.py --full --room-indices 0 1 3 4 --variants on_s24 on --jobs 2 --profiles completion
+    nice -n 5 python bench/structure.py --full --room-indices 0 1 3 4 --variants on_s24 on --profiles completion
 """
 
 from __future__ import annotations
