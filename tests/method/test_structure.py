@@ -144,8 +144,8 @@ def test_planes_of_a_room_with_a_slanted_wall_and_an_attic_ceiling_are_recovered
 def test_a_floor_crumpled_at_the_scale_of_a_pixel_is_captured_by_its_neighbourhoods_normals():
     """A 4 m x 4 m floor at 2 cm spacing with 1.5 cm of per-vertex height noise (a 512 px frame's pixel-scale
     noise over its footprint): its own vertex normals tilt by 26 degrees at the median, so more than half fall
-    outside ``normal_deg`` (25) and the floor's sheet keeps less than 60 % of its vertices (``normal_neighbours`` 1,
-    the default); the neighbourhood's mean normal (16) is the floor's, and the sheet keeps them all."""
+    outside ``normal_deg`` (25) and the floor's sheet keeps less than 60 % of its vertices (``normal_neighbours`` 1);
+    the neighbourhood's mean normal (16) is the floor's, and the sheet keeps them all."""
     rng = np.random.default_rng(0)
     v, f = patch([0, 0, 0], [0, 0, 4], [4, 0, 0], step=0.02)
     v = v.copy()
