@@ -56,6 +56,9 @@ VARIANTS = {# the paper's method: first-come mesh fusion, no structure stage
                                          "level_heights": False}},
             "on_level": {"structure": {"enabled": True, "planes": "detected", "normal_neighbours": 16,
                                        "level_heights": True}},
+            # a sheet goes on only where its trend puts the next cell, within its own roughness (step_sigmas: a
+            # fixture a few cm proud of its wall is a step, not a bend)
+            "on_steps": {"structure": {"enabled": True, "planes": "detected", "step_sigmas": 4.0}},
             # the stage with the floor's and the ceiling's heights from the walls' feet (structure.crease_heights)
             "on_crease": {"structure": {"enabled": True, "planes": "detected", "crease_heights": True}},
             # each vertical wall on the line its feet trace on the floor, the floor where the traces are straightest

@@ -141,6 +141,41 @@ def test_planes_of_a_room_with_a_slanted_wall_and_an_attic_ceiling_are_recovered
         assert abs(best.offset - d_true) < 0.01
 
 
+def test_a_door_proud_of_its_wall_is_a_step_and_a_bend_is_not():
+    """A 4 m x 2.5 m wall (z = 0) at 2 cm spacing, 3 mm of noise (a nearly right mesh), and a door 1 m x 2 m
+    standing 3.8 cm proud of it: with the fixed tolerance (``max_jump`` 8 cm between neighbouring cells) the
+    wall's sheet takes the door in; with ``step_sigmas`` 4 (a cell must lie where the sheet's trend puts it, within
+    4 times the sheet's own second differences, at least 2.5 cm) it keeps the wall and leaves the door out. A wall
+    bowed by 20 cm along its length with 1.5 cm of noise (the realistic profile's bend) is captured whole
+    either way."""
+    rng = np.random.default_rng(0)
+    door = lambda s, t: (np.abs(s * 4 - 2) < 0.5) & (t * 2.5 < 2)  # noqa: E731
+    v, f = patch([0, 0, 0], [4, 0, 0], [0, 2.5, 0], step=0.02,
+                 bend=lambda s, t: np.stack([0 * s, 0 * s, 0.038 * door(s, t)], -1))
+    v = v.copy()
+    v[:, 2] += rng.normal(0, 0.003, len(v))
+    m = join([(v, f)])
+    P = m.vertices.astype(np.float64)
+    N = smoothed_normals(P, vertex_normals(m.vertices, m.faces), 16)
+    wall = Plane(np.array([0.0, 0.0, 1.0]), 0.0)
+    on_door = (np.abs(P[:, 0] - 2) < 0.45) & (P[:, 1] < 1.95)
+    on_wall = (np.abs(P[:, 0] - 2) > 0.55) | (P[:, 1] > 2.05)
+    for sigmas, door_in in ((0.0, True), (4.0, False)):
+        sheet = np.zeros(len(P), bool)
+        sheet[capture_sheet(P, N, wall, StructureConfig(step_sigmas=sigmas))] = True
+        assert sheet[on_wall].mean() > 0.95
+        assert (sheet[on_door].mean() > 0.9) if door_in else (sheet[on_door].mean() < 0.1)
+    bowed, fb = patch([0, 0, 0], [4, 0, 0], [0, 2.5, 0], step=0.02,
+                      bend=lambda s, t: np.stack([0 * s, 0 * s, 0.2 * np.sin(np.pi * s)], -1))
+    bowed = bowed.copy()
+    bowed[:, 2] += rng.normal(0, 0.015, len(bowed))
+    mb = join([(bowed, fb)])
+    Pb = mb.vertices.astype(np.float64)
+    Nb = smoothed_normals(Pb, vertex_normals(mb.vertices, mb.faces), 16)
+    for sigmas in (0.0, 4.0):
+        assert len(capture_sheet(Pb, Nb, wall, StructureConfig(step_sigmas=sigmas))) > 0.95 * len(Pb)
+
+
 def test_a_floor_crumpled_at_the_scale_of_a_pixel_is_captured_by_its_neighbourhoods_normals():
     """A 4 m x 4 m floor at 2 cm spacing with 1.5 cm of per-vertex height noise (a 512 px frame's pixel-scale
     noise over its footprint): its own vertex normals tilt by 26 degrees at the median, so more than half fall

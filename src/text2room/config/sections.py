@@ -344,6 +344,16 @@ class StructureConfig:
     """m: neighbouring cells of a sheet differ by at most this in median offset (larger: furniture)."""
     band: float = setting(0.1, 0.001, 1.0)
     """m: a captured vertex lies within this of its cell's median offset."""
+    step_sigmas: float = setting(0.0, 0.0, 100.0)
+    """> 0: a sheet goes on from a cell to its neighbour only if the neighbour's median offset lies within this many
+    times the sheet's own roughness (the median of its cells' second differences along the rows and columns; at
+    least ``step_floor``, at most ``max_jump``) of where the sheet's trend puts it (the cell's offset plus the step
+    from the cell before it, when that one is in the sheet), and its seeds lie within that of the plane: a bend
+    goes on, a step does not. Where the mesh is nearly right (the mild profile), a door a few centimetres proud of
+    its wall is a step and stays out of the wall's sheet. 0 (the default): the fixed ``max_jump`` between
+    neighbours."""
+    step_floor: float = setting(0.025, 0.0, 1.0)
+    """m: see ``step_sigmas``."""
     max_curvature: float = setting(0.35, 0.0, 1000.0)
     """1/m: a detected sheet whose fitted quadric curves more than this (a radius under about 2.9 m: a round room,
     a column) is a curved surface, not a plane. A wall bowed by 30 cm over 3 m by the depth error curves 0.27."""

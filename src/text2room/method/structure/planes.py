@@ -118,8 +118,8 @@ def capture_sheet(vertices: np.ndarray, normals: np.ndarray, plane: Plane, cfg) 
     """Indices of the vertices on ``plane``'s sheet: normal within ``cfg.normal_deg`` of the plane's, at most
     ``cfg.capture`` from it, in a cell (``cfg.cell`` m, in the plane's coordinates) reached from the seed
     cells (median offset within ``plane.seed_tolerance``) through neighbours whose median offsets differ by at
-    most ``cfg.max_jump``, and within ``cfg.band`` of their cell's median. Empty if it covers less than
-    ``cfg.min_area`` m²."""
+    most ``cfg.max_jump`` (with ``cfg.step_sigmas`` > 0: that lie where the sheet's trend puts them, within its own
+    roughness), and within ``cfg.band`` of their cell's median. Empty if it covers less than ``cfg.min_area`` m²."""
     n = plane.normal
     d = vertices @ n - plane.offset
     cand = np.flatnonzero((np.abs(d) <= cfg.capture) & (normals @ n >= np.cos(np.radians(cfg.normal_deg))))
@@ -138,15 +138,31 @@ def capture_sheet(vertices: np.ndarray, normals: np.ndarray, plane: Plane, cfg) 
     grid_med = np.full(shape[0] * shape[1], np.nan)
     grid_med[uniq[ok]] = med[ok]
     grid_med = grid_med.reshape(shape)
-    seeds = np.isfinite(grid_med) & (np.abs(np.nan_to_num(grid_med, nan=np.inf)) <= plane.seed_tolerance)
+    jump, seed, trend = cfg.max_jump, plane.seed_tolerance, cfg.step_sigmas > 0
+    if trend:  # a bend goes on, a step does not: the tolerance at the sheet's own second differences
+        second = np.concatenate([np.abs(np.diff(grid_med, 2, axis=0)).ravel(),
+                                 np.abs(np.diff(grid_med, 2, axis=1)).ravel()])
+        second = second[np.isfinite(second)]
+        if len(second):
+            jump = min(jump, max(cfg.step_sigmas * float(np.median(second)), cfg.step_floor))
+        seed = min(seed, jump)
+    seeds = np.isfinite(grid_med) & (np.abs(np.nan_to_num(grid_med, nan=np.inf)) <= seed)
     reached = seeds.copy()
     frontier = list(zip(*np.nonzero(seeds), strict=True))
     while frontier:  # breadth-first over the cells (a few hundred): not per vertex
         i, j = frontier.pop()
         for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1)):
             a, b = i + di, j + dj
-            if 0 <= a < shape[0] and 0 <= b < shape[1] and not reached[a, b] and np.isfinite(grid_med[a, b]) \
-                    and abs(grid_med[a, b] - grid_med[i, j]) <= cfg.max_jump:
+            if not (0 <= a < shape[0] and 0 <= b < shape[1]) or reached[a, b] or not np.isfinite(grid_med[a, b]):
+                continue
+            expect = grid_med[i, j]
+            if trend:  # the step from the cell before, where that one is in the sheet
+                p, q = i - di, j - dj
+                if 0 <= p < shape[0] and 0 <= q < shape[1] and reached[p, q]:
+                    expect = 2 * grid_med[i, j] - grid_med[p, q]
+                elif abs(grid_med[a, b] - grid_med[i, j]) > cfg.max_jump:
+                    continue
+            if abs(grid_med[a, b] - expect) <= jump:
                 reached[a, b] = True
                 frontier.append((a, b))
     if reached.sum() * cfg.cell ** 2 < cfg.min_area:
