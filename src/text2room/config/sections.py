@@ -351,7 +351,8 @@ class StructureConfig:
     from the cell before it, when that one is in the sheet), and its seeds lie within that of the plane: a bend
     goes on, a step does not. Where the mesh is nearly right (the mild profile), a door a few centimetres proud of
     its wall is a step and stays out of the wall's sheet. 0 (the default): the fixed ``max_jump`` between
-    neighbours."""
+    neighbours (4 was a wash on five scenes at 512 px and lost 0.053 on the 128 px bench: docs/structure.md, "A
+    step is not a bend")."""
     step_floor: float = setting(0.025, 0.0, 1.0)
     """m: see ``step_sigmas``."""
     max_curvature: float = setting(0.35, 0.0, 1000.0)
