@@ -156,12 +156,9 @@ def capture_sheet(vertices: np.ndarray, normals: np.ndarray, plane: Plane, cfg) 
             if not (0 <= a < shape[0] and 0 <= b < shape[1]) or reached[a, b] or not np.isfinite(grid_med[a, b]):
                 continue
             expect = grid_med[i, j]
-            if trend:  # the step from the cell before, where that one is in the sheet
-                p, q = i - di, j - dj
-                if 0 <= p < shape[0] and 0 <= q < shape[1] and reached[p, q]:
-                    expect = 2 * grid_med[i, j] - grid_med[p, q]
-                elif abs(grid_med[a, b] - grid_med[i, j]) > cfg.max_jump:
-                    continue
+            p, q = i - di, j - dj
+            if trend and 0 <= p < shape[0] and 0 <= q < shape[1] and reached[p, q]:
+                expect = 2 * grid_med[i, j] - grid_med[p, q]  # the step from the cell before, in the sheet
             if abs(grid_med[a, b] - expect) <= jump:
                 reached[a, b] = True
                 frontier.append((a, b))
